@@ -51,13 +51,16 @@ class Plan(NamedTuple):
     Attributes:
       num_angles: K, axes per grasp point.
       num_slices: S, slice capacity per candidate (>= ceil(w / ds) for every gripper).
-      capacity: P, gathered points per group of grasp points (>= the largest union count).
+      capacity: P, gathered points per group of grasp points (>= the largest union count; a
+        multiple of ``tile``).
       group: grasp points that share one neighbour list (spatially sorted, so they overlap).
       groups_per_chunk: groups evaluated together per ``lax.map`` step (vmapped).
       score_batch: candidates per step of the scoring loop (per group).
       num_grasp_points: M after internal padding (a multiple of ``group * groups_per_chunk``).
-      angle_loop: evaluate the K angles one after another (small temporaries that stay in a
-        CPU's cache) instead of as one vmapped axis (wide fused kernels for a GPU).
+      tile: points per step of the passes over a group's gathered points.
+      dynamic_tiles: loop over ``ceil(count / tile)`` tiles, the group's own count (no work on
+        padding: good on a CPU), instead of over all ``capacity / tile`` (a static loop: good on
+        a GPU, where a data-dependent trip count costs a host round trip per step).
       scatter_slices: per-slice contact extremes by segment min/max (O(P) per candidate) instead
         of a dense (slices x points) masked reduction. Same results.
     """
@@ -69,7 +72,8 @@ class Plan(NamedTuple):
     groups_per_chunk: int
     score_batch: int
     num_grasp_points: int
-    angle_loop: bool = False
+    tile: int
+    dynamic_tiles: bool = False
     scatter_slices: bool = False
 
     @property
@@ -179,22 +183,35 @@ def plan_sizes(
     P = int(min(P, total))
     budget = search.memory_budget_mb * 2**20
     itemsize = np.dtype(cloud.points.dtype).itemsize
-    angle_loop = backend == "cpu"
-    # Bytes per group: gathered points and flags, tangential coordinates per gripper, and the
-    # widest temporaries (per angle in the angle loop, all angles otherwise).
-    per_group = group * P * (6 * itemsize + 3) + G * group * P * 3 * itemsize
-    per_group += (6 if angle_loop else 2 * K) * G * group * P * itemsize
+    cpu = backend == "cpu"
+    # Tile: on a CPU, about _TILE_ELEMENTS (gripper x grasp point x angle x point) elements per
+    # pass step, so that a step's temporaries stay in cache; on a GPU the whole capacity at once
+    # (one static step; a tile of at most 2**14 keeps the packed collision counts exact).
+    if cpu:
+        T = _TILE_ELEMENTS // max(G * group * K, 1)
+        T = 1 << int(math.floor(math.log2(max(T, 32))))
+        T = int(min(T, 4096, 1 << int(math.ceil(math.log2(P)))))
+    else:
+        T = int(min(_round_up(P, 32), _MAX_TILE))
+    P = _round_up(P, T)
+    # Bytes per group: gathered indices, and the widest temporaries of one pass step.
+    per_group = P * 8 + 4 * G * group * K * T * itemsize
     groups = num_grasp_points // group
     # Measured on an H100 (jaxgrasp.benchmarks.tune): 16 groups of 16 per step beat wider steps.
-    gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if angle_loop else 16)))
+    gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if cpu else 16)))
     gpc = 1 << int(math.floor(math.log2(gpc)))
     M = _round_up(num_grasp_points, group * gpc)
-    per_cand = P * (S + 8) * itemsize
-    T = G * group * K
+    Tc = G * group * K
     # Survivors per group are few: a small scoring batch wastes little (measured best on CPU and GPU).
-    B = int(max(8, min(T, budget // (4 * gpc * max(per_cand, 1)), 16)))
-    B = 1 << int(math.floor(math.log2(B)))
-    return Plan(K, int(S), P, group, gpc, int(min(B, T)), M, angle_loop, scatter_slices=angle_loop)
+    B = 16
+    return Plan(K, int(S), P, group, gpc, int(min(B, Tc)), M, T, dynamic_tiles=cpu, scatter_slices=cpu)
+
+
+import os
+_TILE_ELEMENTS = int(os.environ.get("JG_TILE", 1 << 17))
+_COORDS = os.environ.get("JG_COORDS", "dot")
+_MAX_TILE = 1 << 14
+_PACK = 1 << 15  # collision counts per tile are packed as fingers + _PACK * corridor (tile < _PACK)
 
 
 def capacity_bucket(n: int) -> int:
@@ -235,36 +252,38 @@ def _first_axis(moments, n):
     return jnp.where(u0 @ sign_ref < 0, -u0, u0)
 
 
-class _Contact(NamedTuple):
-    z_c: jax.Array
-    has_band: jax.Array
-    fingers: jax.Array
-    corridor: jax.Array
-    n_grasped: jax.Array
-    width: jax.Array
-
-
 def _local(a, b, cos_k, sin_k):
     """Local (q_x, q_y) of points with tangential coordinates (a, b) for one axis angle."""
     return a * cos_k + b * sin_k, b * cos_k - a * sin_k
 
 
-def _contact_and_collision(a, b, c, valid, seen, incentre, cos_k, sin_k, r1, r2, w, eps):
-    """First contact and collision tests of one candidate (ALGORITHM.md 4, 5, 6).
+def _centre_part(a, b, c, incentre, cos_k, sin_k, r1, w):
+    """First-contact height of one candidate over some of its points (ALGORITHM.md 4): the
+    maximum of ``q_z - sqrt(r1^2 - q_y^2)`` over the band points among them, ``-inf`` if none.
 
     Args:
-      a, b, c: ``(P,)`` gathered points in the grasp point's tangent basis ``(u_0, n x u_0, n)`` [m].
-      valid: ``(P,)`` real points; seen: object points (else unseen); incentre: points that
-        take part in first contact.
-      cos_k, sin_k: the axis angle. r1, r2, w, eps: gripper and tolerance [m].
+      a, b, c: ``(T,)`` points in the grasp point's tangent basis ``(u_0, n x u_0, n)`` [m].
+      incentre: ``(T,)`` bool, real points that take part in first contact.
+      cos_k, sin_k: the axis angle; r1, w: gripper [m].
+    """
+    qx, qy = _local(a, b, cos_k, sin_k)
+    band = incentre & (jnp.abs(qx) <= 0.5 * w) & (jnp.abs(qy) <= r1)
+    lower = c - jnp.sqrt(jnp.maximum(r1 * r1 - qy * qy, 0.0))
+    return jnp.max(jnp.where(band, lower, -jnp.inf))
+
+
+def _collision_part(a, b, c, valid, cos_k, sin_k, z_c, r1, r2, w, eps):
+    """Collision counts of one candidate over some of its points (ALGORITHM.md 5), packed in one
+    int32 as ``fingers + _PACK * corridor`` (one reduction instead of two; exact while fewer
+    than ``_PACK`` points are passed).
+
+    Args:
+      a, b, c: ``(T,)`` tangent-basis coordinates [m]; valid: ``(T,)`` real points (object and
+        unseen); cos_k, sin_k: the axis angle; z_c: the candidate's centre height [m];
+      r1, r2, w, eps: gripper and tolerance [m].
     """
     qx, qy = _local(a, b, cos_k, sin_k)
     slab = valid & (jnp.abs(qx) <= 0.5 * w)
-    band = slab & incentre & (jnp.abs(qy) <= r1)
-    lower = c - jnp.sqrt(jnp.maximum(r1 * r1 - qy * qy, 0.0))
-    z_c = jnp.max(jnp.where(band, lower, -jnp.inf))
-    has_band = z_c > -jnp.inf
-    z_c = jnp.where(has_band, z_c, 0.0)
     dz = c - z_c
     rho2 = qy * qy + dz * dz
     aqy = jnp.abs(qy)
@@ -272,17 +291,7 @@ def _contact_and_collision(a, b, c, valid, seen, incentre, cos_k, sin_k, r1, r2,
     shadow = (aqy < r1) & (c < z_c)
     fingers = slab & (rho2 > inner2) & (rho2 <= r2 * r2) & ~shadow
     corridor = slab & (aqy > r1) & (aqy <= r2) & (c >= z_c)
-    grasped = slab & seen & (rho2 <= inner2)
-    # One variadic reduction: a single pass over the points for all five results.
-    inf = jnp.asarray(jnp.inf, qy.dtype)
-    fingers, corridor, n_grasped, y_hi, y_lo = jax.lax.reduce(
-        (fingers, corridor, grasped.astype(jnp.int32), jnp.where(grasped, qy, -inf), jnp.where(grasped, qy, inf)),
-        (False, False, jnp.int32(0), -inf, inf),
-        lambda x, y: (x[0] | y[0], x[1] | y[1], x[2] + y[2], jnp.maximum(x[3], y[3]), jnp.minimum(x[4], y[4])),
-        (qy.ndim - 1,),
-    )
-    width = jnp.where(n_grasped > 0, y_hi - y_lo, 0.0)
-    return _Contact(jnp.where(has_band, z_c, jnp.nan), has_band, fingers, corridor, n_grasped, width)
+    return jnp.sum(fingers.astype(jnp.int32) + corridor.astype(jnp.int32) * _PACK)
 
 
 def _slope(x, y, occ):
@@ -295,39 +304,63 @@ def _slope(x, y, occ):
     return (n * sxy - sx * sy) / jnp.where(den == 0, 1.0, den)
 
 
-def _force_balance(a, b, c, valid, seen, cos_k, sin_k, z_c, r1, w, eps, ds, num_slices, scatter=False):
-    """Force-balance angle ``sigma_s`` [rad] of one candidate and whether it has a score
-    (>= 2 occupied slices). Slice contacts use the slice centre's x (ALGORITHM.md 6).
+class _Slices(NamedTuple):
+    """Running per-slice contact extremes of one candidate: ``(S,)`` each, and the count."""
 
-    ``scatter`` picks how the per-slice extremes are found (same result): a segment min/max
-    (O(P), good on CPUs) or a dense (S, P) masked reduction fused on the fly (good on GPUs)."""
+    y_lo: jax.Array
+    y_hi: jax.Array
+    count: jax.Array
+
+
+def _slices_part(acc, a, b, c, valid, cos_k, sin_k, z_c, r1, w, eps, ds, scatter=False):
+    """Fold some points of one candidate into its per-slice extremes (ALGORITHM.md 6).
+
+    Args:
+      acc: the :class:`_Slices` so far; a, b, c: ``(T,)`` tangent-basis coordinates [m];
+      valid: ``(T,)`` real object points (the grasped set is seen points only);
+      cos_k, sin_k, z_c, r1, w, eps, ds: angle, centre height, gripper, tolerance, slice step.
+      scatter: segment min/max (O(T), good on CPUs) or a dense (S, T) masked reduction
+        (good on GPUs). Same result.
+    """
+    S = acc.y_lo.shape[0]
     qx, qy = _local(a, b, cos_k, sin_k)
     dz = c - z_c
-    grasped = valid & seen & (jnp.abs(qx) <= 0.5 * w) & (qy * qy + dz * dz <= (r1 + eps) ** 2)
+    grasped = valid & (jnp.abs(qx) <= 0.5 * w) & (qy * qy + dz * dz <= (r1 + eps) ** 2)
     s_g = jnp.ceil(w / ds - 1e-9).astype(jnp.int32)
     s = jnp.clip(jnp.floor((qx + 0.5 * w) / ds).astype(jnp.int32), 0, s_g - 1)
-    j = jnp.arange(num_slices, dtype=jnp.int32)
     inf = jnp.asarray(jnp.inf, qy.dtype)
     if scatter:
-        seg = jnp.where(grasped, s, num_slices)  # non-grasped points go to a dropped segment
-        y_lo = jnp.full((num_slices,), inf).at[seg].min(qy, mode="drop")
-        y_hi = jnp.full((num_slices,), -inf).at[seg].max(qy, mode="drop")
+        seg = jnp.where(grasped, s, S)  # non-grasped points go to a dropped segment
+        y_lo = acc.y_lo.at[seg].min(qy, mode="drop")
+        y_hi = acc.y_hi.at[seg].max(qy, mode="drop")
     else:
-        member = grasped[None, :] & (s[None, :] == j[:, None])  # (S, P), fused into the reduction
-        y_lo, y_hi = jax.lax.reduce(
+        j = jnp.arange(S, dtype=jnp.int32)
+        member = grasped[None, :] & (s[None, :] == j[:, None])  # (S, T), fused into the reduction
+        lo, hi = jax.lax.reduce(
             (jnp.where(member, qy[None, :], inf), jnp.where(member, qy[None, :], -inf)),
             (inf, -inf),
             lambda x, y: (jnp.minimum(x[0], y[0]), jnp.maximum(x[1], y[1])),
             (1,),
         )
-    occ = y_lo <= y_hi
+        y_lo, y_hi = jnp.minimum(acc.y_lo, lo), jnp.maximum(acc.y_hi, hi)
+    return _Slices(y_lo, y_hi, acc.count + jnp.sum(grasped, dtype=jnp.int32))
+
+
+def _force_balance(acc: _Slices, w, ds):
+    """``(sigma_s [rad], scored, n_grasped, width [m])`` of one candidate from its per-slice
+    extremes: slice contacts at the slice centre's x, least-squares lines, the angle between
+    them; scored with >= 2 occupied slices (ALGORITHM.md 6, 7)."""
+    S = acc.y_lo.shape[0]
+    occ = acc.y_lo <= acc.y_hi
+    j = jnp.arange(S, dtype=jnp.int32)
     lo = -0.5 * w + j * ds
     x = 0.5 * (lo + jnp.minimum(lo + ds, 0.5 * w))
-    y_lo = jnp.where(occ, y_lo, 0.0)
-    y_hi = jnp.where(occ, y_hi, 0.0)
+    y_lo = jnp.where(occ, acc.y_lo, 0.0)
+    y_hi = jnp.where(occ, acc.y_hi, 0.0)
     scored = jnp.sum(occ) >= 2
     sigma = jnp.abs(jnp.arctan(_slope(x, y_lo, occ)) - jnp.arctan(_slope(x, y_hi, occ)))
-    return jnp.where(scored, sigma, jnp.nan), scored
+    width = jnp.where(acc.count > 0, jnp.max(acc.y_hi) - jnp.min(acc.y_lo), 0.0)
+    return jnp.where(scored, sigma, jnp.nan), scored, acc.count, width
 
 
 # ------------------------------------------------------------------------------- batching
@@ -349,114 +382,192 @@ def _relevant(xyz, p, n, reach):
 
 def _gather(xyz, xvalid, p, n, reach, capacity):
     """Indices ``(P,)`` of the points that can matter to any grasp point of one group (``p, n``:
-    ``(m, 3)``); padding: the dummy last row. Nearby grasp points share most of their
-    neighbours, so one compaction serves the group."""
+    ``(m, 3)``), and how many there are (may exceed ``P``: then the plan is too small); padding:
+    the dummy last row. Nearby grasp points share most of their neighbours, so one compaction
+    serves the group."""
     keep = xvalid & jnp.any(_relevant(xyz, p, n, reach), axis=0)
     (idx,) = jnp.nonzero(keep, size=capacity, fill_value=xyz.shape[0] - 1)
-    return idx
+    return idx, jnp.sum(keep, dtype=jnp.int32)
+
+
+class _Frames(NamedTuple):
+    """Per-grasp-point frames of one group: origin ``o (3,)`` (the first grasp point), grasp
+    points ``q (m, 3)`` relative to it, normals ``n (m, 3)``, tangent basis ``u0, v0 (G, m, 3)``
+    per gripper."""
+
+    o: jax.Array
+    q: jax.Array
+    n: jax.Array
+    u0: jax.Array
+    v0: jax.Array
+
+    def coords(self, x):
+        """Tangent-basis coordinates of points ``x (T, 3)`` (relative to ``o``): ``a, b``
+        ``(G, m, T)`` and the height ``c (m, T)`` along each normal [m]."""
+        if _COORDS == "dot":
+            c = (x @ self.n.T).T - jnp.sum(self.q * self.n, -1)[:, None]
+            a = jnp.einsum("pj,gmj->gmp", x, self.u0) - jnp.sum(self.q[None] * self.u0, -1)[..., None]
+            b = jnp.einsum("pj,gmj->gmp", x, self.v0) - jnp.sum(self.q[None] * self.v0, -1)[..., None]
+            return a, b, c
+        xt = x.T  # (3, T)
+
+        def dot3(e):  # e (..., 3) -> (..., T): three multiply-adds, fused with their consumer
+            e = e[..., None]
+            return e[..., 0, :] * xt[0] + e[..., 1, :] * xt[1] + e[..., 2, :] * xt[2]
+
+        c = dot3(self.n) - jnp.sum(self.q * self.n, -1)[:, None]
+        a = dot3(self.u0) - jnp.sum(self.q[None] * self.u0, -1)[..., None]
+        b = dot3(self.v0) - jnp.sum(self.q[None] * self.v0, -1)[..., None]
+        if _COORDS == "barrier":
+            a, b, c = jax.lax.optimization_barrier((a, b, c))
+        return a, b, c
+
+
+def _tiles(nb, count, xyz, xvalid, xseen, o, plan):
+    """``(trip count, tile(t))``: the passes over a group's gathered points ``nb (P,)``, ``T``
+    at a time; ``tile(t)`` gives the points ``x (T, 3)`` relative to ``o`` and their ``valid``,
+    ``seen`` masks ``(T,)``."""
+    T = plan.tile
+    n = (jnp.minimum(count, plan.capacity) + T - 1) // T if plan.dynamic_tiles else plan.capacity // T
+
+    def tile(t):
+        ids = jax.lax.dynamic_slice(nb, (t * T,), (T,))
+        return xyz[ids] - o, xvalid[ids], xseen[ids]
+
+    return n, tile
 
 
 def _group(rows, row_mask, *, cloud, xyz, xvalid, xseen, g, cos, sin, reach, search, plan):
     """Evaluate one group of ``m`` nearby grasp points for every gripper and angle: outputs
-    ``(G, m, K)``."""
+    ``(G, m, K)`` and the group's neighbour count."""
     p = cloud.points[rows]  # (m, 3)
     n = cloud.normals[rows]
-    nb = _gather(xyz, xvalid, p, n, reach, plan.capacity)  # (P,) shared by the group
-    # Per-grasp-point quantities of the shared points by small matrix products, coordinates
-    # relative to the group's first grasp point: x (P, 3), q (m, 3).
+    nb, count = _gather(xyz, xvalid, p, n, reach, plan.capacity)  # (P,) shared by the group
     o = p[0]
-    x = xyz[nb] - o
     q = p - o
-    valid = xvalid[nb][None, :] & row_mask[:, None]  # (m, P)
-    seen = jnp.broadcast_to(xseen[nb][None, :], valid.shape)
-    incentre = seen | search.unseen_in_centre
-    qn = jnp.sum(q * n, -1)
-    c = (x @ n.T).T - qn[:, None]  # (m, P) height along each normal
-    dist2 = jnp.sum(x * x, -1)[None, :] - 2.0 * (x @ q.T).T + jnp.sum(q * q, -1)[:, None]
+    ntiles, tile = _tiles(nb, count, xyz, xvalid, xseen, o, plan)
+    G, m, K = g.shape[0], rows.shape[0], cos.shape[0]
+    dtype = p.dtype
 
-    # First axis per (gripper, grasp point): neighbourhood moments as one matrix product.
-    in_r1 = valid[None] & seen[None] & (dist2[None] <= (g.r1 * g.r1)[:, None, None])  # (G, m, P)
-    feats = jnp.concatenate([(x[:, :, None] * x[:, None, :]).reshape(-1, 9), x, jnp.ones_like(x[:, :1])], 1)
-    G_, m_ = in_r1.shape[:2]
-    moments = (in_r1.reshape(G_ * m_, -1).astype(x.dtype) @ feats).reshape(G_, m_, 13)
+    # First axis per (gripper, grasp point): neighbourhood moments, a matrix product per tile.
+    r1sq = (g.r1 * g.r1)[:, None, None]
+
+    def moments_step(t, acc):
+        x, valid, seen = tile(t)
+        dist2 = jnp.sum(x * x, -1)[None, :] - 2.0 * (x @ q.T).T + jnp.sum(q * q, -1)[:, None]  # (m, T)
+        near = (valid & seen)[None, None, :] & row_mask[None, :, None] & (dist2[None] <= r1sq)  # (G, m, T)
+        feats = jnp.concatenate([(x[:, :, None] * x[:, None, :]).reshape(-1, 9), x, jnp.ones_like(x[:, :1])], 1)
+        return acc + (near.reshape(G * m, -1).astype(dtype) @ feats).reshape(G, m, 13)
+
+    moments = jax.lax.fori_loop(0, ntiles, moments_step, jnp.zeros((G, m, 13), dtype))
     u0 = jax.vmap(jax.vmap(_first_axis, (0, 0)), (0, None))(moments, n)  # (G, m, 3)
-    v0 = jnp.cross(n[None], u0)
-    # Tangential coordinates a = (x - q) . u0, b = (x - q) . v0: (G, m, P).
-    a = jnp.einsum("pj,gmj->gmp", x, u0) - jnp.sum(q[None] * u0, -1)[..., None]
-    b = jnp.einsum("pj,gmj->gmp", x, v0) - jnp.sum(q[None] * v0, -1)[..., None]
+    fr = _Frames(o, q, n, u0, jnp.cross(n[None], u0))
+    eps = jnp.asarray(search.eps, dtype)
 
-    eps = jnp.asarray(search.eps, x.dtype)
-    # One candidate, vmapped over K (angle), m (grasp point), G (gripper).
-    per_m = jax.vmap(_contact_and_collision, (0, 0, 0, 0, 0, 0, None, None, None, None, None, None))
-    per_g = jax.vmap(per_m, (0, 0, None, None, None, None, None, None, 0, 0, 0, None))
-    if plan.angle_loop:
-        # Sequential over grippers and angles: the temporaries of one (gripper, angle), (m, P),
-        # stay in a CPU's cache however large the sweep.
-        def one_gripper(args):
-            a_g, b_g, r1, r2, w = args
-            return jax.lax.map(
-                lambda cs: per_m(a_g, b_g, c, valid, seen, incentre, cs[0], cs[1], r1, r2, w, eps),
-                (cos, sin),
-            )  # (K, m)
+    # One candidate, vmapped over K (angle), m (grasp point), G (gripper): (G, m, K).
+    centre = jax.vmap(_centre_part, (None, None, None, None, 0, 0, None, None))
+    centre = jax.vmap(centre, (0, 0, 0, 0, None, None, None, None))
+    centre = jax.vmap(centre, (0, 0, None, None, None, None, 0, 0))
 
-        con = jax.lax.map(one_gripper, (a, b, g.r1, g.r2, g.w))  # (G, K, m)
-        con = _Contact(*(jnp.moveaxis(f, 1, -1) for f in con))
-    else:
-        per_k = jax.vmap(per_g, (None,) * 6 + (0, 0) + (None,) * 4, out_axes=-1)
-        con = per_k(a, b, c, valid, seen, incentre, cos, sin, g.r1, g.r2, g.w, eps)
+    def centre_step(t, zc):
+        x, valid, seen = tile(t)
+        a, b, c = fr.coords(x)
+        incentre = (valid & (seen | search.unseen_in_centre))[None, :] & row_mask[:, None]  # (m, T)
+        return jnp.maximum(zc, centre(a, b, c, incentre, cos, sin, g.r1, g.w))
 
-    rejected = con.fingers | (con.corridor & search.corridor)
-    to_score = con.has_band & (search.score_all | ~rejected) & row_mask[None, :, None]
-    sigma, scored = _score_compacted(
-        to_score, con.z_c, a, b, c, valid, seen, cos, sin, g, eps, search, plan
-    )
+    zc = jax.lax.fori_loop(0, ntiles, centre_step, jnp.full((G, m, K), -jnp.inf, dtype))
+    has_band = zc > -jnp.inf
+    z_c = jnp.where(has_band, zc, 0.0)
+
+    coll = jax.vmap(_collision_part, (None, None, None, None, 0, 0, 0, None, None, None, None))
+    coll = jax.vmap(coll, (0, 0, 0, 0, None, None, 0, None, None, None, None))
+    coll = jax.vmap(coll, (0, 0, None, None, None, None, 0, 0, 0, 0, None))
+
+    def collision_step(t, acc):
+        x, valid, _ = tile(t)
+        a, b, c = fr.coords(x)
+        v = valid[None, :] & row_mask[:, None]
+        packed = coll(a, b, c, v, cos, sin, z_c, g.r1, g.r2, g.w, eps)
+        return acc[0] | (packed % _PACK > 0), acc[1] | (packed >= _PACK)
+
+    false = jnp.zeros((G, m, K), bool)
+    fingers, corridor = jax.lax.fori_loop(0, ntiles, collision_step, (false, false))
+
+    rejected = fingers | (corridor & search.corridor)
+    to_score = has_band & (search.score_all | ~rejected) & row_mask[None, :, None]
+    sigma, scored, n_grasped, width = _score_compacted(to_score, z_c, fr, ntiles, tile, row_mask, cos, sin, g, eps, search, plan)
     reason = jnp.select(
-        [~row_mask[None, :, None], ~con.has_band, con.fingers, con.corridor & search.corridor, ~scored],
+        [~row_mask[None, :, None], ~has_band, fingers, corridor & search.corridor, ~scored],
         [Reason.PADDING, Reason.NO_BAND_POINTS, Reason.FINGERS_COLLIDE, Reason.CORRIDOR_COLLIDES,
          Reason.TOO_FEW_SLICES],
         Reason.OK,
     ).astype(jnp.int32)
-    return reason, con, sigma, u0, v0
+    out = _Contact(jnp.where(has_band, z_c, jnp.nan), has_band, fingers, corridor, n_grasped, width)
+    return reason, out, sigma, u0, fr.v0, count
 
 
-def _score_compacted(to_score, z_c, a, b, c, valid, seen, cos, sin, g, eps, search, plan):
-    """Force balance for the candidates flagged in ``to_score (G, m, K)`` only, in batches of
-    ``plan.score_batch`` compacted candidates (a ``while_loop`` whose trip count is the number
-    of flagged candidates over the batch size)."""
+class _Contact(NamedTuple):
+    z_c: jax.Array
+    has_band: jax.Array
+    fingers: jax.Array
+    corridor: jax.Array
+    n_grasped: jax.Array
+    width: jax.Array
+
+
+def _score_compacted(to_score, z_c, fr, ntiles, tile, row_mask, cos, sin, g, eps, search, plan):
+    """Force balance, grasped count and width for the candidates flagged in ``to_score (G, m,
+    K)`` only, in batches of ``plan.score_batch`` compacted candidates (a ``while_loop`` whose
+    trip count is the number of flagged candidates over the batch size; each batch passes over
+    the group's tiles once). Others: sigma nan, scored False, n_grasped -1, width nan."""
     G, m, K = to_score.shape
-    T = G * m * K
+    Tc = G * m * K
     B = plan.score_batch
+    S = plan.num_slices
     flat = to_score.reshape(-1)
     count = jnp.sum(flat, dtype=jnp.int32)
-    order = jnp.nonzero(flat, size=_round_up(T, B), fill_value=T)[0]
-    ds = jnp.asarray(search.slice_step, a.dtype)
+    order = jnp.nonzero(flat, size=_round_up(Tc, B), fill_value=Tc)[0]
+    dtype = z_c.dtype
+    ds = jnp.asarray(search.slice_step, dtype)
     z_flat = z_c.reshape(-1)
-    one = jax.vmap(
-        functools.partial(_force_balance, scatter=plan.scatter_slices),
-        (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, None, None, None),
+    part = jax.vmap(
+        functools.partial(_slices_part, scatter=plan.scatter_slices),
+        (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, None, None),
     )
+    finish = jax.vmap(_force_balance, (0, 0, None))
 
     def body(state):
-        step, sig, scr = state
+        step, sig, scr, ng, wd = state
         sel = jax.lax.dynamic_slice(order, (step * B,), (B,))
-        safe = jnp.minimum(sel, T - 1)
+        safe = jnp.minimum(sel, Tc - 1)
         gi, rem = jnp.divmod(safe, m * K)
         mi, ki = jnp.divmod(rem, K)
-        s, ok = one(
-            a[gi, mi], b[gi, mi], c[mi], valid[mi], seen[mi], cos[ki], sin[ki], z_flat[safe],
-            g.r1[gi], g.w[gi], eps, ds, plan.num_slices,
-        )
+        sub = _Frames(fr.o, fr.q[mi], fr.n[mi], fr.u0[gi, mi][None], fr.v0[gi, mi][None])
+        r1, w, zb, cb, sb = g.r1[gi], g.w[gi], z_flat[safe], cos[ki], sin[ki]
+        inf = jnp.asarray(jnp.inf, dtype)
+
+        def tile_step(t, acc):
+            x, valid, seen = tile(t)
+            a, b, c = sub.coords(x)  # (1, B, T), (B, T)
+            v = (valid & seen)[None, :] & row_mask[mi][:, None]
+            return part(acc, a[0], b[0], c, v, cb, sb, zb, r1, w, eps, ds)
+
+        acc0 = _Slices(jnp.full((B, S), inf), jnp.full((B, S), -inf), jnp.zeros((B,), jnp.int32))
+        acc = jax.lax.fori_loop(0, ntiles, tile_step, acc0)
+        s, ok, n_g, width = finish(acc, w, ds)
         sig = sig.at[sel].set(s, mode="drop")
         scr = scr.at[sel].set(ok, mode="drop")
-        return step + 1, sig, scr
+        ng = ng.at[sel].set(n_g, mode="drop")
+        wd = wd.at[sel].set(width, mode="drop")
+        return step + 1, sig, scr, ng, wd
 
     def cond(state):
         return state[0] * B < count
 
-    sig0 = jnp.full((T,), jnp.nan, a.dtype)
-    scr0 = jnp.zeros((T,), bool)
-    _, sig, scr = jax.lax.while_loop(cond, body, (jnp.int32(0), sig0, scr0))
-    return sig.reshape(G, m, K), scr.reshape(G, m, K)
+    nan = jnp.full((Tc,), jnp.nan, dtype)
+    init = (jnp.int32(0), nan, jnp.zeros((Tc,), bool), jnp.full((Tc,), -1, jnp.int32), nan)
+    _, sig, scr, ng, wd = jax.lax.while_loop(cond, body, init)
+    return tuple(x.reshape(G, m, K) for x in (sig, scr, ng, wd))
 
 
 def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: Search, plan: Plan):
@@ -468,7 +579,9 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
       idx: ``(M,)`` int32 grasp-point indices into ``cloud.points``, ``M = plan.num_grasp_points``.
       idx_mask: ``(M,)`` bool, False for padding of the grasp-point axis.
     Returns:
-      :class:`Candidates` with leading axes ``(G, M, K)``.
+      ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and the
+      largest neighbour count of a group (int32): the results are exact when it is at most
+      ``plan.capacity``.
     """
     xyz, xvalid, xseen = _extended(cloud)
     dtype = cloud.points.dtype
@@ -485,7 +598,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
         _group, cloud=cloud, xyz=xyz, xvalid=xvalid, xseen=xseen, g=g, cos=cos, sin=sin,
         reach=reach, search=search, plan=plan,
     )
-    reason, con, sigma, u0, v0 = jax.lax.map(lambda a: jax.vmap(one_group)(*a), (rows, rmask))
+    reason, con, sigma, u0, v0, counts = jax.lax.map(lambda a: jax.vmap(one_group)(*a), (rows, rmask))
 
     def merge(x):  # (chunks, groups, G, m, ...) -> (G, M, ...)
         x = jnp.moveaxis(x, 2, 0)
@@ -496,7 +609,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     normal = cloud.normals[idx]
     axis = cos[None, None, :, None] * u0[:, :, None, :] + sin[None, None, :, None] * v0[:, :, None, :]
     centre = cloud.points[idx][None, :, None, :] + con.z_c[..., None] * normal[None, :, None, :]
-    return Candidates(
+    cands = Candidates(
         reason=reason,
         collide_fingers=con.fingers & con.has_band,
         collide_corridor=con.corridor & con.has_band,
@@ -511,6 +624,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
         angles=angles,
         gripper=g,
     )
+    return cands, jnp.max(counts)
 
 
 @functools.partial(jax.jit, static_argnames=("search", "plan"))
@@ -523,7 +637,10 @@ def evaluate_planned(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search
       idx_mask: ``(M,)`` bool, False for padding of the grasp-point axis.
       search, plan: static settings and sizes.
     Returns:
-      :class:`Candidates` with leading axes ``(G, M, K)``.
+      ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and the
+      largest neighbour count of a group of grasp points (int32 scalar). The candidates are exact
+      when ``need <= plan.capacity``; otherwise some points were left out and the call must be
+      repeated with a larger plan (:func:`evaluate` does this).
     """
     return _evaluate_body(cloud, gripper, idx, idx_mask, search, plan)
 
@@ -552,18 +669,23 @@ def evaluate_sharded(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search
     ``"d"``): each device evaluates ``M / D`` grasp points against the replicated cloud.
 
     ``plan.num_grasp_points`` is the per-device count; ``idx (M,)`` has ``M = D *`` that. Results
-    are identical to :func:`evaluate_planned` (the candidates are independent).
+    are identical to :func:`evaluate_planned` (the candidates are independent); ``need`` is the
+    largest neighbour count over all devices.
     """
     from jax.sharding import PartitionSpec as P
 
-    body = functools.partial(_evaluate_body, search=search, plan=plan)
-    return jax.shard_map(
+    def body(cloud, gripper, idx, idx_mask):
+        cands, need = _evaluate_body(cloud, gripper, idx, idx_mask, search, plan)
+        return cands, need[None]
+
+    cands, need = jax.shard_map(
         body,
         mesh=mesh,
         in_specs=(P(), P(), P("d"), P("d")),
-        out_specs=_candidate_specs("d"),
+        out_specs=(_candidate_specs("d"), P("d")),
         check_vma=False,
     )(cloud, gripper, idx, idx_mask)
+    return cands, jnp.max(need)
 
 
 def device_mesh(devices=None):
@@ -647,17 +769,26 @@ def evaluate(
     group = GROUP
     order = _spatial_order(np.asarray(cloud.points)[idx], idx_mask)
     idx_s, mask_s = _pad_to(idx[order], idx_mask[order], group)
-    counts = neighbour_counts(cloud, g, search, idx_s, group)
-    plan = _reuse_or_plan(cloud, g, search, idx_s.shape[0], int(counts.max()), group)
+    plan = _known_plan(cloud, g, search, idx_s.shape[0])
+    if plan is None:  # first call for these shapes: size the capacity from the counts
+        counts = neighbour_counts(cloud, g, search, idx_s, group)
+        plan = _reuse_or_plan(cloud, g, search, idx_s.shape[0], int(counts.max()), group)
     mesh = device_mesh(devices)
     D = mesh.devices.size
-    idx_s, mask_s = _pad_to(idx_s, mask_s, plan.chunk * D)
-    if D == 1:
-        with jax.default_device(mesh.devices.ravel()[0]):
-            out = evaluate_planned(cloud, g, jnp.asarray(idx_s), jnp.asarray(mask_s), search, plan)
-    else:
-        local = plan._replace(num_grasp_points=idx_s.shape[0] // D)
-        out = evaluate_sharded(cloud, g, jnp.asarray(idx_s), jnp.asarray(mask_s), search, local, mesh)
+    while True:
+        # The kernel reports the largest neighbour count it met: a known plan is reused
+        # optimistically (no separate counting pass) and the call repeated if it was too small.
+        ii, mm = _pad_to(idx_s, mask_s, plan.chunk * D)
+        if D == 1:
+            with jax.default_device(mesh.devices.ravel()[0]):
+                out, need = evaluate_planned(cloud, g, jnp.asarray(ii), jnp.asarray(mm), search, plan)
+        else:
+            local = plan._replace(num_grasp_points=ii.shape[0] // D)
+            out, need = evaluate_sharded(cloud, g, jnp.asarray(ii), jnp.asarray(mm), search, local, mesh)
+        need = int(need)
+        if need <= plan.capacity:
+            break
+        plan = _reuse_or_plan(cloud, g, search, idx_s.shape[0], need, group)
     # Back to the caller's grasp-point order (and length).
     inverse = np.empty(order.shape[0], np.int64)
     inverse[order] = np.arange(order.shape[0])
@@ -669,12 +800,25 @@ _PLANS: dict = {}
 _HEADROOM = 1.25  # first capacity chosen for a cloud shape: 25 % above the need
 
 
+def _plan_key(cloud, g, search, num_grasp_points):
+    return (cloud.points.shape, cloud.unseen.shape, str(cloud.points.dtype), g.shape, search, num_grasp_points,
+            jax.default_backend())
+
+
+def _known_plan(cloud, g, search, num_grasp_points) -> Plan | None:
+    """The plan used before for these shapes, if its slices cover the gripper batch ``g``."""
+    old = _PLANS.get(_plan_key(cloud, g, search, num_grasp_points))
+    if old is not None and old.num_slices >= _slices_needed(g.w, search.slice_step):
+        return old
+    return None
+
+
 def _reuse_or_plan(cloud, g, search, num_grasp_points, max_count, group) -> Plan:
     """The plan compiled before for this cloud shape, gripper batch shape and search when its
     sizes still cover the need (so evaluating another gripper does not recompile), else a new
     one with headroom, remembered for next time. Larger sizes give identical results."""
     backend = jax.default_backend()
-    key = (cloud.points.shape, cloud.unseen.shape, str(cloud.points.dtype), g.shape, search, num_grasp_points, backend)
+    key = _plan_key(cloud, g, search, num_grasp_points)
     need_s = _slices_needed(g.w, search.slice_step)
     old = _PLANS.get(key)
     if old is not None and old.capacity >= max_count and old.num_slices >= need_s:

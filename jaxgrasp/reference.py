@@ -14,9 +14,10 @@ Conventions fixed here (the kernel follows them):
   so that the component of largest magnitude (ties to the lowest index) is >= 0.
 * Slices: ``S = ceil(w / ds - 1e-9)``; slice of a point ``clip(floor((q_x + w/2) / ds), 0, S-1)``;
   each slice is represented by its centre ``x`` (clipped to the slab), not by its points' ``x``.
-* ``sigma`` is reported for candidates with band points that do not collide (fingers, or corridor
-  when ``Search.corridor``), and for every candidate with band points when ``Search.score_all``;
-  otherwise nan. ``z_c``, centre, axis, flags, ``n_grasped`` and ``width`` are reported for every
+* ``sigma``, ``n_grasped`` and ``width`` (the force-balance pass over the grasped set) are
+  reported for candidates with band points that do not collide (fingers, or corridor when
+  ``Search.corridor``), and for every candidate with band points when ``Search.score_all``;
+  otherwise nan, -1 and nan. ``z_c``, centre, axis and the flags are reported for every
   candidate with band points.
 * The centre is the maximum over all band points (:func:`centre_all_points`), the exact first
   contact of the cloud; :func:`centre_hull` is the paper's convex-hull evaluation: over the hull
@@ -335,7 +336,7 @@ def slice_fit(gx, gy, w: float, ds: float) -> tuple[float, int]:
 def _empty_result(reason: int, z_c: float, centre, axis) -> dict:
     return dict(
         reason=int(reason), collide_fingers=False, collide_corridor=False, z_c=z_c,
-        centre=centre, axis=axis, n_grasped=0, width=0.0, sigma=math.nan,
+        centre=centre, axis=axis, n_grasped=-1, width=math.nan, sigma=math.nan,
     )
 
 
@@ -358,8 +359,8 @@ def evaluate_candidate(points, normals, unseen, i, k, r1, r2, w, search=None, *,
     Returns:
       dict with ``reason`` (int :class:`Reason`), ``collide_fingers``, ``collide_corridor``
       (bool), ``z_c`` [m] (nan without band points), ``centre`` ``(3,)`` [m] and ``axis`` ``(3,)``
-      (camera frame), ``n_grasped`` (int), ``width`` [m] (0 if empty), ``sigma`` [rad] (nan if not
-      scored).
+      (camera frame), ``n_grasped`` (int), ``width`` [m] (0 if empty) and ``sigma`` [rad] (-1,
+      nan and nan where not scored; see the module's conventions).
     """
     search = _check_search(search)
     P = _points_array("points", points)
@@ -429,7 +430,7 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points") -> dict:
     else:
         reason = Reason.OK
     if reason in (Reason.FINGERS_COLLIDE, Reason.CORRIDOR_COLLIDES) and not search.score_all:
-        sigma = math.nan
+        sigma, n_grasped, width = math.nan, -1, math.nan
     return dict(
         reason=int(reason), collide_fingers=fingers, collide_corridor=corridor, z_c=float(z_c),
         centre=centre, axis=axis, n_grasped=n_grasped, width=width, sigma=float(sigma),

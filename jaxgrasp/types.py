@@ -202,8 +202,9 @@ class Search:
         collision (ALGORITHM.md section 5).
       unseen_in_centre: whether unseen points take part in first contact (section 4).
       corridor: whether the approach corridor is checked (section 5, an addition to the paper).
-      score_all: compute ``sigma_s`` for every candidate with band points; when False (default)
-        only collision-free candidates are scored and the others report ``sigma = nan``.
+      score_all: compute ``sigma_s``, ``n_grasped`` and ``width`` for every candidate with band
+        points; when False (default) only collision-free candidates are scored and the others
+        report ``sigma = nan``, ``n_grasped = -1``, ``width = nan``.
       max_slices: static cap on slices per candidate (``None``: derived from the grippers,
         ``ceil(max w / ds)`` rounded up to a multiple of 8).
       neighbour_capacity: static cap on points considered per grasp point (``None``: derived
@@ -419,9 +420,15 @@ class Candidates:
       centre: ``(G, M, K, 3)`` grasp centre ``c = p_i + z_c n_i`` [m], camera frame.
       axis: ``(G, M, K, 3)`` unit cylinder axis ``x = u_k``, camera frame.
       normal: ``(M, 3)`` unit normal ``z = n_i`` of each grasp point (approach is ``-z``).
-      n_grasped: ``(G, M, K)`` int32 number of object points with ``rho <= r1 + eps`` in the slab.
-      width: ``(G, M, K)`` grasped width [m]: max - min ``q_y`` of the grasped set (0 if empty).
+      n_grasped: ``(G, M, K)`` int32 number of object points with ``rho <= r1 + eps`` in the slab
+        (-1 where not scored).
+      width: ``(G, M, K)`` grasped width [m]: max - min ``q_y`` of the grasped set (0 if empty,
+        nan where not scored).
       sigma: ``(G, M, K)`` force-balance angle ``sigma_s`` [rad] (nan where not scored).
+
+    Scored candidates are those with band points that do not collide (fingers, or the corridor
+    when ``Search.corridor``), or every candidate with band points when ``Search.score_all``:
+    the grasped set is only formed for them.
       point_index: ``(M,)`` int32 index of each grasp point into ``ObjectCloud.points``.
       angles: ``(K,)`` axis angles [rad].
       gripper: the :class:`Gripper` evaluated, shape ``(G,)``.

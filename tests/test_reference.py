@@ -126,16 +126,20 @@ def test_contact_tolerance_eps():
     wide = ref.evaluate_candidate(P, N, None, 0, 0, R1, R2, W, Search(corridor=False, eps=1e-4))
     assert not wide["collide_fingers"] and wide["n_grasped"] == len(pts) + 1
     assert wide["z_c"] == pytest.approx(z_c, abs=1e-15)
-    tight = ref.evaluate_candidate(P, N, None, 0, 0, R1, R2, W, Search(corridor=False, eps=1e-6))
+    tight = ref.evaluate_candidate(P, N, None, 0, 0, R1, R2, W, Search(corridor=False, eps=1e-6, score_all=True))
     assert tight["collide_fingers"] and tight["n_grasped"] == len(pts)
     assert tight["reason"] == Reason.FINGERS_COLLIDE
+    # without score_all a rejected candidate has no grasped set computed
+    unscored = ref.evaluate_candidate(P, N, None, 0, 0, R1, R2, W, Search(corridor=False, eps=1e-6))
+    assert unscored["reason"] == Reason.FINGERS_COLLIDE
+    assert unscored["n_grasped"] == -1 and math.isnan(unscored["width"]) and math.isnan(unscored["sigma"])
 
 
 def test_unseen_in_centre_flag():
     pts, nrm = _strip()
     above = np.array([[0.0, 0.0, 0.01]])
-    r_on = ref.evaluate_candidate(pts, nrm, above, 0, 0, R1, R2, W, Search(unseen_in_centre=True))
-    r_off = ref.evaluate_candidate(pts, nrm, above, 0, 0, R1, R2, W, Search(unseen_in_centre=False))
+    r_on = ref.evaluate_candidate(pts, nrm, above, 0, 0, R1, R2, W, Search(unseen_in_centre=True, score_all=True))
+    r_off = ref.evaluate_candidate(pts, nrm, above, 0, 0, R1, R2, W, Search(unseen_in_centre=False, score_all=True))
     assert r_on["z_c"] == pytest.approx(0.01 - R1, abs=1e-15)
     assert r_off["z_c"] == pytest.approx(-math.sqrt(R1**2 - 0.01**2), abs=1e-15)
     # unseen points never join the grasped set

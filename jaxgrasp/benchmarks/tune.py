@@ -28,7 +28,8 @@ def main(argv=None) -> int:
     ap.add_argument("--groups", default="8,16,32")
     ap.add_argument("--gpcs", default="16,64,256")
     ap.add_argument("--batches", default="64,256")
-    ap.add_argument("--loops", default="0")
+    ap.add_argument("--tiles", default="0", help="points per pass step (0: the plan's own)")
+    ap.add_argument("--dynamic", default="", help="dynamic tile loops: 0 or 1 (default: the plan's own)")
     ap.add_argument("--scatter", default="0")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--ablate", action="store_true",
@@ -46,17 +47,18 @@ def main(argv=None) -> int:
     print(f"device {jax.devices()[0]}  points {n} unseen {cloud.num_unseen}  G {G} K {s.num_angles}")
     ref = None
     rows = []
-    for group, gpc, B, loop, sc in [(*combo, sc) for combo in itertools.product(
+    dyn = [bool(int(x)) for x in a.dynamic.split(",")] if a.dynamic else [None]
+    for group, gpc, B, tile, dy, sc in [(*combo, sc) for combo in itertools.product(
         [int(x) for x in a.groups.split(",")], [int(x) for x in a.gpcs.split(",")],
-        [int(x) for x in a.batches.split(",")], [bool(int(x)) for x in a.loops.split(",")],
+        [int(x) for x in a.batches.split(",")], [int(x) for x in a.tiles.split(",")], dyn,
     ) for sc in [bool(int(x)) for x in a.scatter.split(",")]]:
         cnt = K.neighbour_counts(cloud, g, s, K._pad_to(idx, np.ones(n, bool), group)[0], group)
         base = K.plan_sizes(cloud, g, s, K._round_up(n, group), int(cnt.max()), group)
-        plan = base._replace(groups_per_chunk=gpc, score_batch=min(B, G * group * s.num_angles), angle_loop=loop, scatter_slices=sc)
+        plan = _variant(base, gpc=gpc, B=min(B, G * group * s.num_angles), tile=tile, dynamic=dy, scatter=sc)
         ii, mm = K._pad_to(idx, np.ones(n, bool), plan.chunk)
         plan = plan._replace(num_grasp_points=ii.shape[0])
         ii, mm = jnp.asarray(ii), jnp.asarray(mm)
-        f = lambda: K.evaluate_planned(cloud, g, ii, mm, s, plan)
+        f = lambda: K.evaluate_planned(cloud, g, ii, mm, s, plan)[0]
         t0 = time.perf_counter()
         out = f()
         jax.block_until_ready(out.reason)
@@ -72,68 +74,67 @@ def main(argv=None) -> int:
             ref = r
         same = bool(np.array_equal(r, ref))
         C = G * n * s.num_angles
-        rows.append((group, gpc, B, loop, plan.capacity, comp, med, C / med, same))
-        print(f"group {group:3d} gpc {gpc:4d} B {B:4d} loop {int(loop)} scatter {int(sc)} P {plan.capacity:5d}  compile {comp:6.2f} s  "
+        rows.append((group, gpc, B, plan.tile, plan.dynamic_tiles, sc, plan.capacity, comp, med, C / med, same))
+        print(f"group {group:3d} gpc {gpc:4d} B {B:4d} tile {plan.tile:5d} dynamic {int(plan.dynamic_tiles)} scatter {int(sc)} P {plan.capacity:5d}  compile {comp:6.2f} s  "
               f"steady {med * 1e3:8.2f} ms  {C / med / 1e6:7.2f} M cand/s  same {same}", flush=True)
-    best = max(rows, key=lambda r: r[7])
+    best = max(rows, key=lambda r: r[9])
     print("best", best)
     if a.ablate:
         _ablate(cloud, g, s, idx, best, a.repeats)
     return 0
 
 
+def _variant(base, *, gpc, B, tile, dynamic, scatter):
+    """``base`` with other step sizes (a tile of 0 keeps the plan's own; the capacity is rounded
+    up to a multiple of the tile)."""
+    from .. import kernel as K
+
+    tile = tile or base.tile
+    return base._replace(groups_per_chunk=gpc, score_batch=B, tile=tile, capacity=K._round_up(base.capacity, tile),
+                         dynamic_tiles=base.dynamic_tiles if dynamic is None else dynamic, scatter_slices=scatter)
+
+
 def _ablate(cloud, g, s, idx, best, repeats):
-    """Time the best plan with the scoring pass, then the collision pass, replaced by stubs."""
+    """Time the best plan with the scoring pass, then the collision pass, then the centre pass
+    replaced by stubs (the differences are what each pass costs)."""
     import jax
     import jax.numpy as jnp
     import numpy as np
 
     from .. import kernel as K
 
-    group, gpc, B, loop, sc = best[:5]
+    group, gpc, B, tile, dy, sc = best[:6]
     n = idx.shape[0]
     cnt = K.neighbour_counts(cloud, g, s, K._pad_to(idx, np.ones(n, bool), group)[0], group)
     plan = K.plan_sizes(cloud, g, s, K._round_up(n, group), int(cnt.max()), group)
-    plan = plan._replace(groups_per_chunk=gpc, score_batch=min(B, plan.score_batch * 64), angle_loop=loop, scatter_slices=sc)
+    plan = _variant(plan, gpc=gpc, B=B, tile=tile, dynamic=dy, scatter=sc)
     ii, mm = K._pad_to(idx, np.ones(n, bool), plan.chunk)
     plan = plan._replace(num_grasp_points=ii.shape[0])
     ii, mm = jnp.asarray(ii), jnp.asarray(mm)
-    orig_score, orig_contact = K._score_compacted, K._contact_and_collision
+    orig = K._score_compacted, K._collision_part, K._centre_part
 
     def timed(label):
-        f = jax.jit(K._evaluate_body, static_argnames=("search", "plan"))
-        jax.block_until_ready(f(cloud, g, ii, mm, s, plan).reason)
+        # A new function each time: jit's cache is keyed on the function, and the stubs are
+        # only seen when it is traced again.
+        f = jax.jit(lambda c, gr, i, m: K._evaluate_body(c, gr, i, m, s, plan))
+        jax.block_until_ready(f(cloud, g, ii, mm)[0].reason)
         ts = []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            jax.block_until_ready(f(cloud, g, ii, mm, s, plan).reason)
+            jax.block_until_ready(f(cloud, g, ii, mm)[0].reason)
             ts.append(time.perf_counter() - t0)
-        print(f"ablate {label:<28} {statistics.median(ts) * 1e3:8.2f} ms", flush=True)
+        print(f"ablate {label:<40} {statistics.median(ts) * 1e3:8.2f} ms", flush=True)
 
     try:
         timed("full")
-        K._score_compacted = lambda to_score, z, *rest: (z, to_score)
+        K._score_compacted = lambda to_score, z, *rest, **kw: (z, to_score, to_score.astype(jnp.int32), z)
         timed("no scoring")
-
-        def zc_only(a, b, c, valid, seen, incentre, cos_k, sin_k, r1, r2, w, eps):
-            qx, qy = K._local(a, b, cos_k, sin_k)
-            band = valid & incentre & (jnp.abs(qx) <= 0.5 * w) & (jnp.abs(qy) <= r1)
-            z = jnp.max(jnp.where(band, c - jnp.sqrt(jnp.maximum(r1 * r1 - qy * qy, 0.0)), -jnp.inf))
-            f = jnp.zeros((), bool)
-            return K._Contact(z, z > -jnp.inf, f, f, jnp.int32(0), z)
-
-        K._contact_and_collision = zc_only
-        timed("no scoring, centre only")
-
-        def nothing(a, b, c, valid, seen, incentre, cos_k, sin_k, r1, r2, w, eps):
-            z = a[0] * cos_k
-            f = jnp.zeros((), bool)
-            return K._Contact(z, f, f, f, jnp.int32(0), z)
-
-        K._contact_and_collision = nothing
-        timed("gather + frames only")
+        K._collision_part = lambda a, b, c, v, cos_k, *rest: (a[0] * cos_k).astype(jnp.int32)
+        timed("no scoring, no collision pass")
+        K._centre_part = lambda a, b, c, inc, cos_k, *rest: a[0] * cos_k
+        timed("gather + first axis only")
     finally:
-        K._score_compacted, K._contact_and_collision = orig_score, orig_contact
+        K._score_compacted, K._collision_part, K._centre_part = orig
 
 
 if __name__ == "__main__":
