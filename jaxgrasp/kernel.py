@@ -58,6 +58,9 @@ class Plan(NamedTuple):
       score_batch: candidates per step of the scoring loop (per group).
       num_grasp_points: M after internal padding (a multiple of ``group * groups_per_chunk``).
       tile: points per step of the passes over a group's gathered points.
+      inner_capacity: how many of those (from the start, a multiple of ``tile``) the centre,
+        first-axis and force-balance passes read: at least the largest inner count (see
+        :func:`_reach`).
       dynamic_tiles: loop over ``ceil(count / tile)`` tiles, the group's own count (no work on
         padding: good on a CPU), instead of over all ``capacity / tile`` (a static loop: good on
         a GPU, where a data-dependent trip count costs a host round trip per step).
@@ -73,6 +76,7 @@ class Plan(NamedTuple):
     score_batch: int
     num_grasp_points: int
     tile: int
+    inner_capacity: int = 0
     dynamic_tiles: bool = False
     scatter_slices: bool = False
 
@@ -91,7 +95,7 @@ def _slices_needed(w: np.ndarray, ds: float) -> int:
 
 
 def _reach(g: Gripper, eps) -> jax.Array:
-    """``(2,)`` pruning bounds covering every gripper of the batch, with a margin for rounding
+    """``(4,)`` pruning bounds covering every gripper of the batch, with a margin for rounding
     (pruning must never drop a point that matters):
 
     * the squared tangential radius ``(w/2)^2 + (r2 + eps)^2`` [m^2]: a point farther from the
@@ -99,20 +103,32 @@ def _reach(g: Gripper, eps) -> jax.Array:
     * the depth ``r1 + r2 + eps`` [m]: a point lower than that below the grasp point along its
       normal (``q_z < -(r1 + r2 + eps)``) matters to none of its candidates, since the grasp
       point itself bounds the centre (``z_c >= -r1``), the fingers reach ``r2`` below the
-      centre, and first contact, corridor and grasped set all lie higher.
+      centre, and first contact, corridor and grasped set all lie higher;
+    * the inner squared radius ``(w/2)^2 + (r1 + eps)^2`` and depth ``2 r1 + eps``: the only
+      points that can be band points (``|q_y| <= r1``, and ``q_z >= z_c >= -r1`` to reach the
+      maximum), grasped points (``rho <= r1 + eps`` about the centre) or neighbours of the first
+      axis (within ``r1`` of the grasp point). The centre, first-axis and force-balance passes
+      look at these "inner" points only; the collision pass at all.
     """
-    r2 = jnp.max((0.5 * g.w) ** 2 + (g.r2 + eps) ** 2) * (1 + 1e-3) + 1e-8
-    depth = jnp.max(g.r1 + g.r2 + eps) * (1 + 1e-3) + 1e-5
-    return jnp.stack([r2, depth])
+    m = 1 + 1e-3
+    r2 = jnp.max((0.5 * g.w) ** 2 + (g.r2 + eps) ** 2) * m + 1e-8
+    depth = jnp.max(g.r1 + g.r2 + eps) * m + 1e-5
+    r2_in = jnp.max((0.5 * g.w) ** 2 + (g.r1 + eps) ** 2) * m + 1e-8
+    depth_in = jnp.max(2 * g.r1 + eps) * m + 1e-5
+    return jnp.stack([r2, depth, r2_in, depth_in])
 
 
 @jax.jit
-def _counts(points, normals, idx, xyz, xvalid, reach):
-    """``(M / m,)`` size of the union neighbourhood of each group of grasp points ``idx (M/m, m)``."""
+def _counts(points, normals, idx, xyz, xvalid, xseen, reach):
+    """``(M / m, 2)`` size of the union neighbourhood of each group of grasp points ``idx (M/m,
+    m)`` in points of whole blocks (:func:`_blocks`): all, and the inner ones (see
+    :func:`_reach`)."""
+    blk = _blocks(xyz, xvalid, xseen)
 
     def one(rows):
-        near = _relevant(xyz, points[rows], normals[rows], reach)
-        return jnp.sum(xvalid & jnp.any(near, axis=0))
+        near, inner = _relevant_blocks(blk, points[rows], normals[rows], reach)
+        keep = jnp.any(near, axis=0)
+        return jnp.stack([jnp.sum(keep), jnp.sum(keep & jnp.any(inner, axis=0))]) * BLOCK
 
     return jax.lax.map(one, idx, batch_size=64)  # vmapped 64 groups at a time (few launches on a GPU)
 
@@ -131,13 +147,19 @@ def _extended(cloud: ObjectCloud):
 
 
 def neighbour_counts(cloud: ObjectCloud, gripper: Gripper, search: Search, idx, group: int) -> np.ndarray:
-    """Number of points (object and unseen) within the pruning radius of the normal lines of each
-    group of ``group`` consecutive grasp points in ``idx (M,)``: shape ``(M / group,)``. This
-    is the work per candidate after pruning."""
-    xyz, valid, _ = _extended(cloud)
+    """Number of points (object and unseen, in whole blocks of :data:`BLOCK` spatially sorted
+    points) that can lie within the pruning bounds of the normal lines of each group of
+    ``group`` consecutive grasp points in ``idx (M,)``: shape ``(M / group,)``. This is the
+    work per candidate after pruning."""
+    return _both_counts(cloud, gripper, search, idx, group)[:, 0]
+
+
+def _both_counts(cloud, gripper, search, idx, group) -> np.ndarray:
+    """``(M / group, 2)``: :func:`neighbour_counts` and the inner counts (see :func:`_reach`)."""
+    xyz, valid, seen = _extended(cloud)
     reach = _reach(gripper.batched(), search.eps).astype(cloud.points.dtype)
     rows = jnp.asarray(np.asarray(idx).reshape(-1, group))
-    return np.asarray(_counts(cloud.points, cloud.normals, rows, xyz, valid, reach))
+    return np.asarray(_counts(cloud.points, cloud.normals, rows, xyz, valid, seen, reach))
 
 
 GROUP = 16
@@ -153,9 +175,11 @@ def plan_sizes(
     max_count: int,
     group: int,
     backend: str | None = None,
+    max_inner: int | None = None,
 ) -> Plan:
     """Choose the static sizes for ``num_grasp_points`` grasp points (a multiple of ``group``)
-    whose largest group neighbour count is ``max_count`` (see :func:`neighbour_counts`)."""
+    whose largest group neighbour count is ``max_count`` (see :func:`neighbour_counts`) and
+    largest inner count ``max_inner`` (None: all points are taken as inner)."""
     backend = backend or jax.default_backend()
     g = gripper.batched()
     G = g.shape[0]
@@ -170,7 +194,7 @@ def plan_sizes(
         S = search.max_slices
     else:
         S = _round_up(max(need, 1), 8)
-    total = int(cloud.points.shape[0] + cloud.unseen.shape[0] + 1)
+    total = int((-(-(cloud.points.shape[0] + cloud.unseen.shape[0] + 1) // BLOCK) + 1) * BLOCK)
     if search.neighbour_capacity is not None:
         if search.neighbour_capacity < max_count:
             raise InputError(
@@ -194,6 +218,7 @@ def plan_sizes(
     else:
         T = int(min(_round_up(P, 32), _MAX_TILE))
     P = _round_up(P, T)
+    P_in = P if max_inner is None else int(min(_round_up(capacity_bucket(max_inner), T), P))
     # Bytes per group: gathered indices, and the widest temporaries of one pass step.
     per_group = P * 8 + 4 * G * group * K * T * itemsize
     groups = num_grasp_points // group
@@ -204,12 +229,11 @@ def plan_sizes(
     Tc = G * group * K
     # Survivors per group are few: a small scoring batch wastes little (measured best on CPU and GPU).
     B = 16
-    return Plan(K, int(S), P, group, gpc, int(min(B, Tc)), M, T, dynamic_tiles=cpu, scatter_slices=cpu)
+    return Plan(K, int(S), P, group, gpc, int(min(B, Tc)), M, T, P_in, dynamic_tiles=cpu, scatter_slices=cpu)
 
 
 import os
-_TILE_ELEMENTS = int(os.environ.get("JG_TILE", 1 << 17))
-_COORDS = os.environ.get("JG_COORDS", "dot")
+_TILE_ELEMENTS = 1 << 19
 _MAX_TILE = 1 << 14
 _PACK = 1 << 15  # collision counts per tile are packed as fingers + _PACK * corridor (tile < _PACK)
 
@@ -366,28 +390,85 @@ def _force_balance(acc: _Slices, w, ds):
 # ------------------------------------------------------------------------------- batching
 
 
-def _relevant(xyz, p, n, reach):
-    """``(m, N)`` bool: which of the points ``xyz (N, 3)`` can matter to grasp points ``p, n
-    (m, 3)`` (within the tangential radius of the normal line and above the depth bound of
-    :func:`_reach`). Two small matrix products, in coordinates relative to the first grasp point
-    (keeps rounding small)."""
+BLOCK = 16
+"""Points per block: the unit of pruning and gathering (see :func:`_blocks`). On the 8192-point
+bench cloud, blocks of 16 read 29 % more points than exact per-point pruning and made the
+CPU kernel 1.3x faster (8: 18 % more, 32: 43 % more, both slower)."""
+
+
+class _Blocks(NamedTuple):
+    """All points of the cloud sorted along a Morton (Z-order) curve and cut into ``NB`` blocks
+    of :data:`BLOCK`: ``xyz (NB, BLOCK, 3)`` [m], ``valid``, ``seen`` ``(NB, BLOCK)``, and each
+    block's bounding sphere, ``centre (NB, 3)`` [m] and ``radius (NB,)`` [m] (``-inf`` for a
+    block without points; the last block is always one)."""
+
+    xyz: jax.Array
+    valid: jax.Array
+    seen: jax.Array
+    centre: jax.Array
+    radius: jax.Array
+
+
+def _blocks(xyz, valid, seen) -> _Blocks:
+    """Sort the points ``xyz (N, 3)`` (masks ``valid``, ``seen`` ``(N,)``) into blocks."""
+    n = xyz.shape[0]
+    big = jnp.asarray(jnp.inf, xyz.dtype)
+    lo = jnp.min(jnp.where(valid[:, None], xyz, big), axis=0)
+    hi = jnp.max(jnp.where(valid[:, None], xyz, -big), axis=0)
+    span = jnp.maximum(jnp.max(hi - lo), 1e-9)
+    cell = jnp.clip(jnp.floor((jnp.where(valid[:, None], xyz, lo) - lo) / span * 1023), 0, 1023).astype(jnp.int32)
+    code = jnp.zeros((n,), jnp.int32)
+    for bit in range(10):
+        for ax in range(3):
+            code = code | (((cell[:, ax] >> bit) & 1) << (3 * bit + ax))
+    order = jnp.argsort(jnp.where(valid, code, jnp.int32(2**30)))  # padding last
+    nb = -(-n // BLOCK) + 1
+    pad = nb * BLOCK - n
+
+    def take(v, fill):
+        return jnp.concatenate([v[order], jnp.full((pad,) + v.shape[1:], fill, v.dtype)]).reshape((nb, BLOCK) + v.shape[1:])
+
+    bx, bv, bs = take(xyz, 0), take(valid, False), take(seen, False)
+    cnt = jnp.sum(bv, axis=1)
+    ctr = jnp.sum(jnp.where(bv[..., None], bx, 0), axis=1) / jnp.maximum(cnt, 1)[:, None].astype(xyz.dtype)
+    dist = jnp.sqrt(jnp.sum((bx - ctr[:, None]) ** 2, -1))
+    rad = jnp.max(jnp.where(bv, dist, -big), axis=1)
+    return _Blocks(bx, bv, bs, ctr, rad)
+
+
+def _relevant_blocks(blk: _Blocks, p, n, reach):
+    """``(near, inner)``, ``(m, NB)`` bool each: blocks that may hold a point within the pruning
+    bounds of :func:`_reach` of grasp points ``p, n (m, 3)``, and blocks that may hold an inner
+    point. Conservative by the bounding spheres (the tangential distance and the height are
+    1-Lipschitz), with 10 um to spare for rounding."""
     o = p[0]
-    x = xyz - o
+    x = blk.centre - o
     q = p - o
-    xp = q @ x.T  # (m, N)
-    c = n @ x.T - jnp.sum(q * n, -1)[:, None]  # height along each normal
-    t2 = jnp.sum(x * x, -1)[None, :] - 2 * xp + jnp.sum(q * q, -1)[:, None] - c * c
-    return (t2 <= reach[0]) & (c >= -reach[1])
+    c = n @ x.T - jnp.sum(q * n, -1)[:, None]  # (m, NB)
+    t2 = jnp.sum(x * x, -1)[None, :] - 2 * (q @ x.T) + jnp.sum(q * q, -1)[:, None] - c * c
+    t = jnp.sqrt(jnp.maximum(t2, 0.0))
+    r = blk.radius[None, :] + 1e-5
+    near = (t - r <= jnp.sqrt(reach[0])) & (c + r >= -reach[1])
+    inner = (t - r <= jnp.sqrt(reach[2])) & (c + r >= -reach[3])
+    return near, inner
 
 
-def _gather(xyz, xvalid, p, n, reach, capacity):
-    """Indices ``(P,)`` of the points that can matter to any grasp point of one group (``p, n``:
-    ``(m, 3)``), and how many there are (may exceed ``P``: then the plan is too small); padding:
-    the dummy last row. Nearby grasp points share most of their neighbours, so one compaction
-    serves the group."""
-    keep = xvalid & jnp.any(_relevant(xyz, p, n, reach), axis=0)
-    (idx,) = jnp.nonzero(keep, size=capacity, fill_value=xyz.shape[0] - 1)
-    return idx, jnp.sum(keep, dtype=jnp.int32)
+def _gather(blk: _Blocks, p, n, reach, capacity):
+    """Block indices ``(capacity / BLOCK,)`` that can matter to any grasp point of one group
+    (``p, n``: ``(m, 3)``), blocks that may hold inner points first (:func:`_reach`); padding:
+    the empty last block. Also the counts of all and of inner blocks, in points (either may
+    exceed what the plan holds: then it is too small). Nearby grasp points share most of their
+    neighbours, so one compaction serves the group."""
+    near, inner = _relevant_blocks(blk, p, n, reach)
+    keep = jnp.any(near, axis=0)
+    kin = keep & jnp.any(inner, axis=0)
+    n_in = jnp.sum(kin, dtype=jnp.int32)
+    cap = capacity // BLOCK
+    pos = jnp.where(kin, jnp.cumsum(kin, dtype=jnp.int32) - 1,
+                    jnp.where(keep, n_in + jnp.cumsum(keep & ~kin, dtype=jnp.int32) - 1, cap))
+    nb = blk.radius.shape[0]
+    idx = jnp.full((cap,), nb - 1, jnp.int32).at[pos].set(jnp.arange(nb, dtype=jnp.int32), mode="drop")
+    return idx, jnp.sum(keep, dtype=jnp.int32) * BLOCK, n_in * BLOCK
 
 
 class _Frames(NamedTuple):
@@ -404,11 +485,6 @@ class _Frames(NamedTuple):
     def coords(self, x):
         """Tangent-basis coordinates of points ``x (T, 3)`` (relative to ``o``): ``a, b``
         ``(G, m, T)`` and the height ``c (m, T)`` along each normal [m]."""
-        if _COORDS == "dot":
-            c = (x @ self.n.T).T - jnp.sum(self.q * self.n, -1)[:, None]
-            a = jnp.einsum("pj,gmj->gmp", x, self.u0) - jnp.sum(self.q[None] * self.u0, -1)[..., None]
-            b = jnp.einsum("pj,gmj->gmp", x, self.v0) - jnp.sum(self.q[None] * self.v0, -1)[..., None]
-            return a, b, c
         xt = x.T  # (3, T)
 
         def dot3(e):  # e (..., 3) -> (..., T): three multiply-adds, fused with their consumer
@@ -418,34 +494,38 @@ class _Frames(NamedTuple):
         c = dot3(self.n) - jnp.sum(self.q * self.n, -1)[:, None]
         a = dot3(self.u0) - jnp.sum(self.q[None] * self.u0, -1)[..., None]
         b = dot3(self.v0) - jnp.sum(self.q[None] * self.v0, -1)[..., None]
-        if _COORDS == "barrier":
-            a, b, c = jax.lax.optimization_barrier((a, b, c))
         return a, b, c
 
 
-def _tiles(nb, count, xyz, xvalid, xseen, o, plan):
-    """``(trip count, tile(t))``: the passes over a group's gathered points ``nb (P,)``, ``T``
-    at a time; ``tile(t)`` gives the points ``x (T, 3)`` relative to ``o`` and their ``valid``,
-    ``seen`` masks ``(T,)``."""
+def _tiles(nb, count, count_in, blk, o, plan):
+    """``(trip count, inner trip count, tile(t))``: the passes over a group's gathered blocks
+    ``nb (P / BLOCK,)`` (all, or the inner ones that come first), ``T`` points at a time;
+    ``tile(t)`` gives the points ``x (T, 3)`` relative to ``o`` and their ``valid``, ``seen``
+    masks ``(T,)``."""
     T = plan.tile
-    n = (jnp.minimum(count, plan.capacity) + T - 1) // T if plan.dynamic_tiles else plan.capacity // T
+    TB = T // BLOCK
+    if plan.dynamic_tiles:
+        n = (jnp.minimum(count, plan.capacity) + T - 1) // T
+        n_in = (jnp.minimum(count_in, plan.inner_capacity) + T - 1) // T
+    else:
+        n, n_in = plan.capacity // T, plan.inner_capacity // T
 
     def tile(t):
-        ids = jax.lax.dynamic_slice(nb, (t * T,), (T,))
-        return xyz[ids] - o, xvalid[ids], xseen[ids]
+        ids = jax.lax.dynamic_slice(nb, (t * TB,), (TB,))
+        return blk.xyz[ids].reshape(T, 3) - o, blk.valid[ids].reshape(T), blk.seen[ids].reshape(T)
 
-    return n, tile
+    return n, n_in, tile
 
 
-def _group(rows, row_mask, *, cloud, xyz, xvalid, xseen, g, cos, sin, reach, search, plan):
+def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     """Evaluate one group of ``m`` nearby grasp points for every gripper and angle: outputs
     ``(G, m, K)`` and the group's neighbour count."""
     p = cloud.points[rows]  # (m, 3)
     n = cloud.normals[rows]
-    nb, count = _gather(xyz, xvalid, p, n, reach, plan.capacity)  # (P,) shared by the group
+    nb, count, count_in = _gather(blk, p, n, reach, plan.capacity)  # blocks shared by the group
     o = p[0]
     q = p - o
-    ntiles, tile = _tiles(nb, count, xyz, xvalid, xseen, o, plan)
+    ntiles, ntiles_in, tile = _tiles(nb, count, count_in, blk, o, plan)
     G, m, K = g.shape[0], rows.shape[0], cos.shape[0]
     dtype = p.dtype
 
@@ -459,7 +539,7 @@ def _group(rows, row_mask, *, cloud, xyz, xvalid, xseen, g, cos, sin, reach, sea
         feats = jnp.concatenate([(x[:, :, None] * x[:, None, :]).reshape(-1, 9), x, jnp.ones_like(x[:, :1])], 1)
         return acc + (near.reshape(G * m, -1).astype(dtype) @ feats).reshape(G, m, 13)
 
-    moments = jax.lax.fori_loop(0, ntiles, moments_step, jnp.zeros((G, m, 13), dtype))
+    moments = jax.lax.fori_loop(0, ntiles_in, moments_step, jnp.zeros((G, m, 13), dtype))
     u0 = jax.vmap(jax.vmap(_first_axis, (0, 0)), (0, None))(moments, n)  # (G, m, 3)
     fr = _Frames(o, q, n, u0, jnp.cross(n[None], u0))
     eps = jnp.asarray(search.eps, dtype)
@@ -475,7 +555,7 @@ def _group(rows, row_mask, *, cloud, xyz, xvalid, xseen, g, cos, sin, reach, sea
         incentre = (valid & (seen | search.unseen_in_centre))[None, :] & row_mask[:, None]  # (m, T)
         return jnp.maximum(zc, centre(a, b, c, incentre, cos, sin, g.r1, g.w))
 
-    zc = jax.lax.fori_loop(0, ntiles, centre_step, jnp.full((G, m, K), -jnp.inf, dtype))
+    zc = jax.lax.fori_loop(0, ntiles_in, centre_step, jnp.full((G, m, K), -jnp.inf, dtype))
     has_band = zc > -jnp.inf
     z_c = jnp.where(has_band, zc, 0.0)
 
@@ -495,7 +575,7 @@ def _group(rows, row_mask, *, cloud, xyz, xvalid, xseen, g, cos, sin, reach, sea
 
     rejected = fingers | (corridor & search.corridor)
     to_score = has_band & (search.score_all | ~rejected) & row_mask[None, :, None]
-    sigma, scored, n_grasped, width = _score_compacted(to_score, z_c, fr, ntiles, tile, row_mask, cos, sin, g, eps, search, plan)
+    sigma, scored, n_grasped, width = _score_compacted(to_score, z_c, fr, ntiles_in, tile, row_mask, cos, sin, g, eps, search, plan)
     reason = jnp.select(
         [~row_mask[None, :, None], ~has_band, fingers, corridor & search.corridor, ~scored],
         [Reason.PADDING, Reason.NO_BAND_POINTS, Reason.FINGERS_COLLIDE, Reason.CORRIDOR_COLLIDES,
@@ -503,7 +583,7 @@ def _group(rows, row_mask, *, cloud, xyz, xvalid, xseen, g, cos, sin, reach, sea
         Reason.OK,
     ).astype(jnp.int32)
     out = _Contact(jnp.where(has_band, z_c, jnp.nan), has_band, fingers, corridor, n_grasped, width)
-    return reason, out, sigma, u0, fr.v0, count
+    return reason, out, sigma, u0, fr.v0, jnp.stack([count, count_in])
 
 
 class _Contact(NamedTuple):
@@ -579,9 +659,9 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
       idx: ``(M,)`` int32 grasp-point indices into ``cloud.points``, ``M = plan.num_grasp_points``.
       idx_mask: ``(M,)`` bool, False for padding of the grasp-point axis.
     Returns:
-      ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and the
-      largest neighbour count of a group (int32): the results are exact when it is at most
-      ``plan.capacity``.
+      ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and ``(2,)``
+      int32, the largest neighbour count and inner count of a group: the results are exact
+      when they are at most ``plan.capacity`` and ``plan.inner_capacity``.
     """
     xyz, xvalid, xseen = _extended(cloud)
     dtype = cloud.points.dtype
@@ -595,7 +675,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     rows = idx.reshape(shape)
     rmask = idx_mask.reshape(shape) & cloud.mask[rows]
     one_group = functools.partial(
-        _group, cloud=cloud, xyz=xyz, xvalid=xvalid, xseen=xseen, g=g, cos=cos, sin=sin,
+        _group, cloud=cloud, blk=_blocks(xyz, xvalid, xseen), g=g, cos=cos, sin=sin,
         reach=reach, search=search, plan=plan,
     )
     reason, con, sigma, u0, v0, counts = jax.lax.map(lambda a: jax.vmap(one_group)(*a), (rows, rmask))
@@ -624,7 +704,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
         angles=angles,
         gripper=g,
     )
-    return cands, jnp.max(counts)
+    return cands, jnp.max(counts.reshape(-1, 2), axis=0)
 
 
 @functools.partial(jax.jit, static_argnames=("search", "plan"))
@@ -637,10 +717,11 @@ def evaluate_planned(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search
       idx_mask: ``(M,)`` bool, False for padding of the grasp-point axis.
       search, plan: static settings and sizes.
     Returns:
-      ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and the
-      largest neighbour count of a group of grasp points (int32 scalar). The candidates are exact
-      when ``need <= plan.capacity``; otherwise some points were left out and the call must be
-      repeated with a larger plan (:func:`evaluate` does this).
+      ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and ``(2,)``
+      int32: the largest neighbour count and inner count of a group of grasp points. The
+      candidates are exact when ``need <= (plan.capacity, plan.inner_capacity)``; otherwise some
+      points were left out and the call must be repeated with a larger plan (:func:`evaluate`
+      does this).
     """
     return _evaluate_body(cloud, gripper, idx, idx_mask, search, plan)
 
@@ -676,7 +757,7 @@ def evaluate_sharded(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search
 
     def body(cloud, gripper, idx, idx_mask):
         cands, need = _evaluate_body(cloud, gripper, idx, idx_mask, search, plan)
-        return cands, need[None]
+        return cands, need[None]  # (1, 2) per device
 
     cands, need = jax.shard_map(
         body,
@@ -685,7 +766,7 @@ def evaluate_sharded(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search
         out_specs=(_candidate_specs("d"), P("d")),
         check_vma=False,
     )(cloud, gripper, idx, idx_mask)
-    return cands, jnp.max(need)
+    return cands, jnp.max(need, axis=0)
 
 
 def device_mesh(devices=None):
@@ -771,8 +852,8 @@ def evaluate(
     idx_s, mask_s = _pad_to(idx[order], idx_mask[order], group)
     plan = _known_plan(cloud, g, search, idx_s.shape[0])
     if plan is None:  # first call for these shapes: size the capacity from the counts
-        counts = neighbour_counts(cloud, g, search, idx_s, group)
-        plan = _reuse_or_plan(cloud, g, search, idx_s.shape[0], int(counts.max()), group)
+        counts = _both_counts(cloud, g, search, idx_s, group).max(axis=0)
+        plan = _reuse_or_plan(cloud, g, search, idx_s.shape[0], int(counts[0]), group, int(counts[1]))
     mesh = device_mesh(devices)
     D = mesh.devices.size
     while True:
@@ -785,10 +866,10 @@ def evaluate(
         else:
             local = plan._replace(num_grasp_points=ii.shape[0] // D)
             out, need = evaluate_sharded(cloud, g, jnp.asarray(ii), jnp.asarray(mm), search, local, mesh)
-        need = int(need)
-        if need <= plan.capacity:
+        need, need_in = (int(x) for x in np.asarray(need))
+        if need <= plan.capacity and need_in <= plan.inner_capacity:
             break
-        plan = _reuse_or_plan(cloud, g, search, idx_s.shape[0], need, group)
+        plan = _reuse_or_plan(cloud, g, search, idx_s.shape[0], need, group, need_in)
     # Back to the caller's grasp-point order (and length).
     inverse = np.empty(order.shape[0], np.int64)
     inverse[order] = np.arange(order.shape[0])
@@ -813,7 +894,7 @@ def _known_plan(cloud, g, search, num_grasp_points) -> Plan | None:
     return None
 
 
-def _reuse_or_plan(cloud, g, search, num_grasp_points, max_count, group) -> Plan:
+def _reuse_or_plan(cloud, g, search, num_grasp_points, max_count, group, max_inner) -> Plan:
     """The plan compiled before for this cloud shape, gripper batch shape and search when its
     sizes still cover the need (so evaluating another gripper does not recompile), else a new
     one with headroom, remembered for next time. Larger sizes give identical results."""
@@ -821,12 +902,13 @@ def _reuse_or_plan(cloud, g, search, num_grasp_points, max_count, group) -> Plan
     key = _plan_key(cloud, g, search, num_grasp_points)
     need_s = _slices_needed(g.w, search.slice_step)
     old = _PLANS.get(key)
-    if old is not None and old.capacity >= max_count and old.num_slices >= need_s:
+    if old is not None and old.capacity >= max_count and old.inner_capacity >= max_inner and old.num_slices >= need_s:
         return old
     want = max_count if search.neighbour_capacity is not None else int(math.ceil(max_count * _HEADROOM))
+    want_in = int(math.ceil(max_inner * _HEADROOM))
     if old is not None:
-        want = max(want, old.capacity)
-    plan = plan_sizes(cloud, g, search, num_grasp_points, want, group, backend)
+        want, want_in = max(want, old.capacity), max(want_in, old.inner_capacity)
+    plan = plan_sizes(cloud, g, search, num_grasp_points, want, group, backend, max_inner=want_in)
     if old is not None and search.max_slices is None:
         plan = plan._replace(num_slices=max(plan.num_slices, old.num_slices))
     _PLANS[key] = plan

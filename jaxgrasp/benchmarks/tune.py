@@ -52,8 +52,8 @@ def main(argv=None) -> int:
         [int(x) for x in a.groups.split(",")], [int(x) for x in a.gpcs.split(",")],
         [int(x) for x in a.batches.split(",")], [int(x) for x in a.tiles.split(",")], dyn,
     ) for sc in [bool(int(x)) for x in a.scatter.split(",")]]:
-        cnt = K.neighbour_counts(cloud, g, s, K._pad_to(idx, np.ones(n, bool), group)[0], group)
-        base = K.plan_sizes(cloud, g, s, K._round_up(n, group), int(cnt.max()), group)
+        cnt = K._both_counts(cloud, g, s, K._pad_to(idx, np.ones(n, bool), group)[0], group).max(axis=0)
+        base = K.plan_sizes(cloud, g, s, K._round_up(n, group), int(cnt[0]), group, max_inner=int(cnt[1]))
         plan = _variant(base, gpc=gpc, B=min(B, G * group * s.num_angles), tile=tile, dynamic=dy, scatter=sc)
         ii, mm = K._pad_to(idx, np.ones(n, bool), plan.chunk)
         plan = plan._replace(num_grasp_points=ii.shape[0])
@@ -105,8 +105,8 @@ def _ablate(cloud, g, s, idx, best, repeats):
 
     group, gpc, B, tile, dy, sc = best[:6]
     n = idx.shape[0]
-    cnt = K.neighbour_counts(cloud, g, s, K._pad_to(idx, np.ones(n, bool), group)[0], group)
-    plan = K.plan_sizes(cloud, g, s, K._round_up(n, group), int(cnt.max()), group)
+    cnt = K._both_counts(cloud, g, s, K._pad_to(idx, np.ones(n, bool), group)[0], group).max(axis=0)
+    plan = K.plan_sizes(cloud, g, s, K._round_up(n, group), int(cnt[0]), group, max_inner=int(cnt[1]))
     plan = _variant(plan, gpc=gpc, B=B, tile=tile, dynamic=dy, scatter=sc)
     ii, mm = K._pad_to(idx, np.ones(n, bool), plan.chunk)
     plan = plan._replace(num_grasp_points=ii.shape[0])
