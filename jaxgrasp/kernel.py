@@ -1,9 +1,9 @@
 """The batched cylinder-grasp evaluator (ALGORITHM.md sections 3 to 7). jax and numpy only.
 
 Every candidate is a (gripper ``g``, grasp point ``i``, axis angle ``k``) triple. The maths is
-written for **one candidate** (:func:`_first_axis`, :func:`_contact_and_collision`,
-:func:`_force_balance`) and batched with ``jax.vmap`` in one place (:func:`_chunk`); the whole
-evaluation is one ``jax.jit``.
+written for **one candidate** (:func:`_first_axis`, :func:`_centre_part`,
+:func:`_collision_part`, :func:`_slices_part`, :func:`_force_balance`) and batched with
+``jax.vmap`` in one place (:func:`_group`); the whole evaluation is one ``jax.jit``.
 
 Doing exactly the same work with less:
 
@@ -11,16 +11,23 @@ Doing exactly the same work with less:
   slab ``|q_x| <= w/2`` and within ``|q_y| <= r2 + eps``, so within the tangential distance
   ``R = sqrt((w/2)^2 + (r2 + eps)^2)`` of the normal line through ``p_i``, whatever the axis
   angle; and since the grasp point bounds the centre from below (``z_c >= -r1``), no point lower
-  than ``r1 + r2 + eps`` below it along the normal matters (:func:`_reach`). Each group of nearby
-  grasp points gathers only those points (a static capacity ``P``, the largest count rounded up
-  to a bucket: nothing is ever dropped).
+  than ``r1 + r2 + eps`` below it along the normal matters (:func:`_reach`). The cloud is sorted
+  along a Morton curve into blocks of :data:`BLOCK` points with bounding spheres
+  (:func:`_blocks`); each group of nearby grasp points gathers the blocks whose sphere can reach
+  them (a static capacity, the largest count with headroom: nothing is ever dropped, and the
+  kernel reports its need so that a plan reused for a new cloud is checked).
+* **Inner points.** First contact, the first axis and the grasped set only involve points
+  within ``sqrt((w/2)^2 + (r1 + eps)^2)`` of the normal line and at most ``2 r1 + eps`` below:
+  those blocks come first, and only the collision pass reads the rest.
+* **Tiles.** The passes walk a group's gathered points a tile at a time: on a CPU as many tiles
+  as the group's own count needs (no work on padding), on a GPU a static loop.
 * **One change of frame per grasp point.** The K axes of a grasp point share its tangent basis
   ``(u_0, n x u_0)``: each axis is a 2D rotation of the tangential coordinates ``(a, b)``.
-* **Fused passes.** First contact is one masked max over the gathered points; the fingers,
-  corridor and grasped-set tests are one fused pass; no (candidate x point) array is stored.
-* **Scoring only what can win.** The slice pass (the costly part: slices x points) runs only on
-  candidates that passed the collision tests (or all with band points when
-  ``Search.score_all``), compacted into fixed-size batches by a ``while_loop``.
+* **Few reductions.** First contact is one masked max; the fingers and corridor tests are one
+  int32 sum with both counts packed; no (candidate x point) array outlives a tile.
+* **Scoring only what can win.** The grasped set and the slice pass run only on candidates
+  that passed the collision tests (or all with band points when ``Search.score_all``),
+  compacted into fixed-size batches by a ``while_loop``.
 * **Bounded memory.** Grasp points are processed in chunks (``lax.map``) sized from
   ``Search.memory_budget_mb``.
 """
@@ -61,6 +68,9 @@ class Plan(NamedTuple):
       inner_capacity: how many of those (from the start, a multiple of ``tile``) the centre,
         first-axis and force-balance passes read: at least the largest inner count (see
         :func:`_reach`).
+      moment_tile: points per step of the first-axis pass (its float sums depend on the order:
+        a size independent of the gripper batch keeps sweeps equal to single calls; 0: ``tile``).
+        ``capacity`` and ``inner_capacity`` are multiples of it too.
       dynamic_tiles: loop over ``ceil(count / tile)`` tiles, the group's own count (no work on
         padding: good on a CPU), instead of over all ``capacity / tile`` (a static loop: good on
         a GPU, where a data-dependent trip count costs a host round trip per step).
@@ -77,6 +87,7 @@ class Plan(NamedTuple):
     num_grasp_points: int
     tile: int
     inner_capacity: int = 0
+    moment_tile: int = 0
     dynamic_tiles: bool = False
     scatter_slices: bool = False
 
@@ -215,10 +226,14 @@ def plan_sizes(
         T = _TILE_ELEMENTS // max(G * group * K, 1)
         T = 1 << int(math.floor(math.log2(max(T, 32))))
         T = int(min(T, 4096, 1 << int(math.ceil(math.log2(P)))))
+        # The first axis sums floats: a tile that does not depend on the gripper batch keeps a
+        # sweep's results bit-identical to one gripper at a time.
+        Tm = int(min(_MOMENT_TILE, 1 << int(math.ceil(math.log2(P)))))
     else:
-        T = int(min(_round_up(P, 32), _MAX_TILE))
-    P = _round_up(P, T)
-    P_in = P if max_inner is None else int(min(_round_up(capacity_bucket(max_inner), T), P))
+        T = Tm = int(min(_round_up(P, 32), _MAX_TILE))
+    step = max(T, Tm)
+    P = _round_up(P, step)
+    P_in = P if max_inner is None else int(min(_round_up(capacity_bucket(max_inner), step), P))
     # Bytes per group: gathered indices, and the widest temporaries of one pass step.
     per_group = P * 8 + 4 * G * group * K * T * itemsize
     groups = num_grasp_points // group
@@ -229,11 +244,12 @@ def plan_sizes(
     Tc = G * group * K
     # Survivors per group are few: a small scoring batch wastes little (measured best on CPU and GPU).
     B = 16
-    return Plan(K, int(S), P, group, gpc, int(min(B, Tc)), M, T, P_in, dynamic_tiles=cpu, scatter_slices=cpu)
+    return Plan(K, int(S), P, group, gpc, int(min(B, Tc)), M, T, P_in, Tm, dynamic_tiles=cpu, scatter_slices=cpu)
 
 
 import os
 _TILE_ELEMENTS = 1 << 19
+_MOMENT_TILE = 1024
 _MAX_TILE = 1 << 14
 _PACK = 1 << 15  # collision counts per tile are packed as fingers + _PACK * corridor (tile < _PACK)
 
@@ -497,12 +513,11 @@ class _Frames(NamedTuple):
         return a, b, c
 
 
-def _tiles(nb, count, count_in, blk, o, plan):
+def _tiles(nb, count, count_in, blk, o, plan, T):
     """``(trip count, inner trip count, tile(t))``: the passes over a group's gathered blocks
     ``nb (P / BLOCK,)`` (all, or the inner ones that come first), ``T`` points at a time;
     ``tile(t)`` gives the points ``x (T, 3)`` relative to ``o`` and their ``valid``, ``seen``
     masks ``(T,)``."""
-    T = plan.tile
     TB = T // BLOCK
     if plan.dynamic_tiles:
         n = (jnp.minimum(count, plan.capacity) + T - 1) // T
@@ -525,7 +540,8 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     nb, count, count_in = _gather(blk, p, n, reach, plan.capacity)  # blocks shared by the group
     o = p[0]
     q = p - o
-    ntiles, ntiles_in, tile = _tiles(nb, count, count_in, blk, o, plan)
+    ntiles, ntiles_in, tile = _tiles(nb, count, count_in, blk, o, plan, plan.tile)
+    _, mtiles, mtile = _tiles(nb, count, count_in, blk, o, plan, plan.moment_tile or plan.tile)
     G, m, K = g.shape[0], rows.shape[0], cos.shape[0]
     dtype = p.dtype
 
@@ -533,13 +549,13 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     r1sq = (g.r1 * g.r1)[:, None, None]
 
     def moments_step(t, acc):
-        x, valid, seen = tile(t)
+        x, valid, seen = mtile(t)
         dist2 = jnp.sum(x * x, -1)[None, :] - 2.0 * (x @ q.T).T + jnp.sum(q * q, -1)[:, None]  # (m, T)
         near = (valid & seen)[None, None, :] & row_mask[None, :, None] & (dist2[None] <= r1sq)  # (G, m, T)
         feats = jnp.concatenate([(x[:, :, None] * x[:, None, :]).reshape(-1, 9), x, jnp.ones_like(x[:, :1])], 1)
         return acc + (near.reshape(G * m, -1).astype(dtype) @ feats).reshape(G, m, 13)
 
-    moments = jax.lax.fori_loop(0, ntiles_in, moments_step, jnp.zeros((G, m, 13), dtype))
+    moments = jax.lax.fori_loop(0, mtiles, moments_step, jnp.zeros((G, m, 13), dtype))
     u0 = jax.vmap(jax.vmap(_first_axis, (0, 0)), (0, None))(moments, n)  # (G, m, 3)
     fr = _Frames(o, q, n, u0, jnp.cross(n[None], u0))
     eps = jnp.asarray(search.eps, dtype)

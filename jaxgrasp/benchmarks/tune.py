@@ -90,7 +90,10 @@ def _variant(base, *, gpc, B, tile, dynamic, scatter):
     from .. import kernel as K
 
     tile = tile or base.tile
-    return base._replace(groups_per_chunk=gpc, score_batch=B, tile=tile, capacity=K._round_up(base.capacity, tile),
+    step = max(tile, base.moment_tile)
+    cap = K._round_up(base.capacity, step)
+    return base._replace(groups_per_chunk=gpc, score_batch=B, tile=tile, capacity=cap,
+                         inner_capacity=min(K._round_up(base.inner_capacity, step), cap),
                          dynamic_tiles=base.dynamic_tiles if dynamic is None else dynamic, scatter_slices=scatter)
 
 
