@@ -425,13 +425,13 @@ class Candidates:
       width: ``(G, M, K)`` grasped width [m]: max - min ``q_y`` of the grasped set (0 if empty,
         nan where not scored).
       sigma: ``(G, M, K)`` force-balance angle ``sigma_s`` [rad] (nan where not scored).
+      point_index: ``(M,)`` int32 index of each grasp point into ``ObjectCloud.points``.
+      angles: ``(K,)`` axis angles [rad].
+      gripper: the :class:`Gripper` evaluated, shape ``(G,)``.
 
     Scored candidates are those with band points that do not collide (fingers, or the corridor
     when ``Search.corridor``), or every candidate with band points when ``Search.score_all``:
     the grasped set is only formed for them.
-      point_index: ``(M,)`` int32 index of each grasp point into ``ObjectCloud.points``.
-      angles: ``(K,)`` axis angles [rad].
-      gripper: the :class:`Gripper` evaluated, shape ``(G,)``.
     """
 
     reason: jax.Array

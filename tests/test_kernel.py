@@ -182,6 +182,34 @@ def test_another_gripper_does_not_recompile():
     assert not np.array_equal(np.asarray(a.z_c), np.asarray(b.z_c))
 
 
+def test_reused_plan_too_small_for_a_new_cloud_is_replanned():
+    """A plan is reused without counting; when a new cloud of the same shapes needs more room
+    the kernel says so and the call is repeated with a larger plan: results as from scratch."""
+    s = Search.from_degrees(10.0)
+    g = Gripper(0.04, 0.055, 0.03)
+    base, _ = synthetic.cylinder(radius=0.03, length=0.16)
+
+    def cloud_of(scale, n=2000):  # same point counts, so same padded shapes; denser when smaller
+        p, nrm, u = base.valid_points()[:n], base.valid_normals()[:n], base.valid_unseen()[:n]
+        ctr = p.mean(0)
+        return ObjectCloud.create(ctr + (p - ctr) * scale, nrm, ctr + (u - ctr) * scale)
+
+    sparse, dense = cloud_of(4.0), cloud_of(0.5)
+    assert sparse.points.shape == dense.points.shape and sparse.unseen.shape == dense.unseen.shape
+    idx = np.arange(0, 2000, 60)
+    kernel._PLANS.clear()
+    kernel.evaluate(sparse, g, s, indices=idx)
+    (key, small), = kernel._PLANS.items()
+    reused = kernel.evaluate(dense, g, s, indices=idx)
+    assert kernel._PLANS[key].capacity > small.capacity, "the dense cloud should need a larger plan"
+    kernel._PLANS.clear()
+    fresh = kernel.evaluate(dense, g, s, indices=idx)
+    assert kernel._PLANS[key].capacity <= small.capacity * 2  # planned from its own counts
+    for f in ("reason", "collide_fingers", "collide_corridor", "n_grasped"):
+        np.testing.assert_array_equal(np.asarray(getattr(reused, f)), np.asarray(getattr(fresh, f)), err_msg=f)
+    np.testing.assert_allclose(np.asarray(reused.z_c), np.asarray(fresh.z_c), rtol=1e-6, atol=1e-7)
+
+
 def test_sweep_of_grippers_equals_single_calls():
     cloud, _ = synthetic.cone(radius=0.04, height=0.1)
     s = Search.from_degrees(20.0, score_all=True)
