@@ -196,25 +196,11 @@ def plan_sizes(
     G = g.shape[0]
     K = search.num_angles
     need = _slices_needed(g.w, search.slice_step)
-    if search.max_slices is not None:
-        if search.max_slices < need:
-            raise InputError(
-                f"Search.max_slices: {search.max_slices} is fewer than the {need} slices the widest "
-                f"gripper needs (ceil(w / slice_step)); valid: >= {need} or None"
-            )
-        S = search.max_slices
-    else:
-        S = _round_up(max(need, 1), 8)
+    S = _fixed_or(search, "max_slices", need, "slices the widest gripper needs (ceil(w / slice_step))")
+    S = _round_up(max(need, 1), 8) if S is None else S
     total = int((-(-(cloud.points.shape[0] + cloud.unseen.shape[0] + 1) // BLOCK) + 1) * BLOCK)
-    if search.neighbour_capacity is not None:
-        if search.neighbour_capacity < max_count:
-            raise InputError(
-                f"Search.neighbour_capacity: {search.neighbour_capacity} is below the largest "
-                f"neighbour count {max_count}; valid: >= {max_count} or None"
-            )
-        P = search.neighbour_capacity
-    else:
-        P = capacity_bucket(max_count)
+    P = _fixed_or(search, "neighbour_capacity", max_count, "points of the largest neighbourhood")
+    P = capacity_bucket(max_count) if P is None else P
     P = int(min(P, total))
     budget = search.memory_budget_mb * 2**20
     itemsize = np.dtype(cloud.points.dtype).itemsize
@@ -252,6 +238,14 @@ _TILE_ELEMENTS = 1 << 19
 _MOMENT_TILE = 1024
 _MAX_TILE = 1 << 14
 _PACK = 1 << 15  # collision counts per tile are packed as fingers + _PACK * corridor (tile < _PACK)
+
+
+def _fixed_or(search: Search, field: str, need: int, what: str) -> int | None:
+    """The user's static cap ``Search.<field>`` if set (checked to cover ``need``), else None."""
+    value = getattr(search, field)
+    if value is not None and value < need:
+        raise InputError(f"Search.{field}: {value} is fewer than the {need} {what}; valid: >= {need} or None")
+    return value
 
 
 def capacity_bucket(n: int) -> int:

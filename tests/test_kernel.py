@@ -267,3 +267,11 @@ def test_pruning_is_exact_for_points_below_the_grasp_point(x64, depth):
     expect = Reason.FINGERS_COLLIDE if depth < 0.05 else None
     if expect is not None:
         assert (np.asarray(kc.reason) == expect).any()
+
+
+@pytest.mark.parametrize("field, value", [("max_slices", 2), ("neighbour_capacity", 10)])
+def test_static_caps_too_small_name_the_field(field, value):
+    cloud, _ = synthetic.sphere(radius=0.03)
+    s = Search(**{field: value})
+    with pytest.raises(InputError, match=rf"Search\.{field}: {value} is fewer than .*valid: >= \d+ or None"):
+        kernel.evaluate(cloud, Gripper(0.04, 0.05, 0.03), s, indices=np.arange(4))
