@@ -216,15 +216,18 @@ def plan_sizes(
         # sweep's results bit-identical to one gripper at a time.
         Tm = int(min(_MOMENT_TILE, 1 << int(math.ceil(math.log2(P)))))
     else:
-        T = Tm = int(min(_round_up(P, 32), _MAX_TILE))
+        # Measured on an H100 (jaxgrasp.benchmarks.tune, 64 groups per step): tiles of 2048
+        # points beat one tile of the whole capacity (17 ms against 21 ms).
+        T = Tm = int(min(_round_up(P, 32), _GPU_TILE))
     step = max(T, Tm)
     P = _round_up(P, step)
     P_in = P if max_inner is None else int(min(_round_up(capacity_bucket(max_inner), step), P))
-    # Bytes per group: gathered indices, and the widest temporaries of one pass step.
-    per_group = P * 8 + 4 * G * group * K * T * itemsize
+    # Bytes per group: gathered indices, and the widest temporaries of one pass step (on a GPU
+    # the passes' reductions are fused with their producers: one temporary, not four).
+    per_group = P * 8 + (4 if cpu else 1) * G * group * K * T * itemsize
     groups = num_grasp_points // group
-    # Measured on an H100 (jaxgrasp.benchmarks.tune): 16 groups of 16 per step beat wider steps.
-    gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if cpu else 16)))
+    # Measured on an H100 (jaxgrasp.benchmarks.tune): 64 groups of 16 per step beat 4 and 16.
+    gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if cpu else 64)))
     gpc = 1 << int(math.floor(math.log2(gpc)))
     M = _round_up(num_grasp_points, group * gpc)
     Tc = G * group * K
@@ -236,7 +239,8 @@ def plan_sizes(
 import os
 _TILE_ELEMENTS = 1 << 19
 _MOMENT_TILE = 1024
-_MAX_TILE = 1 << 14
+
+_GPU_TILE = 2048
 _PACK = 1 << 15  # collision counts per tile are packed as fingers + _PACK * corridor (tile < _PACK)
 
 
