@@ -76,6 +76,13 @@ class Plan(NamedTuple):
         a GPU, where a data-dependent trip count costs a host round trip per step).
       scatter_slices: per-slice contact extremes by segment min/max (O(P) per candidate) instead
         of a dense (slices x points) masked reduction. Same results.
+      angle_capacity: points per axis angle of a group (the blocks whose sphere meets some
+        candidate's slab ``|q_x| <= w/2``, ``|q_y| <= r2 + eps`` at that angle; a multiple of
+        ``tile``, at most ``capacity``; 0: ``capacity``).
+      angle_inner_capacity: how many of those (from the start) can hold inner points (0:
+        ``inner_capacity``).
+      score_capacity: candidates scored per call, a multiple of ``score_batch`` (static batches,
+        good on a GPU); 0: a loop over as many batches as there are survivors (good on a CPU).
     """
 
     num_angles: int
@@ -90,6 +97,13 @@ class Plan(NamedTuple):
     moment_tile: int = 0
     dynamic_tiles: bool = False
     scatter_slices: bool = False
+    angle_capacity: int = 0
+    angle_inner_capacity: int = 0
+    score_capacity: int = 0
+
+    def angle_caps(self) -> tuple[int, int]:
+        """``(all, inner)`` capacities of the per-angle point lists (0: the group's)."""
+        return (self.angle_capacity or self.capacity, self.angle_inner_capacity or self.inner_capacity)
 
     @property
     def chunk(self) -> int:
@@ -129,19 +143,22 @@ def _reach(g: Gripper, eps) -> jax.Array:
     return jnp.stack([r2, depth, r2_in, depth_in])
 
 
-@jax.jit
-def _counts(points, normals, idx, xyz, xvalid, xseen, reach):
-    """``(M / m, 2)`` size of the union neighbourhood of each group of grasp points ``idx (M/m,
-    m)`` in points of whole blocks (:func:`_blocks`): all, and the inner ones (see
-    :func:`_reach`)."""
+@functools.partial(jax.jit, static_argnames=("group",))
+def _counts(points, normals, mask, idx, idx_mask, xyz, xvalid, xseen, reach, group):
+    """``(M / group, 2)`` size of the union neighbourhood of each group of ``group`` grasp points
+    ``idx (M,)`` (grouped as the kernel groups them: along a Morton curve) in points of whole
+    blocks (:func:`_blocks`): all, and the inner ones (see :func:`_reach`)."""
     blk = _blocks(xyz, xvalid, xseen)
+    live = idx_mask & mask[idx]
+    order = _morton_order(points[idx], live)
+    rows, rmask = idx[order].reshape(-1, group), live[order].reshape(-1, group)
 
-    def one(rows):
-        near, inner = _relevant_blocks(blk, points[rows], normals[rows], reach)
+    def one(a):
+        near, inner = _relevant_blocks(blk, points[a[0]], normals[a[0]], reach, a[1])
         keep = jnp.any(near, axis=0)
         return jnp.stack([jnp.sum(keep), jnp.sum(keep & jnp.any(inner, axis=0))]) * BLOCK
 
-    return jax.lax.map(one, idx, batch_size=64)  # vmapped 64 groups at a time (few launches on a GPU)
+    return jax.lax.map(one, (rows, rmask), batch_size=64)  # vmapped 64 groups at a time (few launches on a GPU)
 
 
 def _extended(cloud: ObjectCloud):
@@ -157,25 +174,34 @@ def _extended(cloud: ObjectCloud):
     return xyz, valid, seen
 
 
-def neighbour_counts(cloud: ObjectCloud, gripper: Gripper, search: Search, idx, group: int) -> np.ndarray:
+def neighbour_counts(cloud: ObjectCloud, gripper: Gripper, search: Search, idx, group: int = 0) -> np.ndarray:
     """Number of points (object and unseen, in whole blocks of :data:`BLOCK` spatially sorted
     points) that can lie within the pruning bounds of the normal lines of each group of
-    ``group`` consecutive grasp points in ``idx (M,)``: shape ``(M / group,)``. This is the
-    work per candidate after pruning."""
-    return _both_counts(cloud, gripper, search, idx, group)[:, 0]
+    ``group`` (default :func:`group_size`) grasp points of ``idx (M,)``, grouped as the kernel groups
+    them (along a Morton curve): shape ``(ceil(M / group),)``. This is the work per candidate
+    after pruning by groups (the kernel then prunes per axis angle)."""
+    idx = np.asarray(idx, np.int32)
+    return _both_counts(cloud, gripper, search, idx, np.ones(idx.shape, bool), group or group_size())[:, 0]
 
 
-def _both_counts(cloud, gripper, search, idx, group) -> np.ndarray:
+def _both_counts(cloud, gripper, search, idx, idx_mask, group) -> np.ndarray:
     """``(M / group, 2)``: :func:`neighbour_counts` and the inner counts (see :func:`_reach`)."""
     xyz, valid, seen = _extended(cloud)
     reach = _reach(gripper.batched(), search.eps).astype(cloud.points.dtype)
-    rows = jnp.asarray(np.asarray(idx).reshape(-1, group))
-    return np.asarray(_counts(cloud.points, cloud.normals, rows, xyz, valid, seen, reach))
+    idx, idx_mask = _pad_to(np.asarray(idx, np.int32), np.asarray(idx_mask, bool), group)
+    return np.asarray(_counts(cloud.points, cloud.normals, cloud.mask, jnp.asarray(idx), jnp.asarray(idx_mask),
+                              xyz, valid, seen, reach, group))
 
 
-GROUP = 16
-"""Grasp points per shared neighbour list: 16 was fastest on this 2-core CPU (against 8 and 32)
-and on an H100 (against 8 and 32), measured with ``python -m jaxgrasp.benchmarks.tune``."""
+GROUP = {"cpu": 32, "gpu": 16}
+"""Grasp points per shared neighbour list, by backend. Measured on the 8192-point bench cloud
+(``jaxgrasp bench``; 2-core CPU: 32 against 8, 16 and 64 with per-angle lists; H100: 16 against
+8 and 32)."""
+
+
+def group_size(backend: str | None = None) -> int:
+    """:data:`GROUP` of ``backend`` (default: jax's default backend)."""
+    return GROUP.get(backend or jax.default_backend(), GROUP["gpu"])
 
 
 def plan_sizes(
@@ -187,10 +213,14 @@ def plan_sizes(
     group: int,
     backend: str | None = None,
     max_inner: int | None = None,
+    max_angle: tuple[int, int] | None = None,
+    max_survivors: int | None = None,
 ) -> Plan:
     """Choose the static sizes for ``num_grasp_points`` grasp points (a multiple of ``group``)
     whose largest group neighbour count is ``max_count`` (see :func:`neighbour_counts`) and
-    largest inner count ``max_inner`` (None: all points are taken as inner)."""
+    largest inner count ``max_inner`` (None: all points are taken as inner); ``max_angle``: the
+    largest per-angle counts ``(all, inner)`` (None: the group's); ``max_survivors``: candidates
+    to score (None: all; used on a GPU only, where scoring runs in static batches)."""
     backend = backend or jax.default_backend()
     g = gripper.batched()
     G = g.shape[0]
@@ -222,6 +252,11 @@ def plan_sizes(
     step = max(T, Tm)
     P = _round_up(P, step)
     P_in = P if max_inner is None else int(min(_round_up(capacity_bucket(max_inner), step), P))
+    if max_angle is None:
+        Pk, Pk_in = P, P_in
+    else:
+        Pk = int(min(_round_up(capacity_bucket(max_angle[0]), T), P))
+        Pk_in = int(min(_round_up(capacity_bucket(max_angle[1]), T), Pk, P_in))
     # Bytes per group: gathered indices, and the widest temporaries of one pass step (on a GPU
     # the passes' reductions are fused with their producers: one temporary, not four).
     per_group = P * 8 + (4 if cpu else 1) * G * group * K * T * itemsize
@@ -230,17 +265,24 @@ def plan_sizes(
     gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if cpu else 64)))
     gpc = 1 << int(math.floor(math.log2(gpc)))
     M = _round_up(num_grasp_points, group * gpc)
-    Tc = G * group * K
-    # Survivors per group are few: a small scoring batch wastes little (measured best on CPU and GPU).
-    B = 16
-    return Plan(K, int(S), P, group, gpc, int(min(B, Tc)), M, T, P_in, Tm, dynamic_tiles=cpu, scatter_slices=cpu)
+    # Scoring: on a CPU a loop over batches of 16 survivors (no work on padding); on a GPU
+    # static batches of _GPU_SCORE_BATCH up to the survivor capacity (no host round trips).
+    n_cand = G * M * K
+    if cpu:
+        B, C = 16, 0
+    else:
+        B = _GPU_SCORE_BATCH
+        want = n_cand if max_survivors is None else capacity_bucket(max(int(max_survivors), 1))
+        C = _round_up(min(want, n_cand), B)
+    return Plan(K, int(S), P, group, gpc, int(B), M, T, P_in, Tm, dynamic_tiles=cpu, scatter_slices=cpu,
+                angle_capacity=Pk, angle_inner_capacity=Pk_in, score_capacity=int(C))
 
 
-import os
-_TILE_ELEMENTS = 1 << 19
+_TILE_ELEMENTS = 1 << 18
 _MOMENT_TILE = 1024
 
 _GPU_TILE = 2048
+_GPU_SCORE_BATCH = 256
 _PACK = 1 << 15  # collision counts per tile are packed as fingers + _PACK * corridor (tile < _PACK)
 
 
@@ -290,37 +332,43 @@ def _first_axis(moments, n):
     return jnp.where(u0 @ sign_ref < 0, -u0, u0)
 
 
-def _local(a, b, cos_k, sin_k):
-    """Local (q_x, q_y) of points with tangential coordinates (a, b) for one axis angle."""
-    return a * cos_k + b * sin_k, b * cos_k - a * sin_k
+def _project(x, q, n, u, y):
+    """Local coordinates ``(q_x, q_y, q_z)``, ``(T,)`` each [m], of points ``x (T, 3)`` for one
+    candidate (ALGORITHM.md 3): grasp point ``q (3,)`` (``x`` and ``q`` relative to one origin),
+    normal ``n``, cylinder axis ``u`` and closing direction ``y = n x u`` (unit, ``(3,)``)."""
+
+    def dot(e):  # three multiply-adds, fused with the consumer
+        return x[:, 0] * e[0] + x[:, 1] * e[1] + x[:, 2] * e[2] - _dot3(q, e)
+
+    return dot(u), dot(y), dot(n)
 
 
-def _centre_part(a, b, c, incentre, cos_k, sin_k, r1, w):
+def _centre_part(x, incentre, q, n, u, y, r1, w):
     """First-contact height of one candidate over some of its points (ALGORITHM.md 4): the
     maximum of ``q_z - sqrt(r1^2 - q_y^2)`` over the band points among them, ``-inf`` if none.
 
     Args:
-      a, b, c: ``(T,)`` points in the grasp point's tangent basis ``(u_0, n x u_0, n)`` [m].
-      incentre: ``(T,)`` bool, real points that take part in first contact.
-      cos_k, sin_k: the axis angle; r1, w: gripper [m].
+      x: ``(T, 3)`` points [m] (relative to the origin of ``q``); incentre: ``(T,)`` bool, real
+        points that take part in first contact; q, n, u, y: the candidate's frame (see
+        :func:`_project`); r1, w: gripper [m].
     """
-    qx, qy = _local(a, b, cos_k, sin_k)
+    qx, qy, c = _project(x, q, n, u, y)
     band = incentre & (jnp.abs(qx) <= 0.5 * w) & (jnp.abs(qy) <= r1)
     lower = c - jnp.sqrt(jnp.maximum(r1 * r1 - qy * qy, 0.0))
     return jnp.max(jnp.where(band, lower, -jnp.inf))
 
 
-def _collision_part(a, b, c, valid, cos_k, sin_k, z_c, r1, r2, w, eps):
+def _collision_part(x, valid, q, n, u, y, z_c, r1, r2, w, eps):
     """Collision counts of one candidate over some of its points (ALGORITHM.md 5), packed in one
     int32 as ``fingers + _PACK * corridor`` (one reduction instead of two; exact while fewer
     than ``_PACK`` points are passed).
 
     Args:
-      a, b, c: ``(T,)`` tangent-basis coordinates [m]; valid: ``(T,)`` real points (object and
-        unseen); cos_k, sin_k: the axis angle; z_c: the candidate's centre height [m];
-      r1, r2, w, eps: gripper and tolerance [m].
+      x: ``(T, 3)`` points [m]; valid: ``(T,)`` real points (object and unseen); q, n, u, y:
+        the candidate's frame (:func:`_project`); z_c: its centre height [m]; r1, r2, w, eps:
+        gripper and tolerance [m].
     """
-    qx, qy = _local(a, b, cos_k, sin_k)
+    qx, qy, c = _project(x, q, n, u, y)
     slab = valid & (jnp.abs(qx) <= 0.5 * w)
     dz = c - z_c
     rho2 = qy * qy + dz * dz
@@ -350,18 +398,18 @@ class _Slices(NamedTuple):
     count: jax.Array
 
 
-def _slices_part(acc, a, b, c, valid, cos_k, sin_k, z_c, r1, w, eps, ds, scatter=False):
+def _slices_part(acc, x, valid, q, n, u, y, z_c, r1, w, eps, ds, scatter=False):
     """Fold some points of one candidate into its per-slice extremes (ALGORITHM.md 6).
 
     Args:
-      acc: the :class:`_Slices` so far; a, b, c: ``(T,)`` tangent-basis coordinates [m];
-      valid: ``(T,)`` real object points (the grasped set is seen points only);
-      cos_k, sin_k, z_c, r1, w, eps, ds: angle, centre height, gripper, tolerance, slice step.
+      acc: the :class:`_Slices` so far; x: ``(T, 3)`` points [m]; valid: ``(T,)`` real object
+        points (the grasped set is seen points only); q, n, u, y: the candidate's frame
+        (:func:`_project`); z_c, r1, w, eps, ds: centre height, gripper, tolerance, slice step.
       scatter: segment min/max (O(T), good on CPUs) or a dense (S, T) masked reduction
         (good on GPUs). Same result.
     """
     S = acc.y_lo.shape[0]
-    qx, qy = _local(a, b, cos_k, sin_k)
+    qx, qy, c = _project(x, q, n, u, y)
     dz = c - z_c
     grasped = valid & (jnp.abs(qx) <= 0.5 * w) & (qy * qy + dz * dz <= (r1 + eps) ** 2)
     s_g = jnp.ceil(w / ds - 1e-9).astype(jnp.int32)
@@ -377,7 +425,7 @@ def _slices_part(acc, a, b, c, valid, cos_k, sin_k, z_c, r1, w, eps, ds, scatter
         lo, hi = jax.lax.reduce(
             (jnp.where(member, qy[None, :], inf), jnp.where(member, qy[None, :], -inf)),
             (inf, -inf),
-            lambda x, y: (jnp.minimum(x[0], y[0]), jnp.maximum(x[1], y[1])),
+            lambda a, b: (jnp.minimum(a[0], b[0]), jnp.maximum(a[1], b[1])),
             (1,),
         )
         y_lo, y_hi = jnp.minimum(acc.y_lo, lo), jnp.maximum(acc.y_hi, hi)
@@ -427,15 +475,7 @@ def _blocks(xyz, valid, seen) -> _Blocks:
     """Sort the points ``xyz (N, 3)`` (masks ``valid``, ``seen`` ``(N,)``) into blocks."""
     n = xyz.shape[0]
     big = jnp.asarray(jnp.inf, xyz.dtype)
-    lo = jnp.min(jnp.where(valid[:, None], xyz, big), axis=0)
-    hi = jnp.max(jnp.where(valid[:, None], xyz, -big), axis=0)
-    span = jnp.maximum(jnp.max(hi - lo), 1e-9)
-    cell = jnp.clip(jnp.floor((jnp.where(valid[:, None], xyz, lo) - lo) / span * 1023), 0, 1023).astype(jnp.int32)
-    code = jnp.zeros((n,), jnp.int32)
-    for bit in range(10):
-        for ax in range(3):
-            code = code | (((cell[:, ax] >> bit) & 1) << (3 * bit + ax))
-    order = jnp.argsort(jnp.where(valid, code, jnp.int32(2**30)))  # padding last
+    order = _morton_order(xyz, valid)  # padding last
     nb = -(-n // BLOCK) + 1
     pad = nb * BLOCK - n
 
@@ -450,30 +490,27 @@ def _blocks(xyz, valid, seen) -> _Blocks:
     return _Blocks(bx, bv, bs, ctr, rad)
 
 
-def _relevant_blocks(blk: _Blocks, p, n, reach):
+def _relevant_blocks(blk: _Blocks, p, n, reach, live):
     """``(near, inner)``, ``(m, NB)`` bool each: blocks that may hold a point within the pruning
-    bounds of :func:`_reach` of grasp points ``p, n (m, 3)``, and blocks that may hold an inner
-    point. Conservative by the bounding spheres (the tangential distance and the height are
-    1-Lipschitz), with 10 um to spare for rounding."""
-    o = p[0]
-    x = blk.centre - o
-    q = p - o
-    c = n @ x.T - jnp.sum(q * n, -1)[:, None]  # (m, NB)
-    t2 = jnp.sum(x * x, -1)[None, :] - 2 * (q @ x.T) + jnp.sum(q * q, -1)[:, None] - c * c
-    t = jnp.sqrt(jnp.maximum(t2, 0.0))
+    bounds of :func:`_reach` of grasp points ``p, n (m, 3)`` (only those with ``live (m,)``),
+    and blocks that may hold an inner point. Conservative by the bounding spheres (the
+    tangential distance and the height are 1-Lipschitz), with 10 um to spare for rounding."""
+    d = blk.centre[None] - p[:, None]  # (m, NB, 3)
+    c = _dot3(d, n[:, None])
+    t = jnp.sqrt(jnp.maximum(_dot3(d, d) - c * c, 0.0))
     r = blk.radius[None, :] + 1e-5
-    near = (t - r <= jnp.sqrt(reach[0])) & (c + r >= -reach[1])
-    inner = (t - r <= jnp.sqrt(reach[2])) & (c + r >= -reach[3])
+    near = (t - r <= jnp.sqrt(reach[0])) & (c + r >= -reach[1]) & live[:, None]
+    inner = (t - r <= jnp.sqrt(reach[2])) & (c + r >= -reach[3]) & live[:, None]
     return near, inner
 
 
-def _gather(blk: _Blocks, p, n, reach, capacity):
+def _gather(blk: _Blocks, p, n, reach, capacity, live):
     """Block indices ``(capacity / BLOCK,)`` that can matter to any grasp point of one group
     (``p, n``: ``(m, 3)``), blocks that may hold inner points first (:func:`_reach`); padding:
     the empty last block. Also the counts of all and of inner blocks, in points (either may
     exceed what the plan holds: then it is too small). Nearby grasp points share most of their
     neighbours, so one compaction serves the group."""
-    near, inner = _relevant_blocks(blk, p, n, reach)
+    near, inner = _relevant_blocks(blk, p, n, reach, live)
     keep = jnp.any(near, axis=0)
     kin = keep & jnp.any(inner, axis=0)
     n_in = jnp.sum(kin, dtype=jnp.int32)
@@ -485,183 +522,264 @@ def _gather(blk: _Blocks, p, n, reach, capacity):
     return idx, jnp.sum(keep, dtype=jnp.int32) * BLOCK, n_in * BLOCK
 
 
-class _Frames(NamedTuple):
-    """Per-grasp-point frames of one group: origin ``o (3,)`` (the first grasp point), grasp
-    points ``q (m, 3)`` relative to it, normals ``n (m, 3)``, tangent basis ``u0, v0 (G, m, 3)``
-    per gripper."""
+def _dot3(x, e):
+    """``x . e`` over the last axis (length 3) as three multiply-adds: exact float arithmetic on
+    every backend (a matrix unit may round float32 products to fewer bits), fused with the
+    consumer."""
+    return x[..., 0] * e[..., 0] + x[..., 1] * e[..., 1] + x[..., 2] * e[..., 2]
 
-    o: jax.Array
-    q: jax.Array
-    n: jax.Array
+
+def _angle_lists(blk: _Blocks, nb, o, q, n, u0, v0, cos, sin, g, reach, eps, plan, live):
+    """Per-angle point lists of one group of grasp points.
+
+    Of the group's gathered blocks ``nb (P / BLOCK,)``, keep for each axis angle those whose
+    bounding sphere can hold a point in the slab ``|q_x| <= w/2``, ``|q_y| <= r2 + eps`` of some
+    candidate of the group at that angle (and within the pruning bounds of its grasp point,
+    :func:`_reach`): every point that can matter to a candidate lies there (ALGORITHM.md 4-6 all
+    look inside the slab only). Blocks that can hold inner points of some candidate
+    (``|q_y| <= r1 + eps`` and the inner bounds) come first.
+
+    Args:
+      o: ``(3,)`` the group's origin [m]; q, n: ``(m, 3)`` grasp points (relative to ``o``) and
+        normals; u0, v0: ``(G, m, 3)`` tangent bases; cos, sin: ``(K,)`` the axis angles;
+        live: ``(m,)`` real grasp points (padding needs nothing).
+    Returns:
+      ``kb (K, angle_capacity / BLOCK)`` block indices (padding: the empty last block), and the
+      counts ``(K,)`` of all and of inner blocks in points (either may exceed the plan).
+    """
+    K = cos.shape[0]
+    cap = plan.angle_caps()[0] // BLOCK
+    ctr = blk.centre[nb] - o  # (B, 3)
+    rad = blk.radius[nb] + 1e-5  # (B,); -inf for an empty block: never kept
+    d = ctr[None] - q[:, None]  # (m, B, 3)
+    c = _dot3(d, n[:, None])  # (m, B)
+    t = jnp.sqrt(jnp.maximum(_dot3(d, d) - c * c, 0.0))
+    near = (t - rad <= jnp.sqrt(reach[0])) & (c + rad >= -reach[1]) & live[:, None]
+    inner = (t - rad <= jnp.sqrt(reach[2])) & (c + rad >= -reach[3]) & live[:, None]
+    a = _dot3(d[None], u0[:, :, None])  # (G, m, B) tangent coordinates of the block centres
+    b = _dot3(d[None], v0[:, :, None])
+    col = lambda v: v[:, None, None]  # (G,) -> (G, 1, 1)
+    half, r2e, r1e = col(0.5 * g.w) + rad, col(g.r2 + eps) + rad, col(g.r1 + eps) + rad
+    ck, sk = cos[:, None], sin[:, None]
+    keep = kin = jnp.zeros((g.shape[0], K, nb.shape[0]), bool)
+    # The union over the group's grasp points, unrolled: elementwise work on (G, K, B) (a
+    # reduction over a major axis is several times slower on XLA-CPU).
+    for i in range(q.shape[0]):
+        ai, bi = a[:, i, None], b[:, i, None]  # (G, 1, B)
+        qx, qy = jnp.abs(ai * ck + bi * sk), jnp.abs(bi * ck - ai * sk)  # (G, K, B)
+        slab = qx <= half
+        keep = keep | (slab & (qy <= r2e) & near[i])
+        kin = kin | (slab & (qy <= r1e) & inner[i])
+    keep, kin = jnp.any(keep, axis=0), jnp.any(kin, axis=0)  # (K, B); inner bounds imply outer
+    # One running count for both (inner in the low 16 bits: fewer than 2^16 blocks).
+    run = jnp.cumsum(kin.astype(jnp.int32) + (keep & ~kin).astype(jnp.int32) * 65536, axis=1, dtype=jnp.int32)
+    n_in = run[:, -1] % 65536
+    pos = jnp.where(kin, run % 65536 - 1, jnp.where(keep, n_in[:, None] + run // 65536 - 1, cap))
+    kk = jnp.broadcast_to(jnp.arange(K, dtype=jnp.int32)[:, None], pos.shape)
+    empty = blk.radius.shape[0] - 1
+    kb = jnp.full((K, cap), empty, jnp.int32).at[kk, pos].set(jnp.broadcast_to(nb, pos.shape), mode="drop")
+    return kb, (n_in + run[:, -1] // 65536) * BLOCK, n_in * BLOCK
+
+
+def _loop(n, body, init, dynamic):
+    """``fori_loop`` over ``n`` steps: a dynamic trip count, or a static one fully unrolled (on a
+    GPU a loop costs a host round trip per step)."""
+    if dynamic:
+        return jax.lax.fori_loop(0, n, body, init)
+    for t in range(int(n)):
+        init = body(t, init)
+    return init
+
+
+class _GroupOut(NamedTuple):
+    """What one group of ``m`` grasp points gives: ``(G, m, K)`` flags and heights, ``(G, m, 3)``
+    tangent bases, the per-angle inner lists for scoring, the origin, and the need."""
+
+    has_band: jax.Array
+    z_c: jax.Array
+    fingers: jax.Array
+    corridor: jax.Array
     u0: jax.Array
     v0: jax.Array
-
-    def coords(self, x):
-        """Tangent-basis coordinates of points ``x (T, 3)`` (relative to ``o``): ``a, b``
-        ``(G, m, T)`` and the height ``c (m, T)`` along each normal [m]."""
-        xt = x.T  # (3, T)
-
-        def dot3(e):  # e (..., 3) -> (..., T): three multiply-adds, fused with their consumer
-            e = e[..., None]
-            return e[..., 0, :] * xt[0] + e[..., 1, :] * xt[1] + e[..., 2, :] * xt[2]
-
-        c = dot3(self.n) - jnp.sum(self.q * self.n, -1)[:, None]
-        a = dot3(self.u0) - jnp.sum(self.q[None] * self.u0, -1)[..., None]
-        b = dot3(self.v0) - jnp.sum(self.q[None] * self.v0, -1)[..., None]
-        return a, b, c
-
-
-def _tiles(nb, count, count_in, blk, o, plan, T):
-    """``(trip count, inner trip count, tile(t))``: the passes over a group's gathered blocks
-    ``nb (P / BLOCK,)`` (all, or the inner ones that come first), ``T`` points at a time;
-    ``tile(t)`` gives the points ``x (T, 3)`` relative to ``o`` and their ``valid``, ``seen``
-    masks ``(T,)``."""
-    TB = T // BLOCK
-    if plan.dynamic_tiles:
-        n = (jnp.minimum(count, plan.capacity) + T - 1) // T
-        n_in = (jnp.minimum(count_in, plan.inner_capacity) + T - 1) // T
-    else:
-        n, n_in = plan.capacity // T, plan.inner_capacity // T
-
-    def tile(t):
-        ids = jax.lax.dynamic_slice(nb, (t * TB,), (TB,))
-        return blk.xyz[ids].reshape(T, 3) - o, blk.valid[ids].reshape(T), blk.seen[ids].reshape(T)
-
-    return n, n_in, tile
+    lists: jax.Array  # (K, angle_inner_capacity / BLOCK)
+    counts: jax.Array  # (K,) inner points per angle list
+    o: jax.Array  # (3,)
+    need: jax.Array  # (4,) group count, inner count, largest angle count, largest angle inner count
 
 
 def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
-    """Evaluate one group of ``m`` nearby grasp points for every gripper and angle: outputs
-    ``(G, m, K)`` and the group's neighbour count."""
+    """Evaluate first contact and collisions of one group of ``m`` nearby grasp points for every
+    gripper and angle (:class:`_GroupOut`)."""
     p = cloud.points[rows]  # (m, 3)
     n = cloud.normals[rows]
-    nb, count, count_in = _gather(blk, p, n, reach, plan.capacity)  # blocks shared by the group
+    nb, count, count_in = _gather(blk, p, n, reach, plan.capacity, row_mask)  # blocks shared by the group
     o = p[0]
     q = p - o
-    ntiles, ntiles_in, tile = _tiles(nb, count, count_in, blk, o, plan, plan.tile)
-    _, mtiles, mtile = _tiles(nb, count, count_in, blk, o, plan, plan.moment_tile or plan.tile)
     G, m, K = g.shape[0], rows.shape[0], cos.shape[0]
     dtype = p.dtype
+    dyn = plan.dynamic_tiles
 
-    # First axis per (gripper, grasp point): neighbourhood moments, a matrix product per tile.
+    # First axis per (gripper, grasp point): neighbourhood moments over the group's inner
+    # blocks, a matrix product per tile.
+    Tm = plan.moment_tile or plan.tile
+    TBm = Tm // BLOCK
+    mtiles = (jnp.minimum(count_in, plan.inner_capacity) + Tm - 1) // Tm if dyn else plan.inner_capacity // Tm
     r1sq = (g.r1 * g.r1)[:, None, None]
 
     def moments_step(t, acc):
-        x, valid, seen = mtile(t)
-        dist2 = jnp.sum(x * x, -1)[None, :] - 2.0 * (x @ q.T).T + jnp.sum(q * q, -1)[:, None]  # (m, T)
-        near = (valid & seen)[None, None, :] & row_mask[None, :, None] & (dist2[None] <= r1sq)  # (G, m, T)
+        ids = jax.lax.dynamic_slice(nb, (t * TBm,), (TBm,))
+        x = blk.xyz[ids].reshape(Tm, 3) - o
+        ok = (blk.valid[ids] & blk.seen[ids]).reshape(Tm)
+        d = x[None] - q[:, None]
+        near = ok[None, None, :] & (_dot3(d, d)[None] <= r1sq)  # (G, m, T)
         feats = jnp.concatenate([(x[:, :, None] * x[:, None, :]).reshape(-1, 9), x, jnp.ones_like(x[:, :1])], 1)
-        return acc + (near.reshape(G * m, -1).astype(dtype) @ feats).reshape(G, m, 13)
+        prod = jnp.matmul(near.reshape(G * m, -1).astype(dtype), feats, precision=jax.lax.Precision.HIGHEST)
+        return acc + prod.reshape(G, m, 13)
 
-    moments = jax.lax.fori_loop(0, mtiles, moments_step, jnp.zeros((G, m, 13), dtype))
+    moments = _loop(mtiles, moments_step, jnp.zeros((G, m, 13), dtype), dyn)
     u0 = jax.vmap(jax.vmap(_first_axis, (0, 0)), (0, None))(moments, n)  # (G, m, 3)
-    fr = _Frames(o, q, n, u0, jnp.cross(n[None], u0))
+    v0 = jnp.cross(n[None], u0)
+    c_, s_ = cos[:, None], sin[:, None]
+    U = c_ * u0[:, :, None] + s_ * v0[:, :, None]  # (G, m, K, 3): axis u_k
+    Y = c_ * v0[:, :, None] - s_ * u0[:, :, None]  # closing direction n x u_k
     eps = jnp.asarray(search.eps, dtype)
+    kb, kcount, kcount_in = _angle_lists(blk, nb, o, q, n, u0, v0, cos, sin, g, reach, eps, plan, row_mask)
+    Pk, Pk_in = plan.angle_caps()
+    T = plan.tile
+    TB = T // BLOCK
+    if dyn:  # as many tiles as the largest angle list needs
+        ntiles = (jnp.minimum(jnp.max(kcount), Pk) + T - 1) // T
+        ntiles_in = (jnp.minimum(jnp.max(kcount_in), Pk_in) + T - 1) // T
+    else:
+        ntiles, ntiles_in = Pk // T, Pk_in // T
+
+    def tile(t):  # (K, T, 3) points of each angle's list, relative to o, and their masks
+        ids = jax.lax.dynamic_slice(kb, (0 * t, t * TB), (K, TB))  # 0 * t: the index dtype of t
+        return blk.xyz[ids].reshape(K, T, 3) - o, blk.valid[ids].reshape(K, T), blk.seen[ids].reshape(K, T)
 
     # One candidate, vmapped over K (angle), m (grasp point), G (gripper): (G, m, K).
-    centre = jax.vmap(_centre_part, (None, None, None, None, 0, 0, None, None))
-    centre = jax.vmap(centre, (0, 0, 0, 0, None, None, None, None))
-    centre = jax.vmap(centre, (0, 0, None, None, None, None, 0, 0))
+    centre = jax.vmap(_centre_part, (0, 0, None, None, 0, 0, None, None))
+    centre = jax.vmap(centre, (None, None, 0, 0, 0, 0, None, None))
+    centre = jax.vmap(centre, (None, None, None, None, 0, 0, 0, 0))
 
     def centre_step(t, zc):
         x, valid, seen = tile(t)
-        a, b, c = fr.coords(x)
-        incentre = (valid & (seen | search.unseen_in_centre))[None, :] & row_mask[:, None]  # (m, T)
-        return jnp.maximum(zc, centre(a, b, c, incentre, cos, sin, g.r1, g.w))
+        incentre = valid & (seen | search.unseen_in_centre)
+        return jnp.maximum(zc, centre(x, incentre, q, n, U, Y, g.r1, g.w))
 
-    zc = jax.lax.fori_loop(0, ntiles_in, centre_step, jnp.full((G, m, K), -jnp.inf, dtype))
-    has_band = zc > -jnp.inf
+    zc = _loop(ntiles_in, centre_step, jnp.full((G, m, K), -jnp.inf, dtype), dyn)
+    has_band = (zc > -jnp.inf) & row_mask[None, :, None]
     z_c = jnp.where(has_band, zc, 0.0)
 
-    coll = jax.vmap(_collision_part, (None, None, None, None, 0, 0, 0, None, None, None, None))
-    coll = jax.vmap(coll, (0, 0, 0, 0, None, None, 0, None, None, None, None))
-    coll = jax.vmap(coll, (0, 0, None, None, None, None, 0, 0, 0, 0, None))
+    coll = jax.vmap(_collision_part, (0, 0, None, None, 0, 0, 0, None, None, None, None))
+    coll = jax.vmap(coll, (None, None, 0, 0, 0, 0, 0, None, None, None, None))
+    coll = jax.vmap(coll, (None, None, None, None, 0, 0, 0, 0, 0, 0, None))
 
     def collision_step(t, acc):
         x, valid, _ = tile(t)
-        a, b, c = fr.coords(x)
-        v = valid[None, :] & row_mask[:, None]
-        packed = coll(a, b, c, v, cos, sin, z_c, g.r1, g.r2, g.w, eps)
+        packed = coll(x, valid, q, n, U, Y, z_c, g.r1, g.r2, g.w, eps)
         return acc[0] | (packed % _PACK > 0), acc[1] | (packed >= _PACK)
 
     false = jnp.zeros((G, m, K), bool)
-    fingers, corridor = jax.lax.fori_loop(0, ntiles, collision_step, (false, false))
-
-    rejected = fingers | (corridor & search.corridor)
-    to_score = has_band & (search.score_all | ~rejected) & row_mask[None, :, None]
-    sigma, scored, n_grasped, width = _score_compacted(to_score, z_c, fr, ntiles_in, tile, row_mask, cos, sin, g, eps, search, plan)
-    reason = jnp.select(
-        [~row_mask[None, :, None], ~has_band, fingers, corridor & search.corridor, ~scored],
-        [Reason.PADDING, Reason.NO_BAND_POINTS, Reason.FINGERS_COLLIDE, Reason.CORRIDOR_COLLIDES,
-         Reason.TOO_FEW_SLICES],
-        Reason.OK,
-    ).astype(jnp.int32)
-    out = _Contact(jnp.where(has_band, z_c, jnp.nan), has_band, fingers, corridor, n_grasped, width)
-    return reason, out, sigma, u0, fr.v0, jnp.stack([count, count_in])
+    fingers, corridor = _loop(ntiles, collision_step, (false, false), dyn)
+    live = row_mask[None, :, None]
+    need = jnp.stack([count, count_in, jnp.max(kcount), jnp.max(kcount_in)])
+    return _GroupOut(has_band, z_c, fingers & live, corridor & live, u0, v0, kb[:, : Pk_in // BLOCK], kcount_in, o, need)
 
 
-class _Contact(NamedTuple):
-    z_c: jax.Array
-    has_band: jax.Array
-    fingers: jax.Array
-    corridor: jax.Array
-    n_grasped: jax.Array
-    width: jax.Array
+def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, eps, search, plan):
+    """Force balance, grasped count and width of the candidates flagged in ``to_score (NG, G,
+    m, K)`` only (NG groups of m grasp points), compacted into batches of ``plan.score_batch``:
+    a loop over as many batches as there are flagged candidates (``plan.score_capacity == 0``),
+    or ``score_capacity / score_batch`` static batches. Each candidate reads the inner part of
+    its group's list for its angle: ``lists (NG, K, Pk_in / BLOCK)``, ``counts (NG, K)``.
 
-
-def _score_compacted(to_score, z_c, fr, ntiles, tile, row_mask, cos, sin, g, eps, search, plan):
-    """Force balance, grasped count and width for the candidates flagged in ``to_score (G, m,
-    K)`` only, in batches of ``plan.score_batch`` compacted candidates (a ``while_loop`` whose
-    trip count is the number of flagged candidates over the batch size; each batch passes over
-    the group's tiles once). Others: sigma nan, scored False, n_grasped -1, width nan."""
-    G, m, K = to_score.shape
-    Tc = G * m * K
+    Args: z_c ``(NG, G, m, K)``; u0, v0 ``(NG, G, m, 3)``; o ``(NG, 3)``; q, nrm ``(NG, m, 3)``.
+    Returns: sigma, scored, n_grasped, width ``(NG, G, m, K)`` (unscored: nan, False, -1, nan)
+    and the number of flagged candidates.
+    """
+    NG, G, m, K = to_score.shape
+    Tc = NG * G * m * K
     B = plan.score_batch
     S = plan.num_slices
-    flat = to_score.reshape(-1)
-    count = jnp.sum(flat, dtype=jnp.int32)
-    order = jnp.nonzero(flat, size=_round_up(Tc, B), fill_value=Tc)[0]
+    T = plan.tile
+    TB = T // BLOCK
+    Pk_in = plan.angle_caps()[1]
     dtype = z_c.dtype
     ds = jnp.asarray(search.slice_step, dtype)
+    flat = to_score.reshape(-1)
+    count = jnp.sum(flat, dtype=jnp.int32)
+    static = plan.score_capacity > 0
+    order = jnp.nonzero(flat, size=plan.score_capacity if static else _round_up(Tc, B), fill_value=Tc)[0]
     z_flat = z_c.reshape(-1)
-    part = jax.vmap(
-        functools.partial(_slices_part, scatter=plan.scatter_slices),
-        (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, None, None),
-    )
+    part = jax.vmap(functools.partial(_slices_part, scatter=plan.scatter_slices),
+                    (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, None, None))
     finish = jax.vmap(_force_balance, (0, 0, None))
+    inf = jnp.asarray(jnp.inf, dtype)
 
-    def body(state):
-        step, sig, scr, ng, wd = state
-        sel = jax.lax.dynamic_slice(order, (step * B,), (B,))
+    def batch(sel):  # (B,) flat candidate indices (Tc: none) -> their scores
         safe = jnp.minimum(sel, Tc - 1)
-        gi, rem = jnp.divmod(safe, m * K)
+        gr, rem = jnp.divmod(safe, G * m * K)
+        gi, rem = jnp.divmod(rem, m * K)
         mi, ki = jnp.divmod(rem, K)
-        sub = _Frames(fr.o, fr.q[mi], fr.n[mi], fr.u0[gi, mi][None], fr.v0[gi, mi][None])
-        r1, w, zb, cb, sb = g.r1[gi], g.w[gi], z_flat[safe], cos[ki], sin[ki]
-        inf = jnp.asarray(jnp.inf, dtype)
+        a, b = u0[gr, gi, mi], v0[gr, gi, mi]
+        ck, sk = cos[ki][:, None], sin[ki][:, None]
+        u, y = ck * a + sk * b, ck * b - sk * a
+        qq, nn, oo = q[gr, mi], nrm[gr, mi], o[gr]
+        own = lists[gr, ki]  # (B, Pk_in / BLOCK)
+        r1, w = g.r1[gi], g.w[gi]
+        if plan.dynamic_tiles:
+            cnt = jnp.max(jnp.where(sel < Tc, counts[gr, ki], 0))
+            nt = (jnp.minimum(cnt, Pk_in) + T - 1) // T
+        else:
+            nt = Pk_in // T
 
-        def tile_step(t, acc):
-            x, valid, seen = tile(t)
-            a, b, c = sub.coords(x)  # (1, B, T), (B, T)
-            v = (valid & seen)[None, :] & row_mask[mi][:, None]
-            return part(acc, a[0], b[0], c, v, cb, sb, zb, r1, w, eps, ds)
+        def step(t, acc):
+            ids = jax.lax.dynamic_slice(own, (0 * t, t * TB), (B, TB))
+            x = blk.xyz[ids].reshape(B, T, 3) - oo[:, None]
+            v = (blk.valid[ids] & blk.seen[ids]).reshape(B, T)
+            return part(acc, x, v, qq, nn, u, y, z_flat[safe], r1, w, eps, ds)
 
         acc0 = _Slices(jnp.full((B, S), inf), jnp.full((B, S), -inf), jnp.zeros((B,), jnp.int32))
-        acc = jax.lax.fori_loop(0, ntiles, tile_step, acc0)
-        s, ok, n_g, width = finish(acc, w, ds)
-        sig = sig.at[sel].set(s, mode="drop")
-        scr = scr.at[sel].set(ok, mode="drop")
-        ng = ng.at[sel].set(n_g, mode="drop")
-        wd = wd.at[sel].set(width, mode="drop")
-        return step + 1, sig, scr, ng, wd
-
-    def cond(state):
-        return state[0] * B < count
+        return finish(_loop(nt, step, acc0, plan.dynamic_tiles), w, ds)
 
     nan = jnp.full((Tc,), jnp.nan, dtype)
-    init = (jnp.int32(0), nan, jnp.zeros((Tc,), bool), jnp.full((Tc,), -1, jnp.int32), nan)
-    _, sig, scr, ng, wd = jax.lax.while_loop(cond, body, init)
-    return tuple(x.reshape(G, m, K) for x in (sig, scr, ng, wd))
+    out = [nan, jnp.zeros((Tc,), bool), jnp.full((Tc,), -1, jnp.int32), nan]
+    if static:
+        sel = order.reshape(-1, B)
+        res = jax.lax.map(batch, sel)
+        out = [o_.at[sel.reshape(-1)].set(r.reshape(-1), mode="drop") for o_, r in zip(out, res)]
+    else:
+        def body(state):
+            step, outs = state
+            sel = jax.lax.dynamic_slice(order, (step * B,), (B,))
+            res = batch(sel)
+            return step + 1, [o_.at[sel].set(r, mode="drop") for o_, r in zip(outs, res)]
+
+        _, out = jax.lax.while_loop(lambda s: s[0] * B < count, body, (jnp.int32(0), out))
+    return tuple(x.reshape(NG, G, m, K) for x in out) + (count,)
+
+
+def _morton_order(p, mask):
+    """Permutation ``(M,)`` of points ``p (M, 3)`` along a Morton (Z-order) curve, masked-out
+    points last (stable: ties keep their order)."""
+    return jnp.argsort(jnp.where(mask, _morton_codes(p, mask), jnp.int32(2**30)), stable=True)
+
+
+def _morton_codes(xyz, valid):
+    """``(N,)`` int32 30-bit Morton codes of points ``xyz (N, 3)`` on a 1024^3 grid over the
+    bounding cube of the valid ones."""
+    big = jnp.asarray(jnp.inf, xyz.dtype)
+    lo = jnp.min(jnp.where(valid[:, None], xyz, big), axis=0)
+    hi = jnp.max(jnp.where(valid[:, None], xyz, -big), axis=0)
+    lo = jnp.where(jnp.isfinite(lo), lo, 0.0)
+    span = jnp.maximum(jnp.max(jnp.where(jnp.isfinite(hi), hi, 0.0) - lo), 1e-9)
+    cell = jnp.clip(jnp.floor((jnp.where(valid[:, None], xyz, lo) - lo) / span * 1023), 0, 1023).astype(jnp.int32)
+    code = jnp.zeros(xyz.shape[:1], jnp.int32)
+    for bit in range(10):
+        for ax in range(3):
+            code = code | (((cell[:, ax] >> bit) & 1) << (3 * bit + ax))
+    return code
 
 
 def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: Search, plan: Plan):
@@ -670,12 +788,15 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     Args:
       cloud: padded :class:`ObjectCloud` (N object points, U unseen points).
       gripper: :class:`Gripper` of shape ``(G,)``.
-      idx: ``(M,)`` int32 grasp-point indices into ``cloud.points``, ``M = plan.num_grasp_points``.
+      idx: ``(M,)`` int32 grasp-point indices into ``cloud.points``, ``M = plan.num_grasp_points``,
+        in any order (the kernel sorts them spatially into groups and returns the caller's order).
       idx_mask: ``(M,)`` bool, False for padding of the grasp-point axis.
     Returns:
-      ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and ``(2,)``
-      int32, the largest neighbour count and inner count of a group: the results are exact
-      when they are at most ``plan.capacity`` and ``plan.inner_capacity``.
+      ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and ``(5,)``
+      int32: the largest neighbour count, inner count, per-angle count and per-angle inner count
+      of a group, and the number of candidates scored. The results are exact when these are at
+      most ``plan.capacity``, ``plan.inner_capacity``, ``plan.angle_caps()`` and (if it is not
+      0) ``plan.score_capacity``.
     """
     xyz, xvalid, xseen = _extended(cloud)
     dtype = cloud.points.dtype
@@ -685,40 +806,60 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     angles = jnp.asarray(np.arange(plan.num_angles) * search.angle_step, dtype)  # float64, then cast
     cos, sin = jnp.cos(angles), jnp.sin(angles)
     reach = _reach(g, search.eps).astype(dtype)
+    eps = jnp.asarray(search.eps, dtype)
+    live = idx_mask & cloud.mask[idx]
+    order = _morton_order(cloud.points[idx], live)  # nearby grasp points share a group
     shape = (-1, plan.groups_per_chunk, plan.group)
-    rows = idx.reshape(shape)
-    rmask = idx_mask.reshape(shape) & cloud.mask[rows]
+    rows = idx[order].reshape(shape)
+    rmask = live[order].reshape(shape)
+    blk = _blocks(xyz, xvalid, xseen)
     one_group = functools.partial(
-        _group, cloud=cloud, blk=_blocks(xyz, xvalid, xseen), g=g, cos=cos, sin=sin,
-        reach=reach, search=search, plan=plan,
+        _group, cloud=cloud, blk=blk, g=g, cos=cos, sin=sin, reach=reach, search=search, plan=plan,
     )
-    reason, con, sigma, u0, v0, counts = jax.lax.map(lambda a: jax.vmap(one_group)(*a), (rows, rmask))
+    out = jax.lax.map(lambda a: jax.vmap(one_group)(*a), (rows, rmask))
+    out = _GroupOut(*(x.reshape((-1,) + x.shape[2:]) for x in out))  # (NG, ...)
+    rows = rows.reshape(-1, plan.group)
+    rejected = out.fingers | (out.corridor & search.corridor)
+    to_score = out.has_band & (search.score_all | ~rejected)
+    q = cloud.points[rows] - out.o[:, None]
+    sigma, scored, n_grasped, width, survivors = _score(
+        to_score, out.z_c, out.u0, out.v0, cos, sin, out.o, q, cloud.normals[rows], out.lists, out.counts,
+        blk, g, eps, search, plan)
+    reason = jnp.select(
+        [~rmask.reshape(-1, 1, plan.group, 1), ~out.has_band, out.fingers, out.corridor & search.corridor, ~scored],
+        [Reason.PADDING, Reason.NO_BAND_POINTS, Reason.FINGERS_COLLIDE, Reason.CORRIDOR_COLLIDES,
+         Reason.TOO_FEW_SLICES],
+        Reason.OK,
+    ).astype(jnp.int32)
+    inverse = jnp.zeros_like(order).at[order].set(jnp.arange(order.shape[0], dtype=order.dtype))
 
-    def merge(x):  # (chunks, groups, G, m, ...) -> (G, M, ...)
-        x = jnp.moveaxis(x, 2, 0)
-        return x.reshape((x.shape[0], -1) + x.shape[4:])
+    def merge(x):  # (NG, G, m, ...) in sorted order -> (G, M, ...) in the caller's order
+        x = jnp.moveaxis(x, 1, 0)
+        return x.reshape((x.shape[0], -1) + x.shape[3:])[:, inverse]
 
-    reason, sigma, u0, v0 = merge(reason), merge(sigma), merge(u0), merge(v0)
-    con = _Contact(*(merge(f) for f in con))
+    reason, sigma, u0, v0, n_grasped, width = (merge(x) for x in (reason, sigma, out.u0, out.v0, n_grasped, width))
+    has_band, z_c, fingers, corridor = (merge(x) for x in (out.has_band, out.z_c, out.fingers, out.corridor))
     normal = cloud.normals[idx]
     axis = cos[None, None, :, None] * u0[:, :, None, :] + sin[None, None, :, None] * v0[:, :, None, :]
-    centre = cloud.points[idx][None, :, None, :] + con.z_c[..., None] * normal[None, :, None, :]
+    z_c = jnp.where(has_band, z_c, jnp.nan)
+    centre = cloud.points[idx][None, :, None, :] + z_c[..., None] * normal[None, :, None, :]
     cands = Candidates(
         reason=reason,
-        collide_fingers=con.fingers & con.has_band,
-        collide_corridor=con.corridor & con.has_band,
-        z_c=con.z_c,
+        collide_fingers=fingers & has_band,
+        collide_corridor=corridor & has_band,
+        z_c=z_c,
         centre=centre,
         axis=axis,
         normal=normal,
-        n_grasped=con.n_grasped,
-        width=con.width,
+        n_grasped=n_grasped,
+        width=width,
         sigma=sigma,
         point_index=idx.astype(jnp.int32),
         angles=angles,
         gripper=g,
     )
-    return cands, jnp.max(counts.reshape(-1, 2), axis=0)
+    need = jnp.concatenate([jnp.max(out.need, axis=0), survivors[None]])
+    return cands, need
 
 
 @functools.partial(jax.jit, static_argnames=("search", "plan"))
@@ -861,38 +1002,52 @@ def evaluate(
         raise InputError(f"ObjectCloud.mask: {cloud.num_points} valid point(s); at least 3 are needed")
     g = gripper.batched()
     idx, idx_mask, real_m = _grasp_indices(cloud, indices)
-    group = GROUP
-    order = _spatial_order(np.asarray(cloud.points)[idx], idx_mask)
-    idx_s, mask_s = _pad_to(idx[order], idx_mask[order], group)
-    plan = _known_plan(cloud, g, search, idx_s.shape[0])
-    if plan is None:  # first call for these shapes: size the capacity from the counts
-        counts = _both_counts(cloud, g, search, idx_s, group).max(axis=0)
-        plan = _reuse_or_plan(cloud, g, search, idx_s.shape[0], int(counts[0]), group, int(counts[1]))
     mesh = device_mesh(devices)
     D = mesh.devices.size
+    M0 = idx.shape[0]
+    group = group_size()
+    key_m = _round_up(M0, group)
+    plan = _known_plan(cloud, g, search, key_m)
+    fresh = plan is None
+    if fresh:  # first call for these shapes: size the capacities from the counts
+        counts = _both_counts(cloud, g, search, idx, idx_mask, group).max(axis=0)
+        plan = _reuse_or_plan(cloud, g, search, key_m, (int(counts[0]), int(counts[1])))
     while True:
-        # The kernel reports the largest neighbour count it met: a known plan is reused
-        # optimistically (no separate counting pass) and the call repeated if it was too small.
-        ii, mm = _pad_to(idx_s, mask_s, plan.chunk * D)
+        # The kernel reports what it needed: a known plan is reused optimistically (no counting
+        # pass) and the call repeated if it was too small.
+        ii, mm = _pad_to(idx, idx_mask, plan.chunk * D)
         if D == 1:
             with jax.default_device(mesh.devices.ravel()[0]):
                 out, need = evaluate_planned(cloud, g, jnp.asarray(ii), jnp.asarray(mm), search, plan)
         else:
             local = plan._replace(num_grasp_points=ii.shape[0] // D)
             out, need = evaluate_sharded(cloud, g, jnp.asarray(ii), jnp.asarray(mm), search, local, mesh)
-        need, need_in = (int(x) for x in np.asarray(need))
-        if need <= plan.capacity and need_in <= plan.inner_capacity:
-            break
-        plan = _reuse_or_plan(cloud, g, search, idx_s.shape[0], need, group, need_in)
-    # Back to the caller's grasp-point order (and length).
-    inverse = np.empty(order.shape[0], np.int64)
-    inverse[order] = np.arange(order.shape[0])
-    keep = inverse[: real_m] if real_m is not None else inverse
-    return _take_grasp_points(out, jnp.asarray(keep))
+        need = tuple(int(x) for x in np.asarray(need))
+        if not _fits(plan, need):
+            plan = _reuse_or_plan(cloud, g, search, key_m, need)
+            continue
+        if fresh and not plan.dynamic_tiles:
+            # Static loops (GPU) do work in proportion to the capacities: the first plan covered
+            # every angle list and survivor; size them from what the call needed (once).
+            fresh = False
+            tight = _reuse_or_plan(cloud, g, search, key_m, need, tighten=True)
+            if tight != plan:
+                plan = tight
+                continue
+        break
+    n = real_m if real_m is not None else M0
+    return out if n == out.reason.shape[1] else _head(out, n)
+
+
+def _fits(plan: Plan, need) -> bool:
+    """Whether a call's ``need`` (see :func:`evaluate_planned`) fitted ``plan``: exact results."""
+    Pk, Pk_in = plan.angle_caps()
+    return (need[0] <= plan.capacity and need[1] <= plan.inner_capacity and need[2] <= Pk and need[3] <= Pk_in
+            and (plan.score_capacity == 0 or need[4] <= plan.score_capacity))
 
 
 _PLANS: dict = {}
-_HEADROOM = 1.25  # first capacity chosen for a cloud shape: 25 % above the need
+_HEADROOM = 1.25  # capacities chosen for a cloud shape: 25 % above the need
 
 
 def _plan_key(cloud, g, search, num_grasp_points):
@@ -908,21 +1063,33 @@ def _known_plan(cloud, g, search, num_grasp_points) -> Plan | None:
     return None
 
 
-def _reuse_or_plan(cloud, g, search, num_grasp_points, max_count, group, max_inner) -> Plan:
-    """The plan compiled before for this cloud shape, gripper batch shape and search when its
-    sizes still cover the need (so evaluating another gripper does not recompile), else a new
-    one with headroom, remembered for next time. Larger sizes give identical results."""
-    backend = jax.default_backend()
+def _reuse_or_plan(cloud, g, search, num_grasp_points, need, tighten=False) -> Plan:
+    """A plan for this cloud shape, gripper batch shape and search that covers ``need`` (the
+    counts of :func:`evaluate_planned`; the first two only: per-angle lists as large as the
+    group's, every candidate scored). The plan compiled before is kept while it covers the need
+    (so evaluating another gripper does not recompile); else a new one with headroom,
+    remembered for next time. ``tighten``: size the per-angle lists and the survivors from the
+    need even where the old plan covers them. Larger sizes give identical results."""
     key = _plan_key(cloud, g, search, num_grasp_points)
     need_s = _slices_needed(g.w, search.slice_step)
     old = _PLANS.get(key)
-    if old is not None and old.capacity >= max_count and old.inner_capacity >= max_inner and old.num_slices >= need_s:
+    full = len(need) == 5
+    if old is not None and not tighten and old.num_slices >= need_s and (
+            _fits(old, need) if full else (old.capacity >= need[0] and old.inner_capacity >= need[1])):
         return old
-    want = max_count if search.neighbour_capacity is not None else int(math.ceil(max_count * _HEADROOM))
-    want_in = int(math.ceil(max_inner * _HEADROOM))
+    head = lambda x: int(math.ceil(x * _HEADROOM))
+    want = need[0] if search.neighbour_capacity is not None else head(need[0])
+    want_in = head(need[1])
+    angle = (head(need[2]), head(need[3])) if full else None
+    surv = head(need[4]) if full else None
     if old is not None:
         want, want_in = max(want, old.capacity), max(want_in, old.inner_capacity)
-    plan = plan_sizes(cloud, g, search, num_grasp_points, want, group, backend, max_inner=want_in)
+        if angle is not None and not tighten:
+            Pk, Pk_in = old.angle_caps()
+            angle = (max(angle[0], Pk), max(angle[1], Pk_in))
+            surv = max(surv, old.score_capacity)
+    plan = plan_sizes(cloud, g, search, num_grasp_points, want, group_size(), jax.default_backend(), max_inner=want_in,
+                      max_angle=angle, max_survivors=surv)
     if old is not None and search.max_slices is None:
         plan = plan._replace(num_slices=max(plan.num_slices, old.num_slices))
     _PLANS[key] = plan
@@ -937,30 +1104,14 @@ def _pad_to(idx: np.ndarray, mask: np.ndarray, multiple: int):
     return idx, mask
 
 
-def _spatial_order(p: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """Permutation of grasp points ``p (M, 3)`` along a Morton (Z-order) curve, real points
-    first, so that consecutive groups are compact and share neighbours."""
-    p = np.asarray(p, np.float64)
-    lo = p[mask].min(0) if mask.any() else np.zeros(3)
-    span = max(float(np.ptp(p[mask], 0).max()) if mask.any() else 1.0, 1e-9)
-    q = np.clip(((p - lo) / span * 1023).astype(np.int64), 0, 1023)
-    code = np.zeros(p.shape[0], np.int64)
-    for bit in range(10):
-        for ax in range(3):
-            code |= ((q[:, ax] >> bit) & 1) << (3 * bit + ax)
-    code = np.where(mask, code, np.iinfo(np.int64).max)
-    return np.argsort(code, kind="stable")
-
-
-@jax.jit
-def _take_grasp_points(c: Candidates, rows) -> Candidates:
-    """Candidates of the grasp points ``rows`` (an index array into the M axis), one jitted
-    gather."""
+@functools.partial(jax.jit, static_argnames=("n",))
+def _head(c: Candidates, n: int) -> Candidates:
+    """Candidates of the first ``n`` grasp points (drops the padding of the M axis)."""
     fields = {f.name: getattr(c, f.name) for f in dataclasses.fields(c)}
     for k in _GMK:
-        fields[k] = fields[k][:, rows]
-    fields["normal"] = fields["normal"][rows]
-    fields["point_index"] = fields["point_index"][rows]
+        fields[k] = fields[k][:, :n]
+    fields["normal"] = fields["normal"][:n]
+    fields["point_index"] = fields["point_index"][:n]
     return Candidates(**fields)
 
 

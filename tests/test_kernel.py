@@ -103,7 +103,7 @@ def test_kernel_equals_reference_adversarial(x64):
     n = cloud.num_points
     kr = np.asarray(kc.reason)
     np.testing.assert_array_equal(kr[:, n:], Reason.PADDING)
-    sub = kernel._take_grasp_points(kc, np.arange(n))
+    sub = kernel._head(kc, n)
     _compare(sub, rc, "adversarial", True)
     assert Reason.TOO_FEW_SLICES in set(kr.ravel().tolist())
 
