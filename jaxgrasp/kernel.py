@@ -69,16 +69,17 @@ class Plan(NamedTuple):
         first-axis and force-balance passes read: at least the largest inner count (see
         :func:`_reach`).
       moment_tile: points per step of the first-axis pass (its float sums depend on the order:
-        a size independent of the gripper batch keeps sweeps equal to single calls; 0: ``tile``).
-        ``capacity`` and ``inner_capacity`` are multiples of it too.
+        a size independent of the gripper batch keeps sweeps equal to single calls; 0: ``tile``)
+        and of the scoring pass. ``capacity``, ``inner_capacity`` and the angle capacities are
+        multiples of it too.
       dynamic_tiles: loop over ``ceil(count / tile)`` tiles, the group's own count (no work on
         padding: good on a CPU), instead of over all ``capacity / tile`` (a static loop: good on
         a GPU, where a data-dependent trip count costs a host round trip per step).
       scatter_slices: per-slice contact extremes by segment min/max (O(P) per candidate) instead
         of a dense (slices x points) masked reduction. Same results.
       angle_capacity: points per axis angle of a group (the blocks whose sphere meets some
-        candidate's slab ``|q_x| <= w/2``, ``|q_y| <= r2 + eps`` at that angle; a multiple of
-        ``tile``, at most ``capacity``; 0: ``capacity``).
+        candidate's slab ``|q_x| <= w/2``, ``|q_y| <= r2 + eps`` at that angle; at most
+        ``capacity``; 0: ``capacity``).
       angle_inner_capacity: how many of those (from the start) can hold inner points (0:
         ``inner_capacity``).
       score_capacity: candidates scored per call, a multiple of ``score_batch`` (static batches,
@@ -255,8 +256,8 @@ def plan_sizes(
     if max_angle is None:
         Pk, Pk_in = P, P_in
     else:
-        Pk = int(min(_round_up(capacity_bucket(max_angle[0]), T), P))
-        Pk_in = int(min(_round_up(capacity_bucket(max_angle[1]), T), Pk, P_in))
+        Pk = int(min(_round_up(capacity_bucket(max_angle[0]), step), P))
+        Pk_in = int(min(_round_up(capacity_bucket(max_angle[1]), step), Pk, P_in))
     # Bytes per group: gathered indices, and the widest temporaries of one pass step (on a GPU
     # the passes' reductions are fused with their producers: one temporary, not four).
     per_group = P * 8 + (4 if cpu else 1) * G * group * K * T * itemsize
@@ -702,7 +703,7 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
     Tc = NG * G * m * K
     B = plan.score_batch
     S = plan.num_slices
-    T = plan.tile
+    T = plan.moment_tile or plan.tile  # B candidates per step: larger tiles than the (G, m, K) passes
     TB = T // BLOCK
     Pk_in = plan.angle_caps()[1]
     dtype = z_c.dtype

@@ -275,3 +275,39 @@ def test_static_caps_too_small_name_the_field(field, value):
     s = Search(**{field: value})
     with pytest.raises(InputError, match=rf"Search\.{field}: {value} is fewer than .*valid: >= \d+ or None"):
         kernel.evaluate(cloud, Gripper(0.04, 0.05, 0.03), s, indices=np.arange(4))
+
+
+def test_gpu_plan_equals_cpu_plan(x64):
+    """The GPU plan (static unrolled tile loops, dense slices, scoring in static batches up to a
+    survivor capacity, per-angle capacities sized from a first call), run here on the CPU, gives
+    the CPU plan's candidates; a survivor capacity that is too small is reported."""
+    cloud, _ = synthetic.bottle(noise=0.001, seed=5)
+    g = Gripper(np.array([0.03, 0.04]), np.array([0.045, 0.055]), np.array([0.03, 0.02]))
+    s = Search.from_degrees(30.0, slice_step=0.003)
+    idx = np.arange(0, cloud.num_points, max(1, cloud.num_points // 96))[:96].astype(np.int32)
+    want = kernel.evaluate(cloud, g, s, indices=idx)
+    group = kernel.group_size("gpu")
+    cnt = kernel._both_counts(cloud, g, s, idx, np.ones(idx.shape, bool), group).max(axis=0)
+    plan = kernel.plan_sizes(cloud, g, s, len(idx), int(cnt[0]), group, backend="gpu", max_inner=int(cnt[1]))
+    assert not plan.dynamic_tiles and not plan.scatter_slices
+    assert plan.score_capacity >= 2 * len(idx) * s.num_angles  # first plan: every candidate
+    ii, mm = kernel._pad_to(idx, np.ones(idx.shape, bool), plan.chunk)
+    first, need = kernel.evaluate_planned(cloud, g, ii, mm, s, plan)
+    need = [int(x) for x in np.asarray(need)]
+    assert kernel._fits(plan, need) and 0 < need[4] < plan.score_capacity
+    assert need[2] <= need[0] and need[3] <= need[1]  # per-angle lists are parts of the group's
+    tight = kernel.plan_sizes(cloud, g, s, len(idx), int(cnt[0]), group, backend="gpu", max_inner=int(cnt[1]),
+                              max_angle=(need[2], need[3]), max_survivors=need[4])
+    assert tight.score_capacity < plan.score_capacity and tight.angle_caps() <= plan.angle_caps()
+    second, need2 = kernel.evaluate_planned(cloud, g, ii, mm, s, tight)
+    assert kernel._fits(tight, [int(x) for x in np.asarray(need2)])
+    for got in (first, second):
+        got = kernel._head(got, len(idx))
+        for f in ("reason", "collide_fingers", "collide_corridor", "n_grasped"):
+            np.testing.assert_array_equal(np.asarray(getattr(got, f)), np.asarray(getattr(want, f)), err_msg=f)
+        for f in ("z_c", "sigma", "width"):
+            np.testing.assert_allclose(np.asarray(getattr(got, f)), np.asarray(getattr(want, f)), rtol=1e-9, atol=1e-12, err_msg=f)
+    small = tight._replace(score_batch=8, score_capacity=16)  # fewer than the survivors
+    _, need3 = kernel.evaluate_planned(cloud, g, ii, mm, s, small)
+    need3 = [int(x) for x in np.asarray(need3)]
+    assert need3 == need and not kernel._fits(small, need3)

@@ -25,9 +25,9 @@ def main(argv=None) -> int:
     ap.add_argument("--cloud")
     ap.add_argument("--points", type=int, default=8192)
     ap.add_argument("--grippers", type=int, default=1)
-    ap.add_argument("--groups", default="8,16,32")
+    ap.add_argument("--groups", default="16,32")
     ap.add_argument("--gpcs", default="16,64,256")
-    ap.add_argument("--batches", default="64,256")
+    ap.add_argument("--batches", default="16,256", help="candidates per scoring batch")
     ap.add_argument("--tiles", default="0", help="points per pass step (0: the plan's own)")
     ap.add_argument("--dynamic", default="", help="dynamic tile loops: 0 or 1 (default: the plan's own)")
     ap.add_argument("--scatter", default="0")
@@ -41,9 +41,7 @@ def main(argv=None) -> int:
     g = Gripper(0.04 * sp, 0.04 * sp + 0.015, 0.03 * np.ones(G))
     s = Search(angle_step=math.radians(10.0), slice_step=0.002)
     n = cloud.num_points
-    idx = np.arange(n)
-    order = K._spatial_order(np.asarray(cloud.points)[idx], np.ones(n, bool))
-    idx = idx[order].astype(np.int32)
+    idx = np.arange(n, dtype=np.int32)  # the kernel sorts them into groups itself
     print(f"device {jax.devices()[0]}  points {n} unseen {cloud.num_unseen}  G {G} K {s.num_angles}")
     ref = None
     rows = []
@@ -52,9 +50,8 @@ def main(argv=None) -> int:
         [int(x) for x in a.groups.split(",")], [int(x) for x in a.gpcs.split(",")],
         [int(x) for x in a.batches.split(",")], [int(x) for x in a.tiles.split(",")], dyn,
     ) for sc in [bool(int(x)) for x in a.scatter.split(",")]]:
-        cnt = K._both_counts(cloud, g, s, K._pad_to(idx, np.ones(n, bool), group)[0], group).max(axis=0)
-        base = K.plan_sizes(cloud, g, s, K._round_up(n, group), int(cnt[0]), group, max_inner=int(cnt[1]))
-        plan = _variant(base, gpc=gpc, B=min(B, G * group * s.num_angles), tile=tile, dynamic=dy, scatter=sc)
+        base = _base_plan(cloud, g, s, idx, group)
+        plan = _variant(base, gpc=gpc, B=B, tile=tile, dynamic=dy, scatter=sc)
         ii, mm = K._pad_to(idx, np.ones(n, bool), plan.chunk)
         plan = plan._replace(num_grasp_points=ii.shape[0])
         ii, mm = jnp.asarray(ii), jnp.asarray(mm)
@@ -75,7 +72,8 @@ def main(argv=None) -> int:
         same = bool(np.array_equal(r, ref))
         C = G * n * s.num_angles
         rows.append((group, gpc, B, plan.tile, plan.dynamic_tiles, sc, plan.capacity, comp, med, C / med, same))
-        print(f"group {group:3d} gpc {gpc:4d} B {B:4d} tile {plan.tile:5d} dynamic {int(plan.dynamic_tiles)} scatter {int(sc)} P {plan.capacity:5d}  compile {comp:6.2f} s  "
+        print(f"group {group:3d} gpc {gpc:4d} B {B:4d} tile {plan.tile:5d} dynamic {int(plan.dynamic_tiles)} scatter {int(sc)} "
+              f"P {plan.capacity:5d} Pk {plan.angle_caps()} C {plan.score_capacity}  compile {comp:6.2f} s  "
               f"steady {med * 1e3:8.2f} ms  {C / med / 1e6:7.2f} M cand/s  same {same}", flush=True)
     best = max(rows, key=lambda r: r[9])
     print("best", best)
@@ -84,17 +82,41 @@ def main(argv=None) -> int:
     return 0
 
 
+def _base_plan(cloud, g, s, idx, group):
+    """The plan :func:`jaxgrasp.kernel.evaluate` would settle on for groups of ``group``: sized
+    from the counts, then (per-angle lists, survivors) from what a first call needed."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from .. import kernel as K
+
+    n = idx.shape[0]
+    cnt = K._both_counts(cloud, g, s, idx, np.ones(n, bool), group).max(axis=0)
+    plan = K.plan_sizes(cloud, g, s, K._round_up(n, group), int(cnt[0]), group, max_inner=int(cnt[1]))
+    ii, mm = K._pad_to(idx, np.ones(n, bool), plan.chunk)
+    need = [int(x) for x in np.asarray(K.evaluate_planned(cloud, g, jnp.asarray(ii), jnp.asarray(mm), s, plan)[1])]
+    head = lambda x: int(math.ceil(x * K._HEADROOM))
+    return K.plan_sizes(cloud, g, s, K._round_up(n, group), head(need[0]), group, max_inner=head(need[1]),
+                        max_angle=(head(need[2]), head(need[3])), max_survivors=head(need[4]))
+
+
 def _variant(base, *, gpc, B, tile, dynamic, scatter):
-    """``base`` with other step sizes (a tile of 0 keeps the plan's own; the capacity is rounded
-    up to a multiple of the tile)."""
+    """``base`` with other step sizes (a tile of 0 keeps the plan's own; capacities are rounded
+    up to multiples of the tile, the survivor capacity to a multiple of the batch)."""
     from .. import kernel as K
 
     tile = tile or base.tile
     step = max(tile, base.moment_tile)
     cap = K._round_up(base.capacity, step)
-    return base._replace(groups_per_chunk=gpc, score_batch=B, tile=tile, capacity=cap,
-                         inner_capacity=min(K._round_up(base.inner_capacity, step), cap),
-                         dynamic_tiles=base.dynamic_tiles if dynamic is None else dynamic, scatter_slices=scatter)
+    cap_in = min(K._round_up(base.inner_capacity, step), cap)
+    Pk, Pk_in = base.angle_caps()
+    Pk = min(K._round_up(Pk, step), cap)
+    Pk_in = min(K._round_up(Pk_in, step), Pk, cap_in)
+    dyn = base.dynamic_tiles if dynamic is None else dynamic
+    C = 0 if dyn else K._round_up(base.score_capacity or 1, B)
+    return base._replace(groups_per_chunk=gpc, score_batch=B, tile=tile, capacity=cap, inner_capacity=cap_in,
+                         dynamic_tiles=dyn, scatter_slices=scatter, angle_capacity=Pk,
+                         angle_inner_capacity=Pk_in, score_capacity=C)
 
 
 def _ablate(cloud, g, s, idx, best, repeats):
@@ -108,13 +130,11 @@ def _ablate(cloud, g, s, idx, best, repeats):
 
     group, gpc, B, tile, dy, sc = best[:6]
     n = idx.shape[0]
-    cnt = K._both_counts(cloud, g, s, K._pad_to(idx, np.ones(n, bool), group)[0], group).max(axis=0)
-    plan = K.plan_sizes(cloud, g, s, K._round_up(n, group), int(cnt[0]), group, max_inner=int(cnt[1]))
-    plan = _variant(plan, gpc=gpc, B=B, tile=tile, dynamic=dy, scatter=sc)
+    plan = _variant(_base_plan(cloud, g, s, idx, group), gpc=gpc, B=B, tile=tile, dynamic=dy, scatter=sc)
     ii, mm = K._pad_to(idx, np.ones(n, bool), plan.chunk)
     plan = plan._replace(num_grasp_points=ii.shape[0])
     ii, mm = jnp.asarray(ii), jnp.asarray(mm)
-    orig = K._score_compacted, K._collision_part, K._centre_part
+    orig = K._score, K._collision_part, K._centre_part
 
     def timed(label):
         # A new function each time: jit's cache is keyed on the function, and the stubs are
@@ -130,14 +150,14 @@ def _ablate(cloud, g, s, idx, best, repeats):
 
     try:
         timed("full")
-        K._score_compacted = lambda to_score, z, *rest, **kw: (z, to_score, to_score.astype(jnp.int32), z)
+        K._score = lambda to_score, z, *rest, **kw: (z, to_score, to_score.astype(jnp.int32), z, jnp.int32(0))
         timed("no scoring")
-        K._collision_part = lambda a, b, c, v, cos_k, *rest: (a[0] * cos_k).astype(jnp.int32)
+        K._collision_part = lambda x, v, q, n, u, *rest: (x[0, 0] * u[0]).astype(jnp.int32)
         timed("no scoring, no collision pass")
-        K._centre_part = lambda a, b, c, inc, cos_k, *rest: a[0] * cos_k
-        timed("gather + first axis only")
+        K._centre_part = lambda x, inc, q, n, u, *rest: x[0, 0] * u[0]
+        timed("gather, first axis, angle lists only")
     finally:
-        K._score_compacted, K._collision_part, K._centre_part = orig
+        K._score, K._collision_part, K._centre_part = orig
 
 
 if __name__ == "__main__":
