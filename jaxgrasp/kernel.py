@@ -272,9 +272,9 @@ def plan_sizes(
     if cpu:
         B, C = 16, 0
     else:
-        B = _GPU_SCORE_BATCH
-        want = n_cand if max_survivors is None else capacity_bucket(max(int(max_survivors), 1))
-        C = _round_up(min(want, n_cand), B)
+        want = min(n_cand if max_survivors is None else capacity_bucket(max(int(max_survivors), 1)), n_cand)
+        B = int(min(_GPU_SCORE_BATCH, 1 << int(math.ceil(math.log2(want)))))
+        C = _round_up(want, B)
     return Plan(K, int(S), P, group, gpc, int(B), M, T, P_in, Tm, dynamic_tiles=cpu, scatter_slices=cpu,
                 angle_capacity=Pk, angle_inner_capacity=Pk_in, score_capacity=int(C))
 
@@ -283,7 +283,7 @@ _TILE_ELEMENTS = 1 << 18
 _MOMENT_TILE = 1024
 
 _GPU_TILE = 2048
-_GPU_SCORE_BATCH = 256
+_GPU_SCORE_BATCH = 2048
 _PACK = 1 << 15  # collision counts per tile are packed as fingers + _PACK * corridor (tile < _PACK)
 
 
@@ -790,7 +790,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
       cloud: padded :class:`ObjectCloud` (N object points, U unseen points).
       gripper: :class:`Gripper` of shape ``(G,)``.
       idx: ``(M,)`` int32 grasp-point indices into ``cloud.points``, ``M = plan.num_grasp_points``,
-        in any order (the kernel sorts them spatially into groups and returns the caller's order).
+        in the order of the groups (consecutive ``plan.group``; see :func:`_in_groups`).
       idx_mask: ``(M,)`` bool, False for padding of the grasp-point axis.
     Returns:
       ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and ``(5,)``
@@ -808,11 +808,9 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     cos, sin = jnp.cos(angles), jnp.sin(angles)
     reach = _reach(g, search.eps).astype(dtype)
     eps = jnp.asarray(search.eps, dtype)
-    live = idx_mask & cloud.mask[idx]
-    order = _morton_order(cloud.points[idx], live)  # nearby grasp points share a group
     shape = (-1, plan.groups_per_chunk, plan.group)
-    rows = idx[order].reshape(shape)
-    rmask = live[order].reshape(shape)
+    rows = idx.reshape(shape)
+    rmask = (idx_mask & cloud.mask[idx]).reshape(shape)
     blk = _blocks(xyz, xvalid, xseen)
     one_group = functools.partial(
         _group, cloud=cloud, blk=blk, g=g, cos=cos, sin=sin, reach=reach, search=search, plan=plan,
@@ -832,11 +830,10 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
          Reason.TOO_FEW_SLICES],
         Reason.OK,
     ).astype(jnp.int32)
-    inverse = jnp.zeros_like(order).at[order].set(jnp.arange(order.shape[0], dtype=order.dtype))
 
-    def merge(x):  # (NG, G, m, ...) in sorted order -> (G, M, ...) in the caller's order
+    def merge(x):  # (NG, G, m, ...) -> (G, M, ...)
         x = jnp.moveaxis(x, 1, 0)
-        return x.reshape((x.shape[0], -1) + x.shape[3:])[:, inverse]
+        return x.reshape((x.shape[0], -1) + x.shape[3:])
 
     reason, sigma, u0, v0, n_grasped, width = (merge(x) for x in (reason, sigma, out.u0, out.v0, n_grasped, width))
     has_band, z_c, fingers, corridor = (merge(x) for x in (out.has_band, out.z_c, out.fingers, out.corridor))
@@ -869,17 +866,35 @@ def evaluate_planned(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search
 
     Args:
       cloud: padded :class:`ObjectCloud`; gripper: :class:`Gripper` of shape ``(G,)``.
-      idx: ``(M,)`` int32 grasp-point indices, ``M = plan.num_grasp_points``.
+      idx: ``(M,)`` int32 grasp-point indices, ``M = plan.num_grasp_points``, in any order (the
+        kernel sorts them into spatial groups and returns the caller's order).
       idx_mask: ``(M,)`` bool, False for padding of the grasp-point axis.
       search, plan: static settings and sizes.
     Returns:
-      ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and ``(2,)``
-      int32: the largest neighbour count and inner count of a group of grasp points. The
-      candidates are exact when ``need <= (plan.capacity, plan.inner_capacity)``; otherwise some
-      points were left out and the call must be repeated with a larger plan (:func:`evaluate`
-      does this).
+      ``(candidates, need)``: :class:`Candidates` with leading axes ``(G, M, K)``, and ``(5,)``
+      int32: the largest neighbour count, inner count, per-angle count and per-angle inner count
+      of a group of grasp points, and the number of candidates scored. The candidates are exact
+      when these fit the plan (``_fits``: capacity, inner_capacity, angle_caps(), and
+      score_capacity unless it is 0); otherwise some points or candidates were left out and the
+      call must be repeated with a larger plan (:func:`evaluate` does this).
     """
-    return _evaluate_body(cloud, gripper, idx, idx_mask, search, plan)
+    return _in_groups(cloud, idx, idx_mask, lambda i, m: _evaluate_body(cloud, gripper, i, m, search, plan))
+
+
+def _in_groups(cloud: ObjectCloud, idx, idx_mask, body):
+    """Call ``body(idx, idx_mask) -> (candidates, need)`` on the grasp points sorted along a
+    Morton curve (real ones first: consecutive grasp points are near each other and share a
+    group) and return the candidates in the order of ``idx``."""
+    live = idx_mask & cloud.mask[idx]
+    order = _morton_order(cloud.points[idx], live)
+    cands, need = body(idx[order], idx_mask[order])
+    inverse = jnp.zeros_like(order).at[order].set(jnp.arange(order.shape[0], dtype=order.dtype))
+    fields = {f.name: getattr(cands, f.name) for f in dataclasses.fields(cands)}
+    for k in _GMK:
+        fields[k] = fields[k][:, inverse]
+    fields["normal"] = fields["normal"][inverse]
+    fields["point_index"] = fields["point_index"][inverse]
+    return Candidates(**fields), need
 
 
 def _candidate_specs(axis: str):
@@ -915,13 +930,16 @@ def evaluate_sharded(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search
         cands, need = _evaluate_body(cloud, gripper, idx, idx_mask, search, plan)
         return cands, need[None]  # (1, 2) per device
 
-    cands, need = jax.shard_map(
+    sharded = jax.shard_map(
         body,
         mesh=mesh,
         in_specs=(P(), P(), P("d"), P("d")),
         out_specs=(_candidate_specs("d"), P("d")),
         check_vma=False,
-    )(cloud, gripper, idx, idx_mask)
+    )
+    # One global spatial order, then consecutive shards: the groups (and so the results) are
+    # those of one device.
+    cands, need = _in_groups(cloud, idx, idx_mask, lambda i, m: sharded(cloud, gripper, i, m))
     return cands, jnp.max(need, axis=0)
 
 
