@@ -113,7 +113,8 @@ def _variant(base, *, gpc, B, tile, dynamic, scatter):
     Pk = min(K._round_up(Pk, step), cap)
     Pk_in = min(K._round_up(Pk_in, step), Pk, cap_in)
     dyn = base.dynamic_tiles if dynamic is None else dynamic
-    C = 0 if dyn else K._round_up(base.score_capacity or 1, B)
+    # Survivors: a static capacity where the base plan has one (GPU), else a loop (CPU).
+    C = K._round_up(base.score_capacity, B) if base.score_capacity else 0
     return base._replace(groups_per_chunk=gpc, score_batch=B, tile=tile, capacity=cap, inner_capacity=cap_in,
                          dynamic_tiles=dyn, scatter_slices=scatter, angle_capacity=Pk,
                          angle_inner_capacity=Pk_in, score_capacity=C)
