@@ -73,8 +73,10 @@ class Plan(NamedTuple):
         and of the scoring pass. ``capacity``, ``inner_capacity`` and the angle capacities are
         multiples of it too.
       dynamic_tiles: loop over ``ceil(count / tile)`` tiles, the group's own count (no work on
-        padding: good on a CPU), instead of over all ``capacity / tile`` (a static loop: good on
-        a GPU, where a data-dependent trip count costs a host round trip per step).
+        padding; vmapped over the groups of a chunk, the loop runs to the largest of them),
+        instead of over all ``capacity / tile`` (a static, unrolled loop). Dynamic won on both:
+        a 2-core CPU, and an H200 (11.2 ms against 13.6 ms, though each step of a data-dependent
+        loop costs a host round trip there).
       scatter_slices: per-slice contact extremes by segment min/max (O(P) per candidate) instead
         of a dense (slices x points) masked reduction. Same results.
       angle_capacity: points per axis angle of a group (the blocks whose sphere meets some
@@ -194,10 +196,10 @@ def _both_counts(cloud, gripper, search, idx, idx_mask, group) -> np.ndarray:
                               xyz, valid, seen, reach, group))
 
 
-GROUP = {"cpu": 32, "gpu": 16}
+GROUP = {"cpu": 32, "gpu": 32}
 """Grasp points per shared neighbour list, by backend. Measured on the 8192-point bench cloud
-(``jaxgrasp bench``; 2-core CPU: 32 against 8, 16 and 64 with per-angle lists; H100: 16 against
-8 and 32)."""
+with per-angle lists (2-core CPU, ``jaxgrasp bench``: 32 against 8, 16 and 64; H200,
+``python -m jaxgrasp.benchmarks.tune``: 32 against 16)."""
 
 
 def group_size(backend: str | None = None) -> int:
@@ -258,12 +260,15 @@ def plan_sizes(
     else:
         Pk = int(min(_round_up(capacity_bucket(max_angle[0]), step), P))
         Pk_in = int(min(_round_up(capacity_bucket(max_angle[1]), step), Pk, P_in))
-    # Bytes per group: gathered indices, and the widest temporaries of one pass step (on a GPU
-    # the passes' reductions are fused with their producers: one temporary, not four).
-    per_group = P * 8 + (4 if cpu else 1) * G * group * K * T * itemsize
+    # Bytes per group: gathered indices and per-angle lists, and the widest temporaries of one
+    # pass step: on a CPU four (G, m, K, T) arrays; on a GPU the passes' elementwise work is
+    # fused into their reductions, and what a step materialises is its (K, T) tile of points
+    # and at most one (G, m, K, T) mask.
+    per_group = P * 8 + K * P // BLOCK * 4 + (4 * G * group * K * T * itemsize if cpu else G * group * K * T + K * T * 16)
     groups = num_grasp_points // group
-    # Measured on an H100 (jaxgrasp.benchmarks.tune): 64 groups of 16 per step beat 4 and 16.
-    gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if cpu else 64)))
+    # Measured on an H200 (jaxgrasp.benchmarks.tune): 128 groups of 32 per step beat 64 (and
+    # groups of 16, 64 or 128 per step).
+    gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if cpu else 128)))
     gpc = 1 << int(math.floor(math.log2(gpc)))
     M = _round_up(num_grasp_points, group * gpc)
     # Scoring: on a CPU a loop over batches of 16 survivors (no work on padding); on a GPU
@@ -275,7 +280,7 @@ def plan_sizes(
         want = min(n_cand if max_survivors is None else capacity_bucket(max(int(max_survivors), 1)), n_cand)
         B = int(min(_GPU_SCORE_BATCH, 1 << int(math.ceil(math.log2(want)))))
         C = _round_up(want, B)
-    return Plan(K, int(S), P, group, gpc, int(B), M, T, P_in, Tm, dynamic_tiles=cpu, scatter_slices=cpu,
+    return Plan(K, int(S), P, group, gpc, int(B), M, T, P_in, Tm, dynamic_tiles=True, scatter_slices=cpu,
                 angle_capacity=Pk, angle_inner_capacity=Pk_in, score_capacity=int(C))
 
 
@@ -1045,9 +1050,10 @@ def evaluate(
         if not _fits(plan, need):
             plan = _reuse_or_plan(cloud, g, search, key_m, need)
             continue
-        if fresh and not plan.dynamic_tiles:
-            # Static loops (GPU) do work in proportion to the capacities: the first plan covered
-            # every angle list and survivor; size them from what the call needed (once).
+        if fresh and plan.score_capacity:
+            # Static scoring batches (GPU) do work in proportion to the survivor capacity: the
+            # first plan covered every candidate (and per-angle lists as long as the group's);
+            # size them from what the call needed (once).
             fresh = False
             tight = _reuse_or_plan(cloud, g, search, key_m, need, tighten=True)
             if tight != plan:

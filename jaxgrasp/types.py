@@ -171,8 +171,15 @@ class Gripper:
         return tuple(np.shape(self.r1))
 
     def batched(self) -> "Gripper":
-        """This gripper with a leading batch axis: shape ``(G,)`` (``G = 1`` for a single one)."""
-        return Gripper(*(jnp.reshape(getattr(self, k), (-1,)) for k in ("r1", "r2", "w")))
+        """This gripper with a leading batch axis: shape ``(G,)`` (``G = 1`` for a single one).
+        Already validated: no checks again (they would copy the values to the host: about 5 ms
+        per call on a GPU)."""
+        if len(self.shape) == 1:
+            return self
+        out = object.__new__(Gripper)
+        for k in ("r1", "r2", "w"):
+            object.__setattr__(out, k, jnp.reshape(getattr(self, k), (-1,)))
+        return out
 
     def __getitem__(self, idx) -> "Gripper":
         return Gripper(self.r1[idx], self.r2[idx], self.w[idx])

@@ -278,9 +278,10 @@ def test_static_caps_too_small_name_the_field(field, value):
 
 
 def test_gpu_plan_equals_cpu_plan(x64):
-    """The GPU plan (static unrolled tile loops, dense slices, scoring in static batches up to a
-    survivor capacity, per-angle capacities sized from a first call), run here on the CPU, gives
-    the CPU plan's candidates; a survivor capacity that is too small is reported."""
+    """The GPU plan (dense slices, scoring in static batches up to a survivor capacity,
+    per-angle capacities sized from a first call; also with static unrolled tile loops), run
+    here on the CPU, gives the CPU plan's candidates; a survivor capacity that is too small is
+    reported."""
     cloud, _ = synthetic.bottle(noise=0.001, seed=5)
     g = Gripper(np.array([0.03, 0.04]), np.array([0.045, 0.055]), np.array([0.03, 0.02]))
     s = Search.from_degrees(30.0, slice_step=0.003)
@@ -289,7 +290,7 @@ def test_gpu_plan_equals_cpu_plan(x64):
     group = kernel.group_size("gpu")
     cnt = kernel._both_counts(cloud, g, s, idx, np.ones(idx.shape, bool), group).max(axis=0)
     plan = kernel.plan_sizes(cloud, g, s, len(idx), int(cnt[0]), group, backend="gpu", max_inner=int(cnt[1]))
-    assert not plan.dynamic_tiles and not plan.scatter_slices
+    assert not plan.scatter_slices and plan.groups_per_chunk > 1
     assert plan.score_capacity >= 2 * len(idx) * s.num_angles  # first plan: every candidate
     ii, mm = kernel._pad_to(idx, np.ones(idx.shape, bool), plan.chunk)
     first, need = kernel.evaluate_planned(cloud, g, ii, mm, s, plan)
@@ -301,7 +302,8 @@ def test_gpu_plan_equals_cpu_plan(x64):
     assert tight.score_capacity < plan.score_capacity and tight.angle_caps() <= plan.angle_caps()
     second, need2 = kernel.evaluate_planned(cloud, g, ii, mm, s, tight)
     assert kernel._fits(tight, [int(x) for x in np.asarray(need2)])
-    for got in (first, second):
+    unrolled, _ = kernel.evaluate_planned(cloud, g, ii, mm, s, tight._replace(dynamic_tiles=not tight.dynamic_tiles))
+    for got in (first, second, unrolled):
         got = kernel._head(got, len(idx))
         for f in ("reason", "collide_fingers", "collide_corridor", "n_grasped"):
             np.testing.assert_array_equal(np.asarray(getattr(got, f)), np.asarray(getattr(want, f)), err_msg=f)
