@@ -3,32 +3,35 @@
 Every candidate is a (gripper ``g``, grasp point ``i``, axis angle ``k``) triple. The maths is
 written for **one candidate** (:func:`_first_axis`, :func:`_centre_part`,
 :func:`_collision_part`, :func:`_slices_part`, :func:`_force_balance`) and batched with
-``jax.vmap`` in one place (:func:`_group`); the whole evaluation is one ``jax.jit``.
+``jax.vmap`` (:func:`_group`, :func:`_score`); the whole evaluation is one ``jax.jit``.
 
 Doing exactly the same work with less:
 
-* **Pruning, exact.** Every point that can influence a candidate of grasp point ``i`` lies in the
-  slab ``|q_x| <= w/2`` and within ``|q_y| <= r2 + eps``, so within the tangential distance
-  ``R = sqrt((w/2)^2 + (r2 + eps)^2)`` of the normal line through ``p_i``, whatever the axis
-  angle; and since the grasp point bounds the centre from below (``z_c >= -r1``), no point lower
-  than ``r1 + r2 + eps`` below it along the normal matters (:func:`_reach`). The cloud is sorted
-  along a Morton curve into blocks of :data:`BLOCK` points with bounding spheres
-  (:func:`_blocks`); each group of nearby grasp points gathers the blocks whose sphere can reach
-  them (a static capacity, the largest count with headroom: nothing is ever dropped, and the
-  kernel reports its need so that a plan reused for a new cloud is checked).
+* **Pruning by groups, exact.** Every point that can influence a candidate of grasp point ``i``
+  lies in the slab ``|q_x| <= w/2`` and within ``|q_y| <= r2 + eps``, so within the tangential
+  distance ``R = sqrt((w/2)^2 + (r2 + eps)^2)`` of the normal line through ``p_i``, whatever the
+  axis angle; and since the grasp point bounds the centre from below (``z_c >= -r1``), no point
+  lower than ``r1 + r2 + eps`` below it along the normal matters (:func:`_reach`). The cloud is
+  sorted along a Morton curve into blocks of :data:`BLOCK` points with bounding spheres
+  (:func:`_blocks`); the grasp points are sorted the same way (inside the jit) and each group
+  of nearby grasp points gathers the blocks whose sphere can reach them.
+* **Pruning by angle, exact.** Once the first axes are known, each angle keeps only the group's
+  blocks whose sphere can meet some candidate's slab at that angle (:func:`_angle_lists`):
+  first contact, collisions and force balance read those.
 * **Inner points.** First contact, the first axis and the grasped set only involve points
   within ``sqrt((w/2)^2 + (r1 + eps)^2)`` of the normal line and at most ``2 r1 + eps`` below:
-  those blocks come first, and only the collision pass reads the rest.
-* **Tiles.** The passes walk a group's gathered points a tile at a time: on a CPU as many tiles
-  as the group's own count needs (no work on padding), on a GPU a static loop.
-* **One change of frame per grasp point.** The K axes of a grasp point share its tangent basis
-  ``(u_0, n x u_0)``: each axis is a 2D rotation of the tangential coordinates ``(a, b)``.
+  those blocks come first in every list, and only the collision pass reads the rest.
+* **Tiles.** The passes walk a list a tile at a time, as many tiles as the list's own count
+  needs (no work on padding).
 * **Few reductions.** First contact is one masked max; the fingers and corridor tests are one
   int32 sum with both counts packed; no (candidate x point) array outlives a tile.
 * **Scoring only what can win.** The grasped set and the slice pass run only on candidates
   that passed the collision tests (or all with band points when ``Search.score_all``),
-  compacted into fixed-size batches by a ``while_loop``.
-* **Bounded memory.** Grasp points are processed in chunks (``lax.map``) sized from
+  compacted over the whole call into batches (:func:`_score`).
+* **Static sizes, checked.** Capacities (points per group, per angle, survivors) are static; the
+  kernel reports what it needed, and :func:`evaluate` repeats a call whose plan was too small
+  (nothing is ever dropped silently).
+* **Bounded memory.** Groups are processed in chunks (``lax.map``) sized from
   ``Search.memory_budget_mb``.
 """
 
@@ -1012,9 +1015,11 @@ def evaluate(
     Returns:
       :class:`Candidates` with leading axes ``(G, M, K)``, ``K = search.num_angles``.
 
-    This front door makes one small pass to size the neighbour capacity (a host sync), then calls
-    the jitted :func:`evaluate_planned`. Sizes are rounded up to buckets so that similar clouds and
-    grippers share a compiled kernel.
+    The first call for given shapes makes one small pass to size the neighbour capacities (on a
+    GPU, also a second call to size the survivor capacity); later calls reuse that plan and
+    check the need the kernel reports (one small host sync), repeating the call with a larger
+    plan if it did not fit. Sizes are rounded up to buckets with headroom so that similar clouds
+    and grippers share a compiled kernel.
     """
     if not isinstance(cloud, ObjectCloud):
         raise InputError(f"cloud: expected an ObjectCloud, got {type(cloud).__name__}")

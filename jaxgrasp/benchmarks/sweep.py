@@ -78,7 +78,6 @@ def measure(object_name: str = "spray_bottle", normals: int = 32, angle_step_deg
     from ..config import load_config, subsample_indices
     from ..kernel import evaluate
     from ..sweep import count_compiles
-    from ..types import Gripper, Search
 
     cloud, label = _cloud(object_name)
     cfg = load_config("sweeps/bench64")

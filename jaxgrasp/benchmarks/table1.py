@@ -73,7 +73,7 @@ def measure_object(name: str, cfg, folder: Path, repeats: int = 3, normals: int 
 
     from ..config import subsample_indices
     from ..kernel import evaluate
-    from ..objects import ViewConfig, get_object, make_scene
+    from ..objects import get_object, make_scene
     from ..perception import cloud_from_file, render, write_depth
 
     intr, view, noise = cfg.camera.native()

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import argparse
 import importlib
 
 _MODES = {  # flag -> module of jaxgrasp.benchmarks

@@ -132,7 +132,6 @@ def load_cloud(args, cfg, progress=None):
 
 def run(args) -> int:
     from .. import config as C
-    from ..io import save_json_atomic
     from ..sweep import ProgressPrinter, sweep_config
 
     t0 = time.perf_counter()

@@ -187,7 +187,7 @@ def gripper_mjcf(hand: HandGeometry, collide: tuple[int, int] = (4, 3), gravcomp
         f'<body name="hand" pos="0 0 {hand.palm_offset:.9g}" quat="0 1 0 0"{gc}>',
         f'  <inertial pos="0 0 {r1 + t / 2 + hand.mount_length / 2:.6g}" mass="0.5" '
         f'diaginertia="{_box_inertia(0.5, hand.w, L, t + hand.mount_length)}"/>',
-        f'  <site name="hand" size="0.004" rgba="1 0 0 1"/>',
+        '  <site name="hand" size="0.004" rgba="1 0 0 1"/>',
     ]
     if hand.mount_length > 0:
         mr = hand.mount_radius
