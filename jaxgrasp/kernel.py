@@ -1032,6 +1032,8 @@ def evaluate(
     g = gripper.batched()
     idx, idx_mask, real_m = _grasp_indices(cloud, indices)
     mesh = device_mesh(devices)
+    if mesh.devices.size > 1 and jax.default_backend() == "cpu" and g.shape[0] > _CPU_SHARD_MAX_G:
+        mesh = device_mesh(1)  # see _CPU_SHARD_MAX_G
     D = mesh.devices.size
     M0 = idx.shape[0]
     group = group_size()
@@ -1075,6 +1077,12 @@ def _fits(plan: Plan, need) -> bool:
     return (need[0] <= plan.capacity and need[1] <= plan.inner_capacity and need[2] <= Pk and need[3] <= Pk_in
             and (plan.score_capacity == 0 or need[4] <= plan.score_capacity))
 
+
+_CPU_SHARD_MAX_G = 16
+"""Largest gripper batch sharded over XLA-CPU host devices. With 64 grippers, a call sharded
+over 2 host devices of this 2-core machine deadlocked in an all-reduce rendezvous (jax 0.10.2;
+8 and 16 grippers ran); larger batches run on one device (identical results, and one device
+already uses every core)."""
 
 _PLANS: dict = {}
 _HEADROOM = 1.25  # capacities chosen for a cloud shape: 25 % above the need
