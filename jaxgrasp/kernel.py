@@ -504,13 +504,19 @@ def _relevant_blocks(blk: _Blocks, p, n, reach, live):
     bounds of :func:`_reach` of grasp points ``p, n (m, 3)`` (only those with ``live (m,)``),
     and blocks that may hold an inner point. Conservative by the bounding spheres (the
     tangential distance and the height are 1-Lipschitz), with 10 um to spare for rounding."""
-    d = blk.centre[None] - p[:, None]  # (m, NB, 3)
+    return _sphere_bounds(blk.centre, blk.radius, p, n, reach, live)[:2]
+
+
+def _sphere_bounds(centre, radius, p, n, reach, live):
+    """:func:`_relevant_blocks` for spheres ``centre (B, 3)``, ``radius (B,)`` (same frame as
+    ``p``), and the offsets ``d = centre - p``, ``(m, B, 3)``."""
+    d = centre[None] - p[:, None]  # (m, B, 3)
     c = _dot3(d, n[:, None])
     t = jnp.sqrt(jnp.maximum(_dot3(d, d) - c * c, 0.0))
-    r = blk.radius[None, :] + 1e-5
+    r = radius[None, :] + 1e-5
     near = (t - r <= jnp.sqrt(reach[0])) & (c + r >= -reach[1]) & live[:, None]
     inner = (t - r <= jnp.sqrt(reach[2])) & (c + r >= -reach[3]) & live[:, None]
-    return near, inner
+    return near, inner, d
 
 
 def _gather(blk: _Blocks, p, n, reach, capacity, live):
@@ -558,13 +564,8 @@ def _angle_lists(blk: _Blocks, nb, o, q, n, u0, v0, cos, sin, g, reach, eps, pla
     """
     K = cos.shape[0]
     cap = plan.angle_caps()[0] // BLOCK
-    ctr = blk.centre[nb] - o  # (B, 3)
     rad = blk.radius[nb] + 1e-5  # (B,); -inf for an empty block: never kept
-    d = ctr[None] - q[:, None]  # (m, B, 3)
-    c = _dot3(d, n[:, None])  # (m, B)
-    t = jnp.sqrt(jnp.maximum(_dot3(d, d) - c * c, 0.0))
-    near = (t - rad <= jnp.sqrt(reach[0])) & (c + rad >= -reach[1]) & live[:, None]
-    inner = (t - rad <= jnp.sqrt(reach[2])) & (c + rad >= -reach[3]) & live[:, None]
+    near, inner, d = _sphere_bounds(blk.centre[nb] - o, blk.radius[nb], q, n, reach, live)  # (m, B)
     a = _dot3(d[None], u0[:, :, None])  # (G, m, B) tangent coordinates of the block centres
     b = _dot3(d[None], v0[:, :, None])
     col = lambda v: v[:, None, None]  # (G,) -> (G, 1, 1)
@@ -588,6 +589,12 @@ def _angle_lists(blk: _Blocks, nb, o, q, n, u0, v0, cos, sin, g, reach, eps, pla
     empty = blk.radius.shape[0] - 1
     kb = jnp.full((K, cap), empty, jnp.int32).at[kk, pos].set(jnp.broadcast_to(nb, pos.shape), mode="drop")
     return kb, (n_in + run[:, -1] // 65536) * BLOCK, n_in * BLOCK
+
+
+def _axes(u0, v0, cos, sin):
+    """Cylinder axis ``u_k = cos u0 + sin v0`` and closing direction ``y_k = n x u_k = cos v0 -
+    sin u0`` (ALGORITHM.md 3) for tangent bases ``u0, v0 = n x u0`` and angles, broadcast."""
+    return cos * u0 + sin * v0, cos * v0 - sin * u0
 
 
 def _loop(n, body, init, dynamic):
@@ -648,9 +655,7 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     moments = _loop(mtiles, moments_step, jnp.zeros((G, m, 13), dtype), dyn)
     u0 = jax.vmap(jax.vmap(_first_axis, (0, 0)), (0, None))(moments, n)  # (G, m, 3)
     v0 = jnp.cross(n[None], u0)
-    c_, s_ = cos[:, None], sin[:, None]
-    U = c_ * u0[:, :, None] + s_ * v0[:, :, None]  # (G, m, K, 3): axis u_k
-    Y = c_ * v0[:, :, None] - s_ * u0[:, :, None]  # closing direction n x u_k
+    U, Y = _axes(u0[:, :, None], v0[:, :, None], cos[:, None], sin[:, None])  # (G, m, K, 3)
     eps = jnp.asarray(search.eps, dtype)
     kb, kcount, kcount_in = _angle_lists(blk, nb, o, q, n, u0, v0, cos, sin, g, reach, eps, plan, row_mask)
     Pk, Pk_in = plan.angle_caps()
@@ -732,8 +737,7 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
         gi, rem = jnp.divmod(rem, m * K)
         mi, ki = jnp.divmod(rem, K)
         a, b = u0[gr, gi, mi], v0[gr, gi, mi]
-        ck, sk = cos[ki][:, None], sin[ki][:, None]
-        u, y = ck * a + sk * b, ck * b - sk * a
+        u, y = _axes(a, b, cos[ki][:, None], sin[ki][:, None])
         qq, nn, oo = q[gr, mi], nrm[gr, mi], o[gr]
         own = lists[gr, ki]  # (B, Pk_in / BLOCK)
         r1, w = g.r1[gi], g.w[gi]
@@ -846,7 +850,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     reason, sigma, u0, v0, n_grasped, width = (merge(x) for x in (reason, sigma, out.u0, out.v0, n_grasped, width))
     has_band, z_c, fingers, corridor = (merge(x) for x in (out.has_band, out.z_c, out.fingers, out.corridor))
     normal = cloud.normals[idx]
-    axis = cos[None, None, :, None] * u0[:, :, None, :] + sin[None, None, :, None] * v0[:, :, None, :]
+    axis = _axes(u0[:, :, None], v0[:, :, None], cos[:, None], sin[:, None])[0]
     z_c = jnp.where(has_band, z_c, jnp.nan)
     centre = cloud.points[idx][None, :, None, :] + z_c[..., None] * normal[None, :, None, :]
     cands = Candidates(
