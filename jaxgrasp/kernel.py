@@ -89,6 +89,11 @@ class Plan(NamedTuple):
         ``inner_capacity``).
       score_capacity: candidates scored per call, a multiple of ``score_batch`` (static batches,
         good on a GPU); 0: a loop over as many batches as there are survivors (good on a CPU).
+      fused_tile: points per step of the fused first-contact and collision kernel
+        (:mod:`jaxgrasp.fused`, a power of 2 dividing the angle capacities; needs a power-of-2
+        ``group``); 0: XLA passes. Same results. On a CPU the fused kernel runs in Pallas'
+        interpreter (slow: for tests).
+      fused_warps: warps per program of the fused kernel (GPU).
     """
 
     num_angles: int
@@ -106,6 +111,8 @@ class Plan(NamedTuple):
     angle_capacity: int = 0
     angle_inner_capacity: int = 0
     score_capacity: int = 0
+    fused_tile: int = 0
+    fused_warps: int = 4
 
     def angle_caps(self) -> tuple[int, int]:
         """``(all, inner)`` capacities of the per-angle point lists (0: the group's)."""
@@ -255,7 +262,7 @@ def plan_sizes(
         # Measured on an H100 (jaxgrasp.benchmarks.tune, 64 groups per step): tiles of 2048
         # points beat one tile of the whole capacity (17 ms against 21 ms).
         T = Tm = int(min(_round_up(P, 32), _GPU_TILE))
-    step = max(T, Tm)
+    step = max(T, Tm, FUSED.get(backend, FUSED["gpu"]))
     P = _round_up(P, step)
     P_in = P if max_inner is None else int(min(_round_up(capacity_bucket(max_inner), step), P))
     if max_angle is None:
@@ -283,14 +290,19 @@ def plan_sizes(
         want = min(n_cand if max_survivors is None else capacity_bucket(max(int(max_survivors), 1)), n_cand)
         B = int(min(_GPU_SCORE_BATCH, 1 << int(math.ceil(math.log2(want)))))
         C = _round_up(want, B)
+    fused = 0 if group & (group - 1) else FUSED.get(backend, FUSED["gpu"])
     return Plan(K, int(S), P, group, gpc, int(B), M, T, P_in, Tm, dynamic_tiles=True, scatter_slices=cpu,
-                angle_capacity=Pk, angle_inner_capacity=Pk_in, score_capacity=int(C))
+                angle_capacity=Pk, angle_inner_capacity=Pk_in, score_capacity=int(C), fused_tile=fused)
 
 
 _TILE_ELEMENTS = 1 << 18
 _MOMENT_TILE = 1024
 
 _GPU_TILE = 2048
+FUSED = {"cpu": 0, "gpu": 128}
+"""Points per step of the fused first-contact and collision kernel (:mod:`jaxgrasp.fused`) by
+backend, 0: XLA passes (:attr:`Plan.fused_tile`). On a CPU the fused kernel would run in Pallas'
+interpreter, which the tests use to check it."""
 _GPU_SCORE_BATCH = 2048
 _PACK = 1 << 15  # collision counts per tile are packed as fingers + _PACK * corridor (tile < _PACK)
 
@@ -607,6 +619,20 @@ def _loop(n, body, init, dynamic):
     return init
 
 
+class _Prep(NamedTuple):
+    """What the first half of one group of ``m`` grasp points gives (:func:`_prepare`)."""
+
+    u0: jax.Array  # (G, m, 3) tangent bases (first axes)
+    v0: jax.Array  # (G, m, 3) n x u0
+    kb: jax.Array  # (K, angle_capacity / BLOCK) per-angle block lists, inner blocks first
+    kcount: jax.Array  # (K,) points of each list (may exceed the plan)
+    kcount_in: jax.Array  # (K,) inner points of each list
+    o: jax.Array  # (3,) the group's origin [m]
+    q: jax.Array  # (m, 3) grasp points relative to o [m]
+    n: jax.Array  # (m, 3) normals
+    need: jax.Array  # (4,) group count, inner count, largest angle count, largest angle inner count
+
+
 class _GroupOut(NamedTuple):
     """What one group of ``m`` grasp points gives: ``(G, m, K)`` flags and heights, ``(G, m, 3)``
     tangent bases, the per-angle inner lists for scoring, the origin, and the need."""
@@ -623,15 +649,15 @@ class _GroupOut(NamedTuple):
     need: jax.Array  # (4,) group count, inner count, largest angle count, largest angle inner count
 
 
-def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
-    """Evaluate first contact and collisions of one group of ``m`` nearby grasp points for every
-    gripper and angle (:class:`_GroupOut`)."""
+def _prepare(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan) -> _Prep:
+    """Gather the blocks one group of ``m`` nearby grasp points ``rows (m,)`` can reach, find
+    their first axes (every gripper) and the per-angle block lists (:class:`_Prep`)."""
     p = cloud.points[rows]  # (m, 3)
     n = cloud.normals[rows]
     nb, count, count_in = _gather(blk, p, n, reach, plan.capacity, row_mask)  # blocks shared by the group
     o = p[0]
     q = p - o
-    G, m, K = g.shape[0], rows.shape[0], cos.shape[0]
+    G, m = g.shape[0], rows.shape[0]
     dtype = p.dtype
     dyn = plan.dynamic_tiles
 
@@ -655,15 +681,28 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     moments = _loop(mtiles, moments_step, jnp.zeros((G, m, 13), dtype), dyn)
     u0 = jax.vmap(jax.vmap(_first_axis, (0, 0)), (0, None))(moments, n)  # (G, m, 3)
     v0 = jnp.cross(n[None], u0)
-    U, Y = _axes(u0[:, :, None], v0[:, :, None], cos[:, None], sin[:, None])  # (G, m, K, 3)
     eps = jnp.asarray(search.eps, dtype)
     kb, kcount, kcount_in = _angle_lists(blk, nb, o, q, n, u0, v0, cos, sin, g, reach, eps, plan, row_mask)
+    need = jnp.stack([count, count_in, jnp.max(kcount), jnp.max(kcount_in)])
+    return _Prep(u0, v0, kb, kcount, kcount_in, o, q, n, need)
+
+
+def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
+    """Evaluate first contact and collisions of one group of ``m`` nearby grasp points for every
+    gripper and angle with XLA passes (:class:`_GroupOut`)."""
+    pr = _prepare(rows, row_mask, cloud=cloud, blk=blk, g=g, cos=cos, sin=sin, reach=reach, search=search, plan=plan)
+    q, n, o, kb = pr.q, pr.n, pr.o, pr.kb
+    G, m, K = g.shape[0], rows.shape[0], cos.shape[0]
+    dtype = q.dtype
+    dyn = plan.dynamic_tiles
+    U, Y = _axes(pr.u0[:, :, None], pr.v0[:, :, None], cos[:, None], sin[:, None])  # (G, m, K, 3)
+    eps = jnp.asarray(search.eps, dtype)
     Pk, Pk_in = plan.angle_caps()
     T = plan.tile
     TB = T // BLOCK
     if dyn:  # as many tiles as the largest angle list needs
-        ntiles = (jnp.minimum(jnp.max(kcount), Pk) + T - 1) // T
-        ntiles_in = (jnp.minimum(jnp.max(kcount_in), Pk_in) + T - 1) // T
+        ntiles = (jnp.minimum(jnp.max(pr.kcount), Pk) + T - 1) // T
+        ntiles_in = (jnp.minimum(jnp.max(pr.kcount_in), Pk_in) + T - 1) // T
     else:
         ntiles, ntiles_in = Pk // T, Pk_in // T
 
@@ -697,8 +736,36 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     false = jnp.zeros((G, m, K), bool)
     fingers, corridor = _loop(ntiles, collision_step, (false, false), dyn)
     live = row_mask[None, :, None]
-    need = jnp.stack([count, count_in, jnp.max(kcount), jnp.max(kcount_in)])
-    return _GroupOut(has_band, z_c, fingers & live, corridor & live, u0, v0, kb[:, : Pk_in // BLOCK], kcount_in, o, need)
+    return _GroupOut(has_band, z_c, fingers & live, corridor & live, pr.u0, pr.v0, kb[:, : Pk_in // BLOCK],
+                     pr.kcount_in, o, pr.need)
+
+
+def _fused_groups(rows, rmask, *, cloud, blk, g, cos, sin, reach, search, plan) -> _GroupOut:
+    """:func:`_group` for all ``NG`` groups at once (``rows, rmask (NC, groups_per_chunk, m)``):
+    the first halves chunk by chunk, then first contact and collisions of every candidate in
+    one fused Pallas kernel (:mod:`jaxgrasp.fused`). Leading axis of the result: NG."""
+    from . import fused
+
+    one = functools.partial(_prepare, cloud=cloud, blk=blk, g=g, cos=cos, sin=sin, reach=reach, search=search,
+                            plan=plan)
+    pr = jax.lax.map(lambda a: jax.vmap(one)(*a), (rows, rmask))
+    pr = _Prep(*(x.reshape((-1,) + x.shape[2:]) for x in pr))  # (NG, ...)
+    live = rmask.reshape(-1, 1, plan.group, 1)  # (NG, 1, m, 1)
+    dtype = pr.q.dtype
+    Pk, Pk_in = plan.angle_caps()
+    U, Y = _axes(pr.u0[:, :, :, None], pr.v0[:, :, :, None], cos[:, None], sin[:, None])  # (NG, G, m, K, 3)
+    frame = fused.frames(pr.q, pr.n, U, Y)
+    counts = jnp.stack([jnp.minimum(pr.kcount, Pk), jnp.minimum(pr.kcount_in, Pk_in)], -1).astype(jnp.int32)
+    px, py, pz, flags = _flat_points(blk)
+    eps = jnp.asarray(search.eps, dtype)
+    grip = jnp.stack([g.r1, g.r2, g.w, jnp.broadcast_to(eps, g.r1.shape)], -1).astype(dtype)
+    zc, hit = fused.passes(pr.kb, counts, px, py, pz, flags, frame, grip, pr.o,
+                           tile=plan.fused_tile, block=BLOCK, unseen_in_centre=bool(search.unseen_in_centre),
+                           pack=_PACK, num_warps=plan.fused_warps, interpret=fused.interpret())
+    zc, hit = jnp.swapaxes(zc, 2, 3), jnp.swapaxes(hit, 2, 3)  # (NG, G, m, K)
+    has_band = (zc > -jnp.inf) & live
+    return _GroupOut(has_band, jnp.where(has_band, zc, 0.0), ((hit & 1) > 0) & live, ((hit & 2) > 0) & live,
+                     pr.u0, pr.v0, pr.kb[:, :, : Pk_in // BLOCK], pr.kcount_in, pr.o, pr.need)
 
 
 def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, eps, search, plan):
@@ -758,7 +825,10 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
 
     nan = jnp.full((Tc,), jnp.nan, dtype)
     out = [nan, jnp.zeros((Tc,), bool), jnp.full((Tc,), -1, jnp.int32), nan]
-    if static:
+    if plan.fused_tile:
+        res = _fused_score(order, Tc, z_flat, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, eps, search, plan)
+        out = [o_.at[order].set(r, mode="drop") for o_, r in zip(out, res)]
+    elif static:
         sel = order.reshape(-1, B)
         res = jax.lax.map(batch, sel)
         out = [o_.at[sel.reshape(-1)].set(r.reshape(-1), mode="drop") for o_, r in zip(out, res)]
@@ -771,6 +841,47 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
 
         _, out = jax.lax.while_loop(lambda s: s[0] * B < count, body, (jnp.int32(0), out))
     return tuple(x.reshape(NG, G, m, K) for x in out) + (count,)
+
+
+def _fused_score(sel, Tc, z_flat, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, eps, search, plan):
+    """:func:`_score`'s batches as one fused Pallas kernel, a program per candidate
+    (:func:`jaxgrasp.fused.slices`), then the force balance. ``sel (C,)``: flat candidate
+    indices (``Tc``: none). Returns sigma, scored, n_grasped, width ``(C,)``."""
+    from . import fused
+
+    G, m = u0.shape[1], u0.shape[2]
+    K = cos.shape[0]
+    dtype = z_flat.dtype
+    safe = jnp.minimum(sel, Tc - 1)
+    gr, rem = jnp.divmod(safe, G * m * K)
+    gi, rem = jnp.divmod(rem, m * K)
+    mi, ki = jnp.divmod(rem, K)
+    u, y = _axes(u0[gr, gi, mi], v0[gr, gi, mi], cos[ki][:, None], sin[ki][:, None])
+    qq, nn, oo = q[gr, mi], nrm[gr, mi], o[gr]
+    r1, w = g.r1[gi], g.w[gi]
+    cols = [u[:, 0], u[:, 1], u[:, 2], y[:, 0], y[:, 1], y[:, 2], nn[:, 0], nn[:, 1], nn[:, 2],
+            _dot3(qq, u), _dot3(qq, y), _dot3(qq, nn), z_flat[safe], r1, w, jnp.broadcast_to(eps, r1.shape),
+            oo[:, 0], oo[:, 1], oo[:, 2]]
+    cols += [jnp.zeros_like(r1)] * (fused.SCORE_ROWS - len(cols))
+    Pk_in = plan.angle_caps()[1]
+    npts = jnp.where(sel < Tc, jnp.minimum(counts[gr, ki], Pk_in), 0)
+    meta = jnp.stack([gr, ki, npts, jnp.zeros_like(gr)], -1).astype(jnp.int32)
+    px, py, pz, flags = _flat_points(blk)
+    ds = float(search.slice_step)
+    lo, hi, cnt = fused.slices(meta, lists, px, py, pz, flags, jnp.stack(cols, -1).astype(dtype),
+                               num_slices=plan.num_slices, tile=plan.fused_tile, block=BLOCK, ds=ds,
+                               num_warps=plan.fused_warps, interpret=fused.interpret())
+    return jax.vmap(_force_balance, (0, 0, None))(_Slices(lo, hi, cnt), w, jnp.asarray(ds, dtype))
+
+
+def _flat_points(blk: _Blocks):
+    """The blocks' points as flat ``(NB * BLOCK,)`` coordinate arrays and int32 flags
+    (:data:`jaxgrasp.fused.FLAG_VALID`, :data:`jaxgrasp.fused.FLAG_SEEN`), for the fused kernels."""
+    from . import fused
+
+    flat = blk.xyz.reshape(-1, 3)
+    flags = blk.valid.astype(jnp.int32) * fused.FLAG_VALID + blk.seen.astype(jnp.int32) * fused.FLAG_SEEN
+    return flat[:, 0], flat[:, 1], flat[:, 2], flags.reshape(-1)
 
 
 def _morton_order(p, mask):
@@ -827,8 +938,12 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     one_group = functools.partial(
         _group, cloud=cloud, blk=blk, g=g, cos=cos, sin=sin, reach=reach, search=search, plan=plan,
     )
-    out = jax.lax.map(lambda a: jax.vmap(one_group)(*a), (rows, rmask))
-    out = _GroupOut(*(x.reshape((-1,) + x.shape[2:]) for x in out))  # (NG, ...)
+    if plan.fused_tile:
+        out = _fused_groups(rows, rmask, cloud=cloud, blk=blk, g=g, cos=cos, sin=sin, reach=reach, search=search,
+                            plan=plan)
+    else:
+        out = jax.lax.map(lambda a: jax.vmap(one_group)(*a), (rows, rmask))
+        out = _GroupOut(*(x.reshape((-1,) + x.shape[2:]) for x in out))  # (NG, ...)
     rows = rows.reshape(-1, plan.group)
     rejected = out.fingers | (out.corridor & search.corridor)
     to_score = out.has_band & (search.score_all | ~rejected)
@@ -958,12 +1073,10 @@ def evaluate_sharded(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search
 def device_mesh(devices=None):
     """A 1-D :class:`jax.sharding.Mesh` (axis ``"d"``) over ``devices``: ``None`` or ``"all"``
     for every local device of the default backend, an int for the first that many, or a list."""
-    from jax.sharding import Mesh
-
     local = jax.local_devices()
     if devices is None or devices == "all":
-        devs = local
-    elif isinstance(devices, (int, np.integer)) and not isinstance(devices, bool):
+        return _mesh_of(tuple(local))
+    if isinstance(devices, (int, np.integer)) and not isinstance(devices, bool):
         if not 1 <= int(devices) <= len(local):
             raise InputError(f"devices: must lie in [1, {len(local)}] (local devices), got {devices}")
         devs = local[: int(devices)]
@@ -971,6 +1084,13 @@ def device_mesh(devices=None):
         devs = list(devices)
         if not devs:
             raise InputError("devices: at least one device is needed")
+    return _mesh_of(tuple(devs))
+
+
+@functools.lru_cache(maxsize=64)
+def _mesh_of(devs: tuple):
+    from jax.sharding import Mesh
+
     return Mesh(np.asarray(devs), ("d",))
 
 

@@ -176,9 +176,16 @@ class Gripper:
         per call on a GPU)."""
         if len(self.shape) == 1:
             return self
+        cached = self.__dict__.get("_batched")
+        if cached is not None:
+            return cached
         out = object.__new__(Gripper)
         for k in ("r1", "r2", "w"):
             object.__setattr__(out, k, jnp.reshape(getattr(self, k), (-1,)))
+        if all(_is_concrete(getattr(self, k)) for k in ("r1", "r2", "w")):
+            # Kept with this (immutable) gripper: a call that reuses it dispatches no reshapes
+            # and reads no values back from the device again.
+            object.__setattr__(self, "_batched", out)
         return out
 
     def __getitem__(self, idx) -> "Gripper":

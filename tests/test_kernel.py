@@ -56,8 +56,18 @@ def x64():
         yield
 
 
-def test_kernel_equals_reference_on_varied_clouds(x64):
-    """>= 200 random candidates per setting over seven clouds, two grippers, float64."""
+@pytest.fixture(params=["xla", "fused"])
+def passes(request, monkeypatch):
+    """First contact and collisions by XLA passes (the CPU's own) or by the fused Pallas kernel
+    (a GPU's; here in Pallas' interpreter)."""
+    monkeypatch.setitem(kernel.FUSED, "cpu", 64 if request.param == "fused" else 0)
+    monkeypatch.setattr(kernel, "_PLANS", {})
+    return request.param
+
+
+def test_kernel_equals_reference_on_varied_clouds(x64, passes):
+    """>= 200 random candidates per setting over seven clouds, two grippers, float64, with
+    either implementation of the first-contact and collision passes."""
     rng = np.random.default_rng(7)
     grippers = Gripper(np.array([0.03, 0.045]), np.array([0.042, 0.06]), np.array([0.02, 0.035]))
     total = 0
@@ -78,6 +88,7 @@ def test_kernel_equals_reference_on_varied_clouds(x64):
             kc = kernel.evaluate(cloud, grippers, search, indices=idx)
             rc = reference.evaluate(cloud, grippers, search, indices=idx)
             assert kc.shape == (2, 4, search.num_angles)
+            assert all(bool(p.fused_tile) == (passes == "fused") for p in kernel._PLANS.values())
             _compare(kc, rc, f"{name} {search}", search.score_all)
             total += kc.size
             reasons |= set(np.unique(np.asarray(kc.reason)).tolist())

@@ -31,6 +31,8 @@ def main(argv=None) -> int:
     ap.add_argument("--tiles", default="0", help="points per pass step (0: the plan's own)")
     ap.add_argument("--dynamic", default="", help="dynamic tile loops: 0 or 1 (default: the plan's own)")
     ap.add_argument("--scatter", default="0")
+    ap.add_argument("--fused", default="", help="points per step of the fused passes, 0: XLA passes (default: the plan's own)")
+    ap.add_argument("--warps", default="4", help="warps per program of the fused passes")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--ablate", action="store_true",
                     help="also time the kernel with parts removed (profiling aid; results then differ)")
@@ -46,12 +48,14 @@ def main(argv=None) -> int:
     ref = None
     rows = []
     dyn = [bool(int(x)) for x in a.dynamic.split(",")] if a.dynamic else [None]
-    for group, gpc, B, tile, dy, sc in [(*combo, sc) for combo in itertools.product(
-        [int(x) for x in a.groups.split(",")], [int(x) for x in a.gpcs.split(",")],
-        [int(x) for x in a.batches.split(",")], [int(x) for x in a.tiles.split(",")], dyn,
-    ) for sc in [bool(int(x)) for x in a.scatter.split(",")]]:
+    ints = lambda v: [int(x) for x in v.split(",")]
+    fused = [(f, w) for f in ints(a.fused) for w in ints(a.warps)] if a.fused else [(None, None)]
+    for group, gpc, B, tile, dy, sc, fu in itertools.product(
+        ints(a.groups), ints(a.gpcs), ints(a.batches), ints(a.tiles), dyn,
+        [bool(x) for x in ints(a.scatter)], fused,
+    ):
         base = _base_plan(cloud, g, s, idx, group)
-        plan = _variant(base, gpc=gpc, B=B, tile=tile, dynamic=dy, scatter=sc)
+        plan = _variant(base, gpc=gpc, B=B, tile=tile, dynamic=dy, scatter=sc, fused=fu)
         ii, mm = K._pad_to(idx, np.ones(n, bool), plan.chunk)
         plan = plan._replace(num_grasp_points=ii.shape[0])
         ii, mm = jnp.asarray(ii), jnp.asarray(mm)
@@ -71,11 +75,13 @@ def main(argv=None) -> int:
             ref = r
         same = bool(np.array_equal(r, ref))
         C = G * n * s.num_angles
-        rows.append((group, gpc, B, plan.tile, plan.dynamic_tiles, sc, plan.capacity, comp, med, C / med, same))
+        rows.append((group, gpc, B, plan.tile, plan.dynamic_tiles, sc, (plan.fused_tile, plan.fused_warps),
+                     plan.capacity, comp, med, C / med, same))
         print(f"group {group:3d} gpc {gpc:4d} B {B:4d} tile {plan.tile:5d} dynamic {int(plan.dynamic_tiles)} scatter {int(sc)} "
+              f"fused {plan.fused_tile}/{plan.fused_warps} "
               f"P {plan.capacity:5d} Pk {plan.angle_caps()} C {plan.score_capacity}  compile {comp:6.2f} s  "
               f"steady {med * 1e3:8.2f} ms  {C / med / 1e6:7.2f} M cand/s  same {same}", flush=True)
-    best = max(rows, key=lambda r: r[9])
+    best = max(rows, key=lambda r: r[10])
     print("best", best)
     if a.ablate:
         _ablate(cloud, g, s, idx, best, a.repeats)
@@ -100,13 +106,16 @@ def _base_plan(cloud, g, s, idx, group):
                         max_angle=(head(need[2]), head(need[3])), max_survivors=head(need[4]))
 
 
-def _variant(base, *, gpc, B, tile, dynamic, scatter):
+def _variant(base, *, gpc, B, tile, dynamic, scatter, fused=(None, None)):
     """``base`` with other step sizes (a tile of 0 keeps the plan's own; capacities are rounded
-    up to multiples of the tile, the survivor capacity to a multiple of the batch)."""
+    up to multiples of the tile, the survivor capacity to a multiple of the batch; ``fused``:
+    ``(points per step, warps)`` of the fused passes, None: the plan's own)."""
     from .. import kernel as K
 
     tile = tile or base.tile
-    step = max(tile, base.moment_tile)
+    ft = base.fused_tile if fused[0] is None else fused[0]
+    fw = base.fused_warps if fused[1] is None else fused[1]
+    step = max(tile, base.moment_tile, ft)
     cap = K._round_up(base.capacity, step)
     cap_in = min(K._round_up(base.inner_capacity, step), cap)
     Pk, Pk_in = base.angle_caps()
@@ -117,7 +126,7 @@ def _variant(base, *, gpc, B, tile, dynamic, scatter):
     C = K._round_up(base.score_capacity, B) if base.score_capacity else 0
     return base._replace(groups_per_chunk=gpc, score_batch=B, tile=tile, capacity=cap, inner_capacity=cap_in,
                          dynamic_tiles=dyn, scatter_slices=scatter, angle_capacity=Pk,
-                         angle_inner_capacity=Pk_in, score_capacity=C)
+                         angle_inner_capacity=Pk_in, score_capacity=C, fused_tile=ft, fused_warps=fw)
 
 
 def _ablate(cloud, g, s, idx, best, repeats):
@@ -129,13 +138,15 @@ def _ablate(cloud, g, s, idx, best, repeats):
 
     from .. import kernel as K
 
-    group, gpc, B, tile, dy, sc = best[:6]
+    from .. import fused
+
+    group, gpc, B, tile, dy, sc, fu = best[:7]
     n = idx.shape[0]
-    plan = _variant(_base_plan(cloud, g, s, idx, group), gpc=gpc, B=B, tile=tile, dynamic=dy, scatter=sc)
+    plan = _variant(_base_plan(cloud, g, s, idx, group), gpc=gpc, B=B, tile=tile, dynamic=dy, scatter=sc, fused=fu)
     ii, mm = K._pad_to(idx, np.ones(n, bool), plan.chunk)
     plan = plan._replace(num_grasp_points=ii.shape[0])
     ii, mm = jnp.asarray(ii), jnp.asarray(mm)
-    orig = K._score, K._collision_part, K._centre_part
+    orig = K._score, K._collision_part, K._centre_part, fused.passes, K._first_axis
 
     def timed(label):
         # A new function each time: jit's cache is keyed on the function, and the stubs are
@@ -153,12 +164,22 @@ def _ablate(cloud, g, s, idx, best, repeats):
         timed("full")
         K._score = lambda to_score, z, *rest, **kw: (z, to_score, to_score.astype(jnp.int32), z, jnp.int32(0))
         timed("no scoring")
-        K._collision_part = lambda x, v, q, n, u, *rest: (x[0, 0] * u[0]).astype(jnp.int32)
-        timed("no scoring, no collision pass")
-        K._centre_part = lambda x, inc, q, n, u, *rest: x[0, 0] * u[0]
-        timed("gather, first axis, angle lists only")
+        if plan.fused_tile:
+            def stub(kb, counts, px, py, pz, flags, frame, *rest, **kw):
+                z = frame[:, :, :, 0] + px[0] + kb[0, 0, 0] + counts[0, 0, 0]
+                return z, z.astype(jnp.int32)
+
+            fused.passes = stub
+            timed("no scoring, no fused passes")
+        else:
+            K._collision_part = lambda x, v, q, n, u, *rest: (x[0, 0] * u[0]).astype(jnp.int32)
+            timed("no scoring, no collision pass")
+            K._centre_part = lambda x, inc, q, n, u, *rest: x[0, 0] * u[0]
+            timed("gather, first axis, angle lists only")
+        K._first_axis = lambda moments, n: jnp.roll(n, 1) * (1 + 0 * moments[0])
+        timed("... and no eigh (first axis)")
     finally:
-        K._score, K._collision_part, K._centre_part = orig
+        K._score, K._collision_part, K._centre_part, fused.passes, K._first_axis = orig
 
 
 if __name__ == "__main__":

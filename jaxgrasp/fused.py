@@ -1,0 +1,242 @@
+"""First contact and collisions of every candidate as one fused Pallas kernel (GPU; Triton).
+
+The XLA passes of :mod:`jaxgrasp.kernel` evaluate each (gripper, grasp point, angle) row as its
+own reduction, so every row reads its angle's points again from memory. Here one program owns
+one (group, angle, gripper) triple: it loads a tile of the angle's point list once and tests it
+against the frames of all ``m`` grasp points of the group in registers (an ``(m, tile)`` block),
+first the centre pass over the inner part of the list, then the collision pass over all of it,
+each for as many tiles as that list's own count needs. The maths is that of
+:func:`jaxgrasp.kernel._centre_part` and :func:`jaxgrasp.kernel._collision_part`, operation for
+operation. On a CPU the same kernel runs in Pallas' interpreter (tests).
+
+jax and numpy only (Pallas is part of jax).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+from jax.experimental import pallas as pl
+
+FRAME_ROWS = 16
+"""Rows of a frame block: ``u (3), y (3), n (3), q.u, q.y, q.n`` then padding (a power of 2)."""
+
+FLAG_VALID, FLAG_SEEN = 1, 2
+
+
+def interpret() -> bool:
+    """Whether the kernel runs in Pallas' interpreter: on a CPU backend (no Triton there)."""
+    return jax.default_backend() == "cpu"
+
+
+def frames(q, n, U, Y):
+    """Per-candidate frames in the kernel's layout.
+
+    Args:
+      q: ``(NG, m, 3)`` grasp points relative to their group's origin [m]; n: ``(NG, m, 3)``
+        unit normals; U, Y: ``(NG, G, m, K, 3)`` cylinder axes and closing directions (unit).
+    Returns:
+      ``(NG, G, K, FRAME_ROWS, m)``: rows ``u, y, n`` (camera frame) and the offsets ``q.u,
+      q.y, q.n`` [m], so that a point's local coordinates are ``x.u - q.u`` etc.
+    """
+    NG, G, m, K, _ = U.shape
+    nb = jnp.broadcast_to(n[:, None, :, None, :], U.shape)
+    qb = jnp.broadcast_to(q[:, None, :, None, :], U.shape)
+
+    def dot(e):  # as kernel._dot3, the same operations
+        return qb[..., 0] * e[..., 0] + qb[..., 1] * e[..., 1] + qb[..., 2] * e[..., 2]
+
+    rows = [U[..., 0], U[..., 1], U[..., 2], Y[..., 0], Y[..., 1], Y[..., 2], nb[..., 0], nb[..., 1], nb[..., 2],
+            dot(U), dot(Y), dot(nb)]
+    rows += [jnp.zeros_like(rows[0])] * (FRAME_ROWS - len(rows))
+    return jnp.moveaxis(jnp.stack(rows, -1), (2, 3, 4), (4, 2, 3))  # (NG, G, m, K, R) -> (NG, G, K, R, m)
+
+
+def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org_ref, zc_ref, hit_ref, *,
+            tile_blocks, block, unseen_in_centre, pack):
+    ng, k, g = pl.program_id(0), pl.program_id(1), pl.program_id(2)
+    TB = tile_blocks
+    T = TB * block
+    col = lambda j: fr_ref[j, :][:, None]  # (m, 1)
+    ux, uy, uz, yx, yy, yz, nx, ny, nz, qu, qv, qn = (col(j) for j in range(12))
+    r1, r2, w, eps = gr_ref[g, 0], gr_ref[g, 1], gr_ref[g, 2], gr_ref[g, 3]
+    ox, oy, oz = org_ref[ng, 0], org_ref[ng, 1], org_ref[ng, 2]
+    n_all, n_in = cnt_ref[ng, k, 0], cnt_ref[ng, k, 1]
+    lane = jax.lax.broadcasted_iota(jnp.int32, (TB, block), 1)
+    dtype = zc_ref.dtype
+    half = 0.5 * w
+
+    def load(t):  # one tile of this angle's list: (1, T) coordinates relative to the origin
+        ids = kb_ref[ng, k, pl.ds(t * TB, TB)]
+        off = (ids[:, None] * block + lane).reshape(T)
+        x, y, z = px_ref[off] - ox, py_ref[off] - oy, pz_ref[off] - oz
+        return x[None, :], y[None, :], z[None, :], fl_ref[off][None, :]
+
+    def project(x, y, z):  # as kernel._project: (m, T) each
+        return (x * ux + y * uy + z * uz - qu, x * yx + y * yy + z * yz - qv, x * nx + y * ny + z * nz - qn)
+
+    def centre_step(t, zc):
+        x, y, z, f = load(t)
+        qx, qy, c = project(x, y, z)
+        ok = (f & FLAG_VALID) != 0
+        if not unseen_in_centre:
+            ok = ok & ((f & FLAG_SEEN) != 0)
+        band = ok & (jnp.abs(qx) <= half) & (jnp.abs(qy) <= r1)
+        lower = c - jnp.sqrt(jnp.maximum(r1 * r1 - qy * qy, 0.0))
+        return jnp.maximum(zc, jnp.max(jnp.where(band, lower, -jnp.inf), axis=1))
+
+    m = zc_ref.shape[0]
+    zc = jax.lax.fori_loop(0, (n_in + T - 1) // T, centre_step, jnp.full((m,), -jnp.inf, dtype))
+    z_c = jnp.where(zc > -jnp.inf, zc, 0.0)[:, None]
+    inner2 = (r1 + eps) ** 2
+    outer2 = r2 * r2
+
+    def collision_step(t, acc):
+        x, y, z, f = load(t)
+        qx, qy, c = project(x, y, z)
+        slab = ((f & FLAG_VALID) != 0) & (jnp.abs(qx) <= half)
+        dz = c - z_c
+        rho2 = qy * qy + dz * dz
+        aqy = jnp.abs(qy)
+        shadow = (aqy < r1) & (c < z_c)
+        fingers = slab & (rho2 > inner2) & (rho2 <= outer2) & ~shadow
+        corridor = slab & (aqy > r1) & (aqy <= r2) & (c >= z_c)
+        s = jnp.sum(fingers.astype(jnp.int32) + corridor.astype(jnp.int32) * pack, axis=1, dtype=jnp.int32)
+        return acc | (s % pack > 0).astype(jnp.int32) | (s >= pack).astype(jnp.int32) * 2
+
+    hit = jax.lax.fori_loop(0, (n_all + T - 1) // T, collision_step, jnp.zeros((m,), jnp.int32))
+    zc_ref[...] = zc
+    hit_ref[...] = hit
+
+
+@functools.partial(jax.jit, static_argnames=("tile", "block", "unseen_in_centre", "pack", "num_warps", "interpret"))
+def passes(kb, counts, px, py, pz, flags, frame, grip, origin, *, tile, block, unseen_in_centre, pack,
+           num_warps=4, interpret=False):
+    """First-contact heights and collision flags of all candidates.
+
+    Args:
+      kb: ``(NG, K, L)`` int32 block indices of each (group, angle) point list (padding: an
+        empty block; ``L * block`` a multiple of ``tile``).
+      counts: ``(NG, K, 2)`` int32 points of each list to read: all, and the inner part (at
+        most ``L * block``).
+      px, py, pz: ``(NP,)`` point coordinates [m] (camera frame) in block order; flags:
+        ``(NP,)`` int32, ``FLAG_VALID | FLAG_SEEN`` bits.
+      frame: ``(NG, G, K, FRAME_ROWS, m)`` from :func:`frames`; grip: ``(G, 4)`` ``r1, r2, w,
+        eps`` [m]; origin: ``(NG, 3)`` each group's origin [m].
+      tile: points per step (a power of 2, a multiple of ``block``); pack: see
+        ``kernel._PACK`` (``tile < pack``).
+    Returns:
+      ``zc (NG, G, K, m)``: the highest first-contact height [m] (``-inf``: no band point), and
+      ``hit (NG, G, K, m)`` int32: 1 fingers collide, 2 corridor collides (against the centre
+      ``zc``, or 0 where there is none).
+    """
+    NG, G, K, R, m = frame.shape
+    dtype = frame.dtype
+    whole = pl.no_block_spec
+    out_spec = pl.BlockSpec((None, None, None, m), lambda i, k, g: (i, g, k, 0))
+    kernel = functools.partial(_kernel, tile_blocks=tile // block, block=block, unseen_in_centre=unseen_in_centre,
+                               pack=pack)
+    params = None
+    if not interpret:
+        from jax.experimental.pallas import triton as pltr
+
+        params = pltr.CompilerParams(num_warps=num_warps, num_stages=1)
+    return pl.pallas_call(
+        kernel,
+        out_shape=(jax.ShapeDtypeStruct((NG, G, K, m), dtype), jax.ShapeDtypeStruct((NG, G, K, m), jnp.int32)),
+        grid=(NG, K, G),
+        in_specs=[whole, whole, whole, whole, whole, whole,
+                  pl.BlockSpec((None, None, None, R, m), lambda i, k, g: (i, g, k, 0, 0)), whole, whole],
+        out_specs=(out_spec, out_spec),
+        compiler_params=params,
+        interpret=interpret,
+        name="jaxgrasp_passes",
+    )(kb, counts, px, py, pz, flags, frame, grip, origin)
+
+
+SCORE_ROWS = 20
+"""Columns of a scoring row: ``u (3), y (3), n (3), q.u, q.y, q.n, z_c, r1, w, eps, o (3)``,
+then padding."""
+
+
+def _slices_kernel(meta_ref, kb_ref, px_ref, py_ref, pz_ref, fl_ref, row_ref, lo_ref, hi_ref, cnt_ref, *,
+                   tile_blocks, block, ds):
+    c = pl.program_id(0)
+    TB = tile_blocks
+    T = TB * block
+    S = lo_ref.shape[0]
+    gr, ki, n_pts = meta_ref[c, 0], meta_ref[c, 1], meta_ref[c, 2]
+    ux, uy, uz, yx, yy, yz, nx, ny, nz, qu, qv, qn, z_c, r1, w, eps, ox, oy, oz = (row_ref[c, j] for j in range(19))
+    lane = jax.lax.broadcasted_iota(jnp.int32, (TB, block), 1)
+    j = jax.lax.broadcasted_iota(jnp.int32, (S, 1), 0)
+    dtype = lo_ref.dtype
+    half = 0.5 * w
+    s_g = jnp.ceil(w / ds - 1e-9).astype(jnp.int32)
+    grasp2 = (r1 + eps) ** 2
+    inf, ninf = jnp.asarray(jnp.inf, dtype), jnp.asarray(-jnp.inf, dtype)  # (no negation of a constant in Triton)
+
+    def step(t, acc):
+        lo, hi, cnt = acc
+        ids = kb_ref[gr, ki, pl.ds(t * TB, TB)]
+        off = (ids[:, None] * block + lane).reshape(T)
+        x, y, z = px_ref[off] - ox, py_ref[off] - oy, pz_ref[off] - oz
+        f = fl_ref[off]
+        qx = x * ux + y * uy + z * uz - qu  # as kernel._project
+        qy = x * yx + y * yy + z * yz - qv
+        dz = (x * nx + y * ny + z * nz - qn) - z_c
+        ok = ((f & FLAG_VALID) != 0) & ((f & FLAG_SEEN) != 0)
+        grasped = ok & (jnp.abs(qx) <= half) & (qy * qy + dz * dz <= grasp2)
+        s = jnp.clip(jnp.floor((qx + half) / ds).astype(jnp.int32), 0, s_g - 1)
+        member = grasped[None, :] & (s[None, :] == j)  # (S, T)
+        qyb = qy[None, :]
+        lo = jnp.minimum(lo, jnp.min(jnp.where(member, qyb, inf), axis=1))
+        hi = jnp.maximum(hi, jnp.max(jnp.where(member, qyb, ninf), axis=1))
+        return lo, hi, cnt + jnp.sum(grasped, dtype=jnp.int32)
+
+    init = (jnp.full((S,), jnp.inf, dtype), jnp.full((S,), -jnp.inf, dtype), jnp.int32(0))
+    lo, hi, cnt = jax.lax.fori_loop(0, (n_pts + T - 1) // T, step, init)
+    lo_ref[...] = lo
+    hi_ref[...] = hi
+    cnt_ref[0] = cnt
+
+
+@functools.partial(jax.jit, static_argnames=("num_slices", "tile", "block", "ds", "num_warps", "interpret"))
+def slices(meta, kb, px, py, pz, flags, row, *, num_slices, tile, block, ds, num_warps=4, interpret=False):
+    """Per-slice contact extremes of the grasped set of ``C`` candidates (ALGORITHM.md 6), one
+    program per candidate (the maths of :func:`jaxgrasp.kernel._slices_part`).
+
+    Args:
+      meta: ``(C, 4)`` int32: the candidate's group, its angle, the points of its list to read
+        (0: nothing), padding.
+      kb: ``(NG, K, L)`` int32 block lists; px, py, pz, flags: as :func:`passes`.
+      row: ``(C, SCORE_ROWS)`` float, see :data:`SCORE_ROWS` (camera frame, metres).
+      num_slices: S; tile: points per step; ds: slice step [m] (static).
+    Returns:
+      ``lo, hi (C, S)`` [m]: the smallest and largest ``q_y`` of the grasped points in each slice
+      (``+inf``/``-inf`` where none), and ``count (C,)`` int32 grasped points.
+    """
+    C = meta.shape[0]
+    S2 = 1 << max(int(num_slices) - 1, 0).bit_length()  # a power of 2 for the block
+    dtype = row.dtype
+    whole = pl.no_block_spec
+    spec = pl.BlockSpec((None, S2), lambda c: (c, 0))
+    kernel = functools.partial(_slices_kernel, tile_blocks=tile // block, block=block, ds=ds)
+    params = None
+    if not interpret:
+        from jax.experimental.pallas import triton as pltr
+
+        params = pltr.CompilerParams(num_warps=num_warps, num_stages=1)
+    lo, hi, cnt = pl.pallas_call(
+        kernel,
+        out_shape=(jax.ShapeDtypeStruct((C, S2), dtype), jax.ShapeDtypeStruct((C, S2), dtype),
+                   jax.ShapeDtypeStruct((C, 1), jnp.int32)),
+        grid=(C,),
+        in_specs=[whole] * 7,
+        out_specs=(spec, spec, pl.BlockSpec((None, 1), lambda c: (c, 0))),
+        compiler_params=params,
+        interpret=interpret,
+        name="jaxgrasp_slices",
+    )(meta, kb, px, py, pz, flags, row)
+    return lo[:, :num_slices], hi[:, :num_slices], cnt[:, 0]
