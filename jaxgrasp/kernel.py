@@ -274,11 +274,15 @@ def plan_sizes(
     # pass step: on a CPU four (G, m, K, T) arrays; on a GPU the passes' elementwise work is
     # fused into their reductions, and what a step materialises is its (K, T) tile of points
     # and at most one (G, m, K, T) mask.
-    per_group = P * 8 + K * P // BLOCK * 4 + (4 * G * group * K * T * itemsize if cpu else G * group * K * T + K * T * 16)
+    fused = 0 if group & (group - 1) else FUSED.get(backend, FUSED["gpu"])
+    # (fused passes: no (G, m, K, T) temporaries; the first axes' (G, m, T) mask and matrix
+    # product are the widest)
+    per_group = P * 8 + K * P // BLOCK * 4 + (
+        4 * G * group * K * T * itemsize if cpu else G * group * Tm * 8 if fused else G * group * K * T + K * T * 16)
     groups = num_grasp_points // group
     # Measured on an H200 (jaxgrasp.benchmarks.tune): 128 groups of 32 per step beat 64 (and
     # groups of 16, 64 or 128 per step).
-    gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if cpu else 128)))
+    gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if cpu else 256 if fused else 128)))
     gpc = 1 << int(math.floor(math.log2(gpc)))
     M = _round_up(num_grasp_points, group * gpc)
     # Scoring: on a CPU a loop over batches of 16 survivors (no work on padding); on a GPU
@@ -290,7 +294,6 @@ def plan_sizes(
         want = min(n_cand if max_survivors is None else capacity_bucket(max(int(max_survivors), 1)), n_cand)
         B = int(min(_GPU_SCORE_BATCH, 1 << int(math.ceil(math.log2(want)))))
         C = _round_up(want, B)
-    fused = 0 if group & (group - 1) else FUSED.get(backend, FUSED["gpu"])
     return Plan(K, int(S), P, group, gpc, int(B), M, T, P_in, Tm, dynamic_tiles=True, scatter_slices=cpu,
                 angle_capacity=Pk, angle_inner_capacity=Pk_in, score_capacity=int(C), fused_tile=fused)
 
@@ -299,7 +302,7 @@ _TILE_ELEMENTS = 1 << 18
 _MOMENT_TILE = 1024
 
 _GPU_TILE = 2048
-FUSED = {"cpu": 0, "gpu": 128}
+FUSED = {"cpu": 0, "gpu": 64}
 """Points per step of the fused first-contact and collision kernel (:mod:`jaxgrasp.fused`) by
 backend, 0: XLA passes (:attr:`Plan.fused_tile`). On a CPU the fused kernel would run in Pallas'
 interpreter, which the tests use to check it."""
@@ -1172,11 +1175,15 @@ def evaluate(
         # pass) and the call repeated if it was too small.
         ii, mm = _pad_to(idx, idx_mask, plan.chunk * D)
         if D == 1:
-            with jax.default_device(mesh.devices.ravel()[0]):
-                out, need = evaluate_planned(cloud, g, jnp.asarray(ii), jnp.asarray(mm), search, plan)
+            dev = mesh.devices.ravel()[0]
+            if dev != jax.devices()[0]:  # committed to that device, the call runs there
+                ii, mm = jax.device_put(ii, dev), jax.device_put(mm, dev)
+            # (numpy arguments go straight to the jitted call: an eager jnp.asarray, or a
+            # default_device context, cost about 0.4 ms each per call on a GPU)
+            out, need = evaluate_planned(cloud, g, ii, mm, search, plan)
         else:
             local = plan._replace(num_grasp_points=ii.shape[0] // D)
-            out, need = evaluate_sharded(cloud, g, jnp.asarray(ii), jnp.asarray(mm), search, local, mesh)
+            out, need = evaluate_sharded(cloud, g, ii, mm, search, local, mesh)
         need = tuple(int(x) for x in np.asarray(need))
         if not _fits(plan, need):
             plan = _reuse_or_plan(cloud, g, search, key_m, need)

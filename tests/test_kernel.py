@@ -60,7 +60,8 @@ def x64():
 def passes(request, monkeypatch):
     """First contact and collisions by XLA passes (the CPU's own) or by the fused Pallas kernel
     (a GPU's; here in Pallas' interpreter)."""
-    monkeypatch.setitem(kernel.FUSED, "cpu", 64 if request.param == "fused" else 0)
+    for backend in ("cpu", "gpu"):  # (on a GPU this picks Triton or XLA passes)
+        monkeypatch.setitem(kernel.FUSED, backend, 64 if request.param == "fused" else 0)
     monkeypatch.setattr(kernel, "_PLANS", {})
     return request.param
 

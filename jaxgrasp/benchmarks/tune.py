@@ -49,7 +49,8 @@ def main(argv=None) -> int:
     rows = []
     dyn = [bool(int(x)) for x in a.dynamic.split(",")] if a.dynamic else [None]
     ints = lambda v: [int(x) for x in v.split(",")]
-    fused = [(f, w) for f in ints(a.fused) for w in ints(a.warps)] if a.fused else [(None, None)]
+    warps = ints(a.warps)
+    fused = [(f, w) for f in ints(a.fused) for w in (warps if f else warps[:1])] if a.fused else [(None, None)]
     for group, gpc, B, tile, dy, sc, fu in itertools.product(
         ints(a.groups), ints(a.gpcs), ints(a.batches), ints(a.tiles), dyn,
         [bool(x) for x in ints(a.scatter)], fused,
