@@ -112,7 +112,7 @@ class Plan(NamedTuple):
     angle_inner_capacity: int = 0
     score_capacity: int = 0
     fused_tile: int = 0
-    fused_warps: int = 4
+    fused_warps: int = 2
 
     def angle_caps(self) -> tuple[int, int]:
         """``(all, inner)`` capacities of the per-angle point lists (0: the group's)."""
@@ -302,7 +302,7 @@ _TILE_ELEMENTS = 1 << 18
 _MOMENT_TILE = 1024
 
 _GPU_TILE = 2048
-FUSED = {"cpu": 0, "gpu": 64}
+FUSED = {"cpu": 0, "gpu": 32}
 """Points per step of the fused first-contact and collision kernel (:mod:`jaxgrasp.fused`) by
 backend, 0: XLA passes (:attr:`Plan.fused_tile`). On a CPU the fused kernel would run in Pallas'
 interpreter, which the tests use to check it."""
@@ -1252,7 +1252,9 @@ def _reuse_or_plan(cloud, g, search, num_grasp_points, need, tighten=False) -> P
     angle = (head(need[2]), head(need[3])) if full else None
     surv = head(need[4]) if full else None
     if old is not None:
-        want, want_in = max(want, old.capacity), max(want_in, old.inner_capacity)
+        # (a user's neighbour_capacity is the capacity itself: the old one may be rounded above it)
+        want = want if search.neighbour_capacity is not None else max(want, old.capacity)
+        want_in = max(want_in, old.inner_capacity)
         if angle is not None and not tighten:
             Pk, Pk_in = old.angle_caps()
             angle = (max(angle[0], Pk), max(angle[1], Pk_in))

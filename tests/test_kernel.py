@@ -189,7 +189,9 @@ def test_another_gripper_does_not_recompile():
     mid = kernel.evaluate_planned._cache_size()
     a = kernel.evaluate(cloud, Gripper(0.035, 0.048, 0.028), s, indices=idx)
     b = kernel.evaluate(cloud, Gripper(0.041, 0.051, 0.029), s, indices=idx)
-    assert mid == before + 1
+    # one compile (a GPU plan compiles a second time on the first call: the survivor capacity
+    # is then sized from what that call needed)
+    assert mid == before + 1 or (jax.default_backend() != "cpu" and mid == before + 2)
     assert kernel.evaluate_planned._cache_size() == mid, "a gripper of the same shape recompiled"
     assert not np.array_equal(np.asarray(a.z_c), np.asarray(b.z_c))
 
