@@ -28,6 +28,11 @@ Doing exactly the same work with less:
 * **Scoring only what can win.** The grasped set and the slice pass run only on candidates
   that passed the collision tests (or all with band points when ``Search.score_all``),
   compacted over the whole call into batches (:func:`_score`).
+* **Fused kernels on a GPU.** There, first contact and collisions run as one Pallas (Triton)
+  kernel with a program per (group, angle, gripper): each tile of the angle's list is loaded
+  once and tested against all the group's grasp points in registers, for the list's own count
+  (:mod:`jaxgrasp.fused`); the slice pass is a second one, a program per survivor. Same maths
+  as the XLA passes (:attr:`Plan.fused_tile`); the tests run both against the reference.
 * **Static sizes, checked.** Capacities (points per group, per angle, survivors) are static; the
   kernel reports what it needed, and :func:`evaluate` repeats a call whose plan was too small
   (nothing is ever dropped silently).
