@@ -1,4 +1,5 @@
-"""First contact and collisions of every candidate as one fused Pallas kernel (GPU; Triton).
+"""First contact and collisions of every candidate as one fused Pallas kernel (GPU; Triton),
+and the slice pass as another.
 
 The XLA passes of :mod:`jaxgrasp.kernel` evaluate each (gripper, grasp point, angle) row as its
 own reduction, so every row reads its angle's points again from memory. Here one program owns
@@ -7,7 +8,8 @@ against the frames of all ``m`` grasp points of the group in registers (an ``(m,
 first the centre pass over the inner part of the list, then the collision pass over all of it,
 each for as many tiles as that list's own count needs. The maths is that of
 :func:`jaxgrasp.kernel._centre_part` and :func:`jaxgrasp.kernel._collision_part`, operation for
-operation. On a CPU the same kernel runs in Pallas' interpreter (tests).
+operation. :func:`slices` does the same for the slice pass of the scoring (a program per
+surviving candidate). On a CPU both run in Pallas' interpreter (tests).
 
 jax and numpy only (Pallas is part of jax).
 """

@@ -1181,11 +1181,13 @@ def evaluate(
         ii, mm = _pad_to(idx, idx_mask, plan.chunk * D)
         if D == 1:
             dev = mesh.devices.ravel()[0]
-            if dev != jax.devices()[0]:  # committed to that device, the call runs there
-                ii, mm = jax.device_put(ii, dev), jax.device_put(mm, dev)
-            # (numpy arguments go straight to the jitted call: an eager jnp.asarray, or a
-            # default_device context, cost about 0.4 ms each per call on a GPU)
-            out, need = evaluate_planned(cloud, g, ii, mm, search, plan)
+            if dev == jax.devices()[0]:
+                # numpy arguments straight to the jitted call: an eager jnp.asarray, or a
+                # default_device context, cost about 0.4 ms each per call on a GPU
+                out, need = evaluate_planned(cloud, g, ii, mm, search, plan)
+            else:
+                with jax.default_device(dev):
+                    out, need = evaluate_planned(cloud, g, ii, mm, search, plan)
         else:
             local = plan._replace(num_grasp_points=ii.shape[0] // D)
             out, need = evaluate_sharded(cloud, g, ii, mm, search, local, mesh)

@@ -1,6 +1,6 @@
 """Plan tuning: times :func:`jaxgrasp.kernel.evaluate_planned` under several static plans
-(group size, groups per chunk, angle loop, scoring batch) on one cloud and checks that every plan
-gives identical results. ``python -m jaxgrasp.benchmarks.tune --cloud X.npz``.
+(group size, groups per chunk, angle loop, scoring batch, the fused kernels' tile and warps) on
+one cloud and checks that every plan gives identical results. ``python -m jaxgrasp.benchmarks.tune --cloud X.npz``.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dynamic", default="", help="dynamic tile loops: 0 or 1 (default: the plan's own)")
     ap.add_argument("--scatter", default="0")
     ap.add_argument("--fused", default="", help="points per step of the fused passes, 0: XLA passes (default: the plan's own)")
-    ap.add_argument("--warps", default="4", help="warps per program of the fused passes")
+    ap.add_argument("--warps", default="2", help="warps per program of the fused passes")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--ablate", action="store_true",
                     help="also time the kernel with parts removed (profiling aid; results then differ)")
