@@ -6,10 +6,11 @@ own reduction, so every row reads its angle's points again from memory. Here one
 one (group, angle, gripper) triple: it loads a tile of the angle's point list once and tests it
 against the frames of all ``m`` grasp points of the group in registers (an ``(m, tile)`` block),
 first the centre pass over the inner part of the list, then the collision pass over all of it,
-each for as many tiles as that list's own count needs. The maths is that of
-:func:`jaxgrasp.kernel._centre_part` and :func:`jaxgrasp.kernel._collision_part`, operation for
-operation. :func:`slices` does the same for the slice pass of the scoring (a program per
-surviving candidate). On a CPU both run in Pallas' interpreter (tests).
+each for as many tiles as that list's own count needs. :func:`slices` does the same for the
+slice pass of the scoring (a program per surviving candidate). The maths is the kernel's own
+(:func:`jaxgrasp.kernel._band`, :func:`jaxgrasp.kernel._collides`,
+:func:`jaxgrasp.kernel._grasped_slices`, on the same local coordinates). On a CPU both run in
+Pallas' interpreter (tests).
 
 jax and numpy only (Pallas is part of jax).
 """
@@ -21,6 +22,8 @@ import functools
 import jax
 import jax.numpy as jnp
 from jax.experimental import pallas as pl
+
+from . import kernel as K
 
 FRAME_ROWS = 16
 """Rows of a frame block: ``u (3), y (3), n (3), q.u, q.y, q.n`` then padding (a power of 2)."""
@@ -68,7 +71,6 @@ def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org
     n_all, n_in = cnt_ref[ng, k, 0], cnt_ref[ng, k, 1]
     lane = jax.lax.broadcasted_iota(jnp.int32, (TB, block), 1)
     dtype = zc_ref.dtype
-    half = 0.5 * w
 
     def load(t):  # one tile of this angle's list: (1, T) coordinates relative to the origin
         ids = kb_ref[ng, k, pl.ds(t * TB, TB)]
@@ -81,30 +83,19 @@ def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org
 
     def centre_step(t, zc):
         x, y, z, f = load(t)
-        qx, qy, c = project(x, y, z)
         ok = (f & FLAG_VALID) != 0
         if not unseen_in_centre:
             ok = ok & ((f & FLAG_SEEN) != 0)
-        band = ok & (jnp.abs(qx) <= half) & (jnp.abs(qy) <= r1)
-        lower = c - jnp.sqrt(jnp.maximum(r1 * r1 - qy * qy, 0.0))
+        band, lower = K._band(*project(x, y, z), ok, r1, w)
         return jnp.maximum(zc, jnp.max(jnp.where(band, lower, -jnp.inf), axis=1))
 
     m = zc_ref.shape[0]
     zc = jax.lax.fori_loop(0, (n_in + T - 1) // T, centre_step, jnp.full((m,), -jnp.inf, dtype))
     z_c = jnp.where(zc > -jnp.inf, zc, 0.0)[:, None]
-    inner2 = (r1 + eps) ** 2
-    outer2 = r2 * r2
 
     def collision_step(t, acc):
         x, y, z, f = load(t)
-        qx, qy, c = project(x, y, z)
-        slab = ((f & FLAG_VALID) != 0) & (jnp.abs(qx) <= half)
-        dz = c - z_c
-        rho2 = qy * qy + dz * dz
-        aqy = jnp.abs(qy)
-        shadow = (aqy < r1) & (c < z_c)
-        fingers = slab & (rho2 > inner2) & (rho2 <= outer2) & ~shadow
-        corridor = slab & (aqy > r1) & (aqy <= r2) & (c >= z_c)
+        fingers, corridor = K._collides(*project(x, y, z), (f & FLAG_VALID) != 0, z_c, r1, r2, w, eps)
         s = jnp.sum(fingers.astype(jnp.int32) + corridor.astype(jnp.int32) * pack, axis=1, dtype=jnp.int32)
         return acc | (s % pack > 0).astype(jnp.int32) | (s >= pack).astype(jnp.int32) * 2
 
@@ -174,9 +165,6 @@ def _slices_kernel(meta_ref, kb_ref, px_ref, py_ref, pz_ref, fl_ref, row_ref, lo
     lane = jax.lax.broadcasted_iota(jnp.int32, (TB, block), 1)
     j = jax.lax.broadcasted_iota(jnp.int32, (S, 1), 0)
     dtype = lo_ref.dtype
-    half = 0.5 * w
-    s_g = jnp.ceil(w / ds - 1e-9).astype(jnp.int32)
-    grasp2 = (r1 + eps) ** 2
     inf, ninf = jnp.asarray(jnp.inf, dtype), jnp.asarray(-jnp.inf, dtype)  # (no negation of a constant in Triton)
 
     def step(t, acc):
@@ -187,10 +175,9 @@ def _slices_kernel(meta_ref, kb_ref, px_ref, py_ref, pz_ref, fl_ref, row_ref, lo
         f = fl_ref[off]
         qx = x * ux + y * uy + z * uz - qu  # as kernel._project
         qy = x * yx + y * yy + z * yz - qv
-        dz = (x * nx + y * ny + z * nz - qn) - z_c
+        c = x * nx + y * ny + z * nz - qn
         ok = ((f & FLAG_VALID) != 0) & ((f & FLAG_SEEN) != 0)
-        grasped = ok & (jnp.abs(qx) <= half) & (qy * qy + dz * dz <= grasp2)
-        s = jnp.clip(jnp.floor((qx + half) / ds).astype(jnp.int32), 0, s_g - 1)
+        grasped, s = K._grasped_slices(qx, qy, c, ok, z_c, r1, w, eps, ds)
         member = grasped[None, :] & (s[None, :] == j)  # (S, T)
         qyb = qy[None, :]
         lo = jnp.minimum(lo, jnp.min(jnp.where(member, qyb, inf), axis=1))

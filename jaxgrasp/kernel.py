@@ -381,10 +381,42 @@ def _centre_part(x, incentre, q, n, u, y, r1, w):
         points that take part in first contact; q, n, u, y: the candidate's frame (see
         :func:`_project`); r1, w: gripper [m].
     """
-    qx, qy, c = _project(x, q, n, u, y)
-    band = incentre & (jnp.abs(qx) <= 0.5 * w) & (jnp.abs(qy) <= r1)
-    lower = c - jnp.sqrt(jnp.maximum(r1 * r1 - qy * qy, 0.0))
+    band, lower = _band(*_project(x, q, n, u, y), incentre, r1, w)
     return jnp.max(jnp.where(band, lower, -jnp.inf))
+
+
+def _band(qx, qy, c, incentre, r1, w):
+    """``(band, lower)``: which points are band points (in the slab, ``|q_y| <= r1``, among
+    ``incentre``) and the height ``q_z - sqrt(r1^2 - q_y^2)`` [m] at which the inner cylinder
+    first touches each (ALGORITHM.md 4); local coordinates as :func:`_project` gives them, any
+    broadcastable shapes (shared with the fused kernels)."""
+    band = incentre & (jnp.abs(qx) <= 0.5 * w) & (jnp.abs(qy) <= r1)
+    return band, c - jnp.sqrt(jnp.maximum(r1 * r1 - qy * qy, 0.0))
+
+
+def _collides(qx, qy, c, valid, z_c, r1, r2, w, eps):
+    """``(fingers, corridor)`` masks: points in the fingers' annulus outside the shadow, and in
+    the approach corridor (ALGORITHM.md 5), for local coordinates as :func:`_project` gives
+    them and the centre height ``z_c`` [m]; any broadcastable shapes (shared with the fused
+    kernels)."""
+    slab = valid & (jnp.abs(qx) <= 0.5 * w)
+    dz = c - z_c
+    rho2 = qy * qy + dz * dz
+    aqy = jnp.abs(qy)
+    shadow = (aqy < r1) & (c < z_c)
+    fingers = slab & (rho2 > (r1 + eps) ** 2) & (rho2 <= r2 * r2) & ~shadow
+    corridor = slab & (aqy > r1) & (aqy <= r2) & (c >= z_c)
+    return fingers, corridor
+
+
+def _grasped_slices(qx, qy, c, valid, z_c, r1, w, eps, ds):
+    """``(grasped, slice)``: the grasped set (seen points among ``valid`` in the slab within
+    ``r1 + eps`` of the centre) and each point's slice index in ``[0, ceil(w / ds))``
+    (ALGORITHM.md 6); any broadcastable shapes (shared with the fused kernels)."""
+    dz = c - z_c
+    grasped = valid & (jnp.abs(qx) <= 0.5 * w) & (qy * qy + dz * dz <= (r1 + eps) ** 2)
+    s_g = jnp.ceil(w / ds - 1e-9).astype(jnp.int32)
+    return grasped, jnp.clip(jnp.floor((qx + 0.5 * w) / ds).astype(jnp.int32), 0, s_g - 1)
 
 
 def _collision_part(x, valid, q, n, u, y, z_c, r1, r2, w, eps):
@@ -397,15 +429,7 @@ def _collision_part(x, valid, q, n, u, y, z_c, r1, r2, w, eps):
         the candidate's frame (:func:`_project`); z_c: its centre height [m]; r1, r2, w, eps:
         gripper and tolerance [m].
     """
-    qx, qy, c = _project(x, q, n, u, y)
-    slab = valid & (jnp.abs(qx) <= 0.5 * w)
-    dz = c - z_c
-    rho2 = qy * qy + dz * dz
-    aqy = jnp.abs(qy)
-    inner2 = (r1 + eps) ** 2
-    shadow = (aqy < r1) & (c < z_c)
-    fingers = slab & (rho2 > inner2) & (rho2 <= r2 * r2) & ~shadow
-    corridor = slab & (aqy > r1) & (aqy <= r2) & (c >= z_c)
+    fingers, corridor = _collides(*_project(x, q, n, u, y), valid, z_c, r1, r2, w, eps)
     return jnp.sum(fingers.astype(jnp.int32) + corridor.astype(jnp.int32) * _PACK)
 
 
@@ -439,10 +463,7 @@ def _slices_part(acc, x, valid, q, n, u, y, z_c, r1, w, eps, ds, scatter=False):
     """
     S = acc.y_lo.shape[0]
     qx, qy, c = _project(x, q, n, u, y)
-    dz = c - z_c
-    grasped = valid & (jnp.abs(qx) <= 0.5 * w) & (qy * qy + dz * dz <= (r1 + eps) ** 2)
-    s_g = jnp.ceil(w / ds - 1e-9).astype(jnp.int32)
-    s = jnp.clip(jnp.floor((qx + 0.5 * w) / ds).astype(jnp.int32), 0, s_g - 1)
+    grasped, s = _grasped_slices(qx, qy, c, valid, z_c, r1, w, eps, ds)
     inf = jnp.asarray(jnp.inf, qy.dtype)
     if scatter:
         seg = jnp.where(grasped, s, S)  # non-grasped points go to a dropped segment
