@@ -37,7 +37,7 @@ Doing exactly the same work with less:
   kernel reports what it needed, and :func:`evaluate` repeats a call whose plan was too small
   (nothing is ever dropped silently).
 * **Bounded memory.** Groups are processed in chunks (``lax.map``) sized from
-  ``Search.memory_budget_mb``.
+  ``Search.memory_budget_mb`` (the fused kernels too: one call per chunk).
 """
 
 from __future__ import annotations
@@ -281,9 +281,10 @@ def plan_sizes(
     # and at most one (G, m, K, T) mask.
     fused = 0 if group & (group - 1) else FUSED.get(backend, FUSED["gpu"])
     # (fused passes: no (G, m, K, T) temporaries; the first axes' (G, m, T) mask and matrix
-    # product are the widest)
+    # product are the widest, with the candidates' frames, 16 numbers each)
     per_group = P * 8 + K * P // BLOCK * 4 + (
-        4 * G * group * K * T * itemsize if cpu else G * group * Tm * 8 if fused else G * group * K * T + K * T * 16)
+        4 * G * group * K * T * itemsize if cpu
+        else G * group * (Tm * 8 + K * 16 * itemsize) if fused else G * group * K * T + K * T * 16)
     groups = num_grasp_points // group
     # Measured on an H200 (jaxgrasp.benchmarks.tune): 128 groups of 32 per step beat 64 (and
     # groups of 16, 64 or 128 per step).
@@ -770,28 +771,33 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
 
 
 def _fused_groups(rows, rmask, *, cloud, blk, g, cos, sin, reach, search, plan) -> _GroupOut:
-    """:func:`_group` for all ``NG`` groups at once (``rows, rmask (NC, groups_per_chunk, m)``):
-    the first halves chunk by chunk, then first contact and collisions of every candidate in
-    one fused Pallas kernel (:mod:`jaxgrasp.fused`). Leading axis of the result: NG."""
+    """:func:`_group` for all groups (``rows, rmask (NC, groups_per_chunk, m)``), a chunk of
+    groups at a time: their first halves (vmapped), then first contact and collisions of all
+    the chunk's candidates in one fused Pallas kernel (:mod:`jaxgrasp.fused`). Leading axis of
+    the result: NG = NC * groups_per_chunk."""
     from . import fused
 
     one = functools.partial(_prepare, cloud=cloud, blk=blk, g=g, cos=cos, sin=sin, reach=reach, search=search,
                             plan=plan)
-    pr = jax.lax.map(lambda a: jax.vmap(one)(*a), (rows, rmask))
-    pr = _Prep(*(x.reshape((-1,) + x.shape[2:]) for x in pr))  # (NG, ...)
-    live = rmask.reshape(-1, 1, plan.group, 1)  # (NG, 1, m, 1)
-    dtype = pr.q.dtype
+    dtype = cloud.points.dtype
     Pk, Pk_in = plan.angle_caps()
-    U, Y = _axes(pr.u0[:, :, :, None], pr.v0[:, :, :, None], cos[:, None], sin[:, None])  # (NG, G, m, K, 3)
-    frame = fused.frames(pr.q, pr.n, U, Y)
-    counts = jnp.stack([jnp.minimum(pr.kcount, Pk), jnp.minimum(pr.kcount_in, Pk_in)], -1).astype(jnp.int32)
     px, py, pz, flags = _flat_points(blk)
     eps = jnp.asarray(search.eps, dtype)
     grip = jnp.stack([g.r1, g.r2, g.w, jnp.broadcast_to(eps, g.r1.shape)], -1).astype(dtype)
-    zc, hit = fused.passes(pr.kb, counts, px, py, pz, flags, frame, grip, pr.o,
-                           tile=plan.fused_tile, block=BLOCK, unseen_in_centre=bool(search.unseen_in_centre),
-                           pack=_PACK, num_warps=plan.fused_warps, interpret=fused.interpret())
-    zc, hit = jnp.swapaxes(zc, 2, 3), jnp.swapaxes(hit, 2, 3)  # (NG, G, m, K)
+
+    def chunk(a):
+        pr = jax.vmap(one)(*a)  # (groups_per_chunk, ...)
+        U, Y = _axes(pr.u0[:, :, :, None], pr.v0[:, :, :, None], cos[:, None], sin[:, None])  # (gpc, G, m, K, 3)
+        counts = jnp.stack([jnp.minimum(pr.kcount, Pk), jnp.minimum(pr.kcount_in, Pk_in)], -1).astype(jnp.int32)
+        zc, hit = fused.passes(pr.kb, counts, px, py, pz, flags, fused.frames(pr.q, pr.n, U, Y), grip, pr.o,
+                               tile=plan.fused_tile, block=BLOCK, unseen_in_centre=bool(search.unseen_in_centre),
+                               pack=_PACK, num_warps=plan.fused_warps, interpret=fused.interpret())
+        return pr, jnp.swapaxes(zc, 2, 3), jnp.swapaxes(hit, 2, 3)  # (gpc, G, m, K)
+
+    pr, zc, hit = jax.lax.map(chunk, (rows, rmask))
+    flat = lambda x: x.reshape((-1,) + x.shape[2:])  # (NC, gpc, ...) -> (NG, ...)
+    pr, zc, hit = _Prep(*(flat(x) for x in pr)), flat(zc), flat(hit)
+    live = rmask.reshape(-1, 1, plan.group, 1)  # (NG, 1, m, 1)
     has_band = (zc > -jnp.inf) & live
     return _GroupOut(has_band, jnp.where(has_band, zc, 0.0), ((hit & 1) > 0) & live, ((hit & 2) > 0) & live,
                      pr.u0, pr.v0, pr.kb[:, :, : Pk_in // BLOCK], pr.kcount_in, pr.o, pr.need)
