@@ -106,7 +106,7 @@ def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org
 
 @functools.partial(jax.jit, static_argnames=("tile", "block", "unseen_in_centre", "pack", "num_warps", "interpret"))
 def passes(kb, counts, px, py, pz, flags, frame, grip, origin, *, tile, block, unseen_in_centre, pack,
-           num_warps=4, interpret=False):
+           num_warps=2, interpret=False):
     """First-contact heights and collision flags of all candidates.
 
     Args:
@@ -192,7 +192,7 @@ def _slices_kernel(meta_ref, kb_ref, px_ref, py_ref, pz_ref, fl_ref, row_ref, lo
 
 
 @functools.partial(jax.jit, static_argnames=("num_slices", "tile", "block", "ds", "num_warps", "interpret"))
-def slices(meta, kb, px, py, pz, flags, row, *, num_slices, tile, block, ds, num_warps=4, interpret=False):
+def slices(meta, kb, px, py, pz, flags, row, *, num_slices, tile, block, ds, num_warps=2, interpret=False):
     """Per-slice contact extremes of the grasped set of ``C`` candidates (ALGORITHM.md 6), one
     program per candidate (the maths of :func:`jaxgrasp.kernel._slices_part`).
 
