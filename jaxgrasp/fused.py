@@ -36,27 +36,28 @@ def interpret() -> bool:
     return jax.default_backend() == "cpu"
 
 
+def frame_rows(q, n, u, y):
+    """``(..., 12)``: ``u, y, n`` (camera frame) and the offsets ``q.u, q.y, q.n`` [m] of
+    candidates with grasp points ``q`` (relative to their group's origin), normals ``n``, axes
+    ``u`` and closing directions ``y`` (broadcastable ``(..., 3)``), so that a point's local
+    coordinates are ``x.u - q.u`` etc. (as :func:`jaxgrasp.kernel._project`)."""
+    shape = jnp.broadcast_shapes(q.shape, n.shape, u.shape, y.shape)
+    q, n, u, y = (jnp.broadcast_to(v, shape) for v in (q, n, u, y))
+    return jnp.concatenate([u, y, n, jnp.stack([K._dot3(q, u), K._dot3(q, y), K._dot3(q, n)], -1)], -1)
+
+
 def frames(q, n, U, Y):
-    """Per-candidate frames in the kernel's layout.
+    """Per-candidate frames in the layout of :func:`passes`.
 
     Args:
       q: ``(NG, m, 3)`` grasp points relative to their group's origin [m]; n: ``(NG, m, 3)``
         unit normals; U, Y: ``(NG, G, m, K, 3)`` cylinder axes and closing directions (unit).
     Returns:
-      ``(NG, G, K, FRAME_ROWS, m)``: rows ``u, y, n`` (camera frame) and the offsets ``q.u,
-      q.y, q.n`` [m], so that a point's local coordinates are ``x.u - q.u`` etc.
+      ``(NG, G, K, FRAME_ROWS, m)``: the :func:`frame_rows`, then zero rows.
     """
-    NG, G, m, K, _ = U.shape
-    nb = jnp.broadcast_to(n[:, None, :, None, :], U.shape)
-    qb = jnp.broadcast_to(q[:, None, :, None, :], U.shape)
-
-    def dot(e):  # as kernel._dot3, the same operations
-        return qb[..., 0] * e[..., 0] + qb[..., 1] * e[..., 1] + qb[..., 2] * e[..., 2]
-
-    rows = [U[..., 0], U[..., 1], U[..., 2], Y[..., 0], Y[..., 1], Y[..., 2], nb[..., 0], nb[..., 1], nb[..., 2],
-            dot(U), dot(Y), dot(nb)]
-    rows += [jnp.zeros_like(rows[0])] * (FRAME_ROWS - len(rows))
-    return jnp.moveaxis(jnp.stack(rows, -1), (2, 3, 4), (4, 2, 3))  # (NG, G, m, K, R) -> (NG, G, K, R, m)
+    rows = frame_rows(q[:, None, :, None], n[:, None, :, None], U, Y)  # (NG, G, m, K, 12)
+    rows = jnp.pad(rows, [(0, 0)] * 4 + [(0, FRAME_ROWS - rows.shape[-1])])
+    return jnp.moveaxis(rows, (2, 3, 4), (4, 2, 3))  # (NG, G, m, K, R) -> (NG, G, K, R, m)
 
 
 def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org_ref, zc_ref, hit_ref, *,

@@ -42,6 +42,7 @@ Doing exactly the same work with less:
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import math
@@ -267,7 +268,8 @@ def plan_sizes(
         # Measured on an H100 (jaxgrasp.benchmarks.tune, 64 groups per step): tiles of 2048
         # points beat one tile of the whole capacity (17 ms against 21 ms).
         T = Tm = int(min(_round_up(P, 32), _GPU_TILE))
-    step = max(T, Tm, FUSED.get(backend, FUSED["gpu"]))
+    fused = 0 if group & (group - 1) else FUSED.get(backend, FUSED["gpu"])  # needs a power-of-2 group
+    step = max(T, Tm, fused)
     P = _round_up(P, step)
     P_in = P if max_inner is None else int(min(_round_up(capacity_bucket(max_inner), step), P))
     if max_angle is None:
@@ -279,7 +281,6 @@ def plan_sizes(
     # pass step: on a CPU four (G, m, K, T) arrays; on a GPU the passes' elementwise work is
     # fused into their reductions, and what a step materialises is its (K, T) tile of points
     # and at most one (G, m, K, T) mask.
-    fused = 0 if group & (group - 1) else FUSED.get(backend, FUSED["gpu"])
     # (fused passes: no (G, m, K, T) temporaries; the first axes' (G, m, T) mask and matrix
     # product are the widest, with the candidates' frames, 16 numbers each)
     per_group = P * 8 + K * P // BLOCK * 4 + (
@@ -894,16 +895,15 @@ def _fused_score(sel, Tc, z_flat, u0, v0, cos, sin, o, q, nrm, lists, counts, bl
     u, y = _axes(u0[gr, gi, mi], v0[gr, gi, mi], cos[ki][:, None], sin[ki][:, None])
     qq, nn, oo = q[gr, mi], nrm[gr, mi], o[gr]
     r1, w = g.r1[gi], g.w[gi]
-    cols = [u[:, 0], u[:, 1], u[:, 2], y[:, 0], y[:, 1], y[:, 2], nn[:, 0], nn[:, 1], nn[:, 2],
-            _dot3(qq, u), _dot3(qq, y), _dot3(qq, nn), z_flat[safe], r1, w, jnp.broadcast_to(eps, r1.shape),
-            oo[:, 0], oo[:, 1], oo[:, 2]]
-    cols += [jnp.zeros_like(r1)] * (fused.SCORE_ROWS - len(cols))
+    rest = jnp.stack([z_flat[safe], r1, w, jnp.broadcast_to(eps, r1.shape)], -1)
+    row = jnp.concatenate([fused.frame_rows(qq, nn, u, y), rest, oo], -1)  # (C, 19)
+    row = jnp.pad(row, [(0, 0), (0, fused.SCORE_ROWS - row.shape[-1])])
     Pk_in = plan.angle_caps()[1]
     npts = jnp.where(sel < Tc, jnp.minimum(counts[gr, ki], Pk_in), 0)
     meta = jnp.stack([gr, ki, npts, jnp.zeros_like(gr)], -1).astype(jnp.int32)
     px, py, pz, flags = _flat_points(blk)
     ds = float(search.slice_step)
-    lo, hi, cnt = fused.slices(meta, lists, px, py, pz, flags, jnp.stack(cols, -1).astype(dtype),
+    lo, hi, cnt = fused.slices(meta, lists, px, py, pz, flags, row.astype(dtype),
                                num_slices=plan.num_slices, tile=plan.fused_tile, block=BLOCK, ds=ds,
                                num_warps=plan.fused_warps, interpret=fused.interpret())
     return jax.vmap(_force_balance, (0, 0, None))(_Slices(lo, hi, cnt), w, jnp.asarray(ds, dtype))
@@ -1207,14 +1207,12 @@ def evaluate(
         # pass) and the call repeated if it was too small.
         ii, mm = _pad_to(idx, idx_mask, plan.chunk * D)
         if D == 1:
+            # numpy arguments straight to the jitted call, and a device context only for another
+            # device than the default: an eager jnp.asarray, or the context, cost about 0.4 ms
+            # each per call on a GPU
             dev = mesh.devices.ravel()[0]
-            if dev == jax.devices()[0]:
-                # numpy arguments straight to the jitted call: an eager jnp.asarray, or a
-                # default_device context, cost about 0.4 ms each per call on a GPU
+            with contextlib.nullcontext() if dev == jax.devices()[0] else jax.default_device(dev):
                 out, need = evaluate_planned(cloud, g, ii, mm, search, plan)
-            else:
-                with jax.default_device(dev):
-                    out, need = evaluate_planned(cloud, g, ii, mm, search, plan)
         else:
             local = plan._replace(num_grasp_points=ii.shape[0] // D)
             out, need = evaluate_sharded(cloud, g, ii, mm, search, local, mesh)
