@@ -1,0 +1,157 @@
+"""Where a cloud comes from, and which of its points are grasp points.
+
+:func:`load_object_cloud` turns any source a command or benchmark accepts into an
+:class:`~jaxgrasp.types.ObjectCloud`:
+
+* a saved ObjectCloud ``.npz`` (``points`` and ``normals``; read as it is, without open3d);
+* a point file (``.ply``, ``.pcd``, ``.npz``/``.npy`` points) or a depth image (16-bit ``.png``
+  [mm], float ``.npy`` [m]) through the perception pipeline; a depth image without its sidecar
+  JSON takes the configuration's camera intrinsics;
+* ``object:NAME``: a library object rendered by the configuration's virtual camera, through the
+  perception pipeline;
+* ``shape:NAME`` (or None): a synthetic shape of :mod:`jaxgrasp.synthetic` (numpy only; None and
+  ``shape:`` are the demo's bottle).
+
+:func:`grasp_indices` picks the grasp points: an evenly strided, deterministic subsample of the
+real points. The perception stack (open3d) is imported only for the sources that need it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["LoadedCloud", "load_object_cloud", "grasp_indices", "is_object_cloud_file"]
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadedCloud:
+    """A cloud and where it came from.
+
+    Attributes:
+      cloud: the :class:`~jaxgrasp.types.ObjectCloud` (camera frame, metres).
+      label: a short name (file stem, object or shape name) for outputs.
+      perception: the :class:`~jaxgrasp.perception.PerceptionResult` when the perception
+        pipeline made the cloud, else None.
+      scene: the library object's :class:`~jaxgrasp.objects.base.TableScene` for ``object:NAME``
+        (physics needs it), else None.
+      info: the synthetic scene's :class:`~jaxgrasp.synthetic.SceneInfo` for ``shape:NAME``,
+        else None.
+    """
+
+    cloud: Any
+    label: str
+    perception: Any = None
+    scene: Any = None
+    info: Any = None
+
+
+def is_object_cloud_file(path) -> bool:
+    """Whether ``path`` is an ``.npz`` written by :meth:`ObjectCloud.save` (has ``points`` and
+    ``normals``)."""
+    path = Path(path)
+    if path.suffix.lower() != ".npz" or not path.is_file():
+        return False
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            return "points" in d.files and "normals" in d.files
+    except Exception:  # noqa: BLE001 - not an npz: the perception reader reports it
+        return False
+
+
+def load_object_cloud(source, cfg=None) -> LoadedCloud:
+    """The :class:`LoadedCloud` of ``source`` (see the module docstring for the kinds).
+
+    Args:
+      source: a path (str or Path), ``"object:NAME"``, ``"shape:NAME"``, or None.
+      cfg: a :class:`jaxgrasp.config.Config` (its ``preprocess`` and ``camera`` sections); None:
+        ``configs/default.yaml``, read only when the source needs it. Its
+        ``preprocess.min_points`` also applies to a saved ObjectCloud.
+
+    Raises:
+      InputError: a missing file, an unknown object or shape, or an unreadable input.
+    """
+    text = "" if source is None else str(source)
+    if source is None or text.startswith("shape:"):
+        return _synthetic(text.split(":", 1)[1] if text else "")
+    if text.startswith("object:"):
+        return _library_object(text.split(":", 1)[1], _config(cfg))
+    path = Path(text)
+    if not path.exists():
+        raise InputError(f"{path}: file does not exist")
+    if is_object_cloud_file(path):
+        from .types import ObjectCloud
+
+        min_points = 3 if cfg is None else cfg.preprocess.min_points
+        return LoadedCloud(ObjectCloud.load(path, min_points=min_points), path.stem)
+    from .perception import cloud_from_file
+    from .perception.io import sidecar_path
+
+    cfg = _config(cfg)
+    pre, unseen = cfg.preprocess.native()
+    intr = None
+    if path.suffix.lower() in (".png", ".npy") and not sidecar_path(path).exists():
+        intr = cfg.camera.intrinsics()  # a depth image without sidecar: the configuration's camera
+    res = cloud_from_file(path, pre, unseen, intrinsics=intr)
+    return LoadedCloud(res.cloud, path.stem, perception=res)
+
+
+def _config(cfg):
+    if cfg is not None:
+        return cfg
+    from .config import load_config
+
+    return load_config()
+
+
+def _library_object(name: str, cfg) -> LoadedCloud:
+    from .objects import get_object, make_scene
+    from .perception import cloud_from_scene
+
+    intr, view, noise = cfg.camera.native()
+    pre, unseen = cfg.preprocess.native()
+    scene = make_scene(get_object(name), view, intr)
+    res = cloud_from_scene(scene, noise, pre, unseen)
+    return LoadedCloud(res.cloud, scene.obj.name, perception=res, scene=scene)
+
+
+def _synthetic(name: str) -> LoadedCloud:
+    from . import synthetic
+
+    if not name:
+        cloud, info = synthetic.default_scene()
+        return LoadedCloud(cloud, "bottle", info=info)
+    if name not in synthetic.SHAPES:
+        raise InputError(f"shape: unknown synthetic shape {name!r}; valid: {', '.join(synthetic.SHAPES)}")
+    cloud, info = synthetic.SHAPES[name]()
+    return LoadedCloud(cloud, name, info=info)
+
+
+def grasp_indices(cloud, count: Optional[int]) -> Optional[np.ndarray]:
+    """``(min(count, n),)`` int32 indices into ``cloud.points`` of ``count`` grasp points, or None
+    (all points) when ``count`` is None.
+
+    An evenly strided subsample of the real (unpadded) points, in index order, so the same cloud
+    and count always give the same grasp points; ``count >= n`` gives every real point.
+
+    Args:
+      cloud: an :class:`~jaxgrasp.types.ObjectCloud` (or anything with a boolean ``mask``).
+      count: number of grasp points, an integer >= 1, or None.
+
+    Raises:
+      InputError: ``count`` is not an integer >= 1.
+    """
+    if count is None:
+        return None
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+        raise InputError(f"grasp points: the count must be an integer >= 1, got {count!r}")
+    real = np.flatnonzero(np.asarray(cloud.mask))
+    if count >= real.size:
+        return real.astype(np.int32)
+    pick = np.floor(np.arange(count) * (real.size / count)).astype(np.int64)
+    return real[pick].astype(np.int32)
