@@ -40,7 +40,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from .errors import InputError, SimulationError
-from .io import atomic_write, load_npz, save_npz_atomic
+from .files import atomic_write, load_npz, save_npz_atomic
 from .types import Candidates, Grasp, Gripper, ObjectCloud, Reason, Search
 
 __all__ = [

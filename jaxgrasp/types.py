@@ -396,7 +396,7 @@ class ObjectCloud:
 
     def save(self, path) -> None:
         """Write the unpadded cloud to ``path`` (.npz) atomically (temporary name, then rename)."""
-        from .io import save_npz_atomic
+        from .files import save_npz_atomic
 
         save_npz_atomic(
             path,
@@ -409,7 +409,7 @@ class ObjectCloud:
     @staticmethod
     def load(path, **kw) -> "ObjectCloud":
         """Read a cloud written by :meth:`save` (keys points, normals, optional unseen, camera)."""
-        from .io import load_npz
+        from .files import load_npz
 
         d = load_npz(path, required=("points", "normals"))
         return ObjectCloud.create(

@@ -404,7 +404,7 @@ def save_png(fig, path, dpi: int = 120):
     name in the same folder, then rename). Returns the path."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    from .io import atomic_write
+    from .files import atomic_write
 
     FigureCanvasAgg(fig)
 

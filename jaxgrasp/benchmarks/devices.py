@@ -17,7 +17,7 @@ def run(args) -> int:
     import numpy as np
 
     from ..errors import InputError
-    from ..io import save_json_atomic
+    from ..files import save_json_atomic
     from ..kernel import evaluate
     from .kernel import _device, time_call, workload
 

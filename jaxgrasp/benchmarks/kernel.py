@@ -121,7 +121,7 @@ def run(args) -> int:
     import numpy as np
 
     from .. import reference
-    from ..io import save_json_atomic
+    from ..files import save_json_atomic
     from ..kernel import evaluate
     cloud, grip, search, idx = workload(args)
     if args.save_cloud:

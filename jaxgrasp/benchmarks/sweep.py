@@ -160,7 +160,7 @@ def run(args) -> int:
           f"{r['ratio_sweep_over_loop']:.3f}  (target <= 1)")
     path = getattr(args, "sweep_json", None)
     if path:
-        from ..io import save_json_atomic
+        from ..files import save_json_atomic
 
         save_json_atomic(path, r)
         print(f"  wrote {path}")

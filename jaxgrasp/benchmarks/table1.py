@@ -129,7 +129,7 @@ def _device() -> str:
 def run(args) -> int:
     """Print (and optionally write as JSON) the Table I measurements; returns 0."""
     from ..config import load_config
-    from ..io import save_json_atomic
+    from ..files import save_json_atomic
     from ..objects import object_names
 
     presets = list(getattr(args, "preset", None) or [])

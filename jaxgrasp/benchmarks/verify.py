@@ -173,7 +173,7 @@ def run(args) -> int:
     _print(r)
     path = getattr(args, "verify_json", None)
     if path:
-        from ..io import save_json_atomic
+        from ..files import save_json_atomic
 
         print(f"  wrote {save_json_atomic(path, r)}")
     return 0

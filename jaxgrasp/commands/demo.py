@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from .. import viz
     from ..config import load_config, subsample_indices
     from ..errors import InputError
-    from ..io import save_json_atomic
+    from ..files import save_json_atomic
     from ..kernel import evaluate
     from ..select import best, top_k
 

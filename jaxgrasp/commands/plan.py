@@ -134,7 +134,7 @@ def record_dict(rec: dict, cfg) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     from ..config import load_config
-    from ..io import save_json_atomic
+    from ..files import save_json_atomic
 
     cfg = load_config(*args.preset, overrides=args.overrides)
     rec = plan(args.source, cfg, args.normals)

@@ -162,7 +162,7 @@ def run(args) -> int:
 def _write_outputs(res, cfg, cloud, args, seconds):
     from pathlib import Path
 
-    from ..io import save_json_atomic
+    from ..files import save_json_atomic
 
     d = Path(args.out)
     files = [res.to_csv(d / "sweep.csv"), res.to_npz(d / "sweep.npz")]

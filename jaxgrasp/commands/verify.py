@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..config import load_config
     from ..errors import InputError
-    from ..io import save_json_atomic
+    from ..files import save_json_atomic
     from ..select import top_k
     from ..sim import Verifier
     from .plan import plan

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import atomic_write
+from ..files import atomic_write
 from .base import ObjectModel, Primitive
 
 __all__ = ["read_mesh", "write_mesh", "object_from_mesh", "convex_hull_mesh", "MESH_SUFFIXES"]

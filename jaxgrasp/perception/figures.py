@@ -55,7 +55,7 @@ def unseen_figure(result, path=None, max_points: int = 6000, title: str | None =
                  f"({'world' if T is not None else 'camera'} frame)")
     fig.tight_layout()
     if path is not None:
-        from ..io import atomic_write
+        from ..files import atomic_write
 
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
     return fig

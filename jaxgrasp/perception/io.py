@@ -28,7 +28,7 @@ import numpy as np
 import open3d as o3d
 
 from ..errors import InputError
-from ..io import atomic_write, load_npz, save_json_atomic, save_npz_atomic
+from ..files import atomic_write, load_npz, save_json_atomic, save_npz_atomic
 from ..objects.base import Intrinsics
 
 __all__ = [
