@@ -292,7 +292,12 @@ def _bounding_sphere(kind, args):
 
 def voxel_downsample(points, voxel: float) -> np.ndarray:
     """Mean of the points in each cubic voxel of side ``voxel`` [m] (grid anchored at the
-    origin).
+    origin), in numpy, so the synthetic scenes run without open3d.
+
+    :func:`jaxgrasp.perception.preprocess.voxel_down_sample` (open3d) gives the same means on a
+    grid anchored at the points' lower bound minus half a voxel, in open3d's (hash) order: the
+    perception pipeline keeps open3d's, whose point order its later steps (RANSAC, clustering)
+    depend on.
 
     Args:
       points: ``(n, 3)`` points [m], any frame.
@@ -403,7 +408,9 @@ def _render(shape, params, prims, target, pose_w, camera, noise, seed, voxel, un
     return cloud, info
 
 
-def _pose(origin, axis, yaw_axis=None) -> np.ndarray:
+def _shape_pose(origin, axis, yaw_axis=None) -> np.ndarray:
+    """``(4, 4)`` world-from-shape: origin ``origin``, z along ``axis`` (or the rotation
+    ``yaw_axis`` as given)."""
     T = np.eye(4)
     R = _basis(np.asarray(axis, float)) if yaw_axis is None else yaw_axis
     T[:3, :3] = R
@@ -456,7 +463,7 @@ def cylinder(radius: float = 0.03, length: float = 0.2, *, standing: bool = Fals
         axis, centre = _yaw(yaw)[:, 0], np.array([0.0, 0.0, r])
     prims = [("frustum", (centre - axis * L / 2, axis, r, r, L))]
     params = dict(radius=r, length=L, standing=bool(standing), yaw_deg=yaw)
-    return _render("cylinder", params, prims, centre, _pose(centre, axis), camera or Camera(),
+    return _render("cylinder", params, prims, centre, _shape_pose(centre, axis), camera or Camera(),
                    noise, seed, voxel, unseen_depth)
 
 
@@ -480,7 +487,7 @@ def box(size=(0.12, 0.12, 0.06), *, yaw_deg: float = 0.0, camera: Camera | None 
     centre = np.array([0.0, 0.0, sz[2] / 2])
     prims = [("box", (centre, rot, np.asarray(sz) / 2))]
     params = dict(size=tuple(sz), yaw_deg=yaw)
-    return _render("box", params, prims, centre, _pose(centre, None, rot), camera or Camera(),
+    return _render("box", params, prims, centre, _shape_pose(centre, None, rot), camera or Camera(),
                    noise, seed, voxel, unseen_depth)
 
 
@@ -497,7 +504,7 @@ def cone(radius: float = 0.05, height: float = 0.15, *, camera: Camera | None = 
     axis, base = np.array([0.0, 0.0, 1.0]), np.zeros(3)
     prims = [("frustum", (base, axis, r, 0.0, h))]
     params = dict(radius=r, height=h, half_angle=math.atan(r / h))
-    return _render("cone", params, prims, np.array([0.0, 0.0, h / 2]), _pose(base, axis),
+    return _render("cone", params, prims, np.array([0.0, 0.0, h / 2]), _shape_pose(base, axis),
                    camera or Camera(), noise, seed, voxel, unseen_depth)
 
 
@@ -512,7 +519,7 @@ def sphere(radius: float = 0.04, *, camera: Camera | None = None, noise: float =
     r = _positive("sphere.radius", radius)
     centre = np.array([0.0, 0.0, r])
     prims = [("sphere", (centre, r))]
-    return _render("sphere", dict(radius=r), prims, centre, _pose(centre, (0, 0, 1.0)),
+    return _render("sphere", dict(radius=r), prims, centre, _shape_pose(centre, (0, 0, 1.0)),
                    camera or Camera(), noise, seed, voxel, unseen_depth)
 
 
@@ -544,7 +551,7 @@ def bottle(body_radius: float = 0.035, body_height: float = 0.15, shoulder_heigh
     ]
     params = dict(body_radius=rb, body_height=hb, shoulder_height=hs, neck_radius=rn, neck_height=hn)
     total = hb + hs + hn
-    return _render("bottle", params, prims, np.array([0.0, 0.0, total / 2]), _pose(np.zeros(3), z),
+    return _render("bottle", params, prims, np.array([0.0, 0.0, total / 2]), _shape_pose(np.zeros(3), z),
                    camera or Camera(), noise, seed, voxel, unseen_depth)
 
 
