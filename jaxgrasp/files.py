@@ -1,4 +1,5 @@
-"""Small, dependency-free file helpers: atomic writes (temporary name, then rename) and NPZ reading.
+"""Small, dependency-free file helpers: atomic writes (temporary name, then rename), NPZ reading,
+and telling a saved :class:`~jaxgrasp.types.ObjectCloud` from other ``.npz`` files.
 
 Perception formats (PLY, PCD, depth images) live in :mod:`jaxgrasp.perception.io`.
 """
@@ -15,7 +16,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["atomic_write", "save_npz_atomic", "save_json_atomic", "load_npz"]
+__all__ = ["atomic_write", "save_npz_atomic", "save_json_atomic", "load_npz", "is_object_cloud_file"]
 
 
 def atomic_write(path, write: Callable[[str], None], suffix: str = "") -> Path:
@@ -71,3 +72,16 @@ def load_npz(path, required: Iterable[str] = ()) -> dict[str, np.ndarray]:
     if missing:
         raise InputError(f"{path}: missing array(s) {missing}; found {sorted(out)}")
     return out
+
+
+def is_object_cloud_file(path) -> bool:
+    """Whether ``path`` is an ``.npz`` written by :meth:`ObjectCloud.save` (has ``points`` and
+    ``normals``)."""
+    path = Path(path)
+    if path.suffix.lower() != ".npz" or not path.is_file():
+        return False
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            return "points" in d.files and "normals" in d.files
+    except Exception:  # noqa: BLE001 - not an npz: the reader that gets it reports it
+        return False

@@ -25,8 +25,9 @@ from typing import Any, Optional
 import numpy as np
 
 from .errors import InputError
+from .files import is_object_cloud_file
 
-__all__ = ["LoadedCloud", "load_object_cloud", "grasp_indices", "is_object_cloud_file"]
+__all__ = ["LoadedCloud", "load_object_cloud", "grasp_indices"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,19 +50,6 @@ class LoadedCloud:
     perception: Any = None
     scene: Any = None
     info: Any = None
-
-
-def is_object_cloud_file(path) -> bool:
-    """Whether ``path`` is an ``.npz`` written by :meth:`ObjectCloud.save` (has ``points`` and
-    ``normals``)."""
-    path = Path(path)
-    if path.suffix.lower() != ".npz" or not path.is_file():
-        return False
-    try:
-        with np.load(path, allow_pickle=False) as d:
-            return "points" in d.files and "normals" in d.files
-    except Exception:  # noqa: BLE001 - not an npz: the perception reader reports it
-        return False
 
 
 def load_object_cloud(source, cfg=None) -> LoadedCloud:

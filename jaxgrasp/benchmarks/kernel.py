@@ -2,7 +2,8 @@
 
 Both evaluate the same candidates of one cloud (the synthetic bottle of
 :func:`jaxgrasp.synthetic.default_scene`, rendered at a resolution that yields at least
-``--points`` object points and subsampled to exactly that many, or a saved ``.npz`` cloud):
+``--points`` object points and subsampled to exactly that many, or ``--cloud``: a saved ``.npz``
+cloud or another source of :func:`jaxgrasp.sources.load_object_cloud`):
 
 * kernel: ``evaluate`` on every grasp point (or ``--normals``) x every axis angle x
   ``--grippers`` grippers; compile time (first call) and steady state (median of ``--repeats``
@@ -28,7 +29,9 @@ __all__ = ["add_arguments", "run", "bench_cloud"]
 
 def add_arguments(p) -> None:
     """Options of the kernel benchmark."""
-    p.add_argument("--cloud", metavar="NPZ", help="a saved ObjectCloud (.npz; default: synthetic bottle)")
+    p.add_argument("--cloud", metavar="SOURCE",
+                   help="a saved ObjectCloud .npz (read without open3d), or any source of "
+                        "jaxgrasp.sources.load_object_cloud (default: the synthetic bottle of --points)")
     p.add_argument("--points", type=int, default=8192, metavar="N",
                    help="object points of the synthetic cloud (default 8192)")
     p.add_argument("--normals", type=int, default=0, metavar="M",
@@ -77,9 +80,10 @@ def workload(args):
     with radii spread +-20 %, the search, and ``(M,)`` grasp-point indices."""
     import numpy as np
 
+    from ..sources import load_object_cloud
     from ..types import Gripper, ObjectCloud, Search
 
-    cloud = ObjectCloud.load(args.cloud) if args.cloud else bench_cloud(args.points)
+    cloud = load_object_cloud(args.cloud).cloud if args.cloud else bench_cloud(args.points)
     if getattr(args, "unseen_voxel", 0) > 0:
         from ..synthetic import voxel_downsample
 

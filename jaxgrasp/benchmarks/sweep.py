@@ -1,7 +1,7 @@
 """``jaxgrasp bench --sweep``: a 64-gripper sweep against 64 times one gripper, in one run.
 
-Measured on one cloud (a paper object through the virtual camera when the perception stack is
-installed, else the synthetic bottle), at one increment, on the same grasp points:
+Measured on one cloud (a library object through the virtual camera and the perception
+pipeline), at one increment, on the same grasp points:
 
 * **sweep**: ``evaluate`` with the 64 grippers of ``configs/sweeps/bench64.yaml`` as the G axis;
   compile (first call) and steady state (median of ``repeats`` calls) apart.
@@ -27,8 +27,7 @@ __all__ = ["add_arguments", "run", "measure"]
 def add_arguments(p) -> None:
     """Options of the sweep benchmark (for ``jaxgrasp bench``)."""
     p.add_argument("--sweep-object", default="spray_bottle", metavar="NAME",
-                   help="library object for the sweep benchmark (default spray_bottle; the synthetic "
-                        "bottle where perception is unavailable)")
+                   help="library object for the sweep benchmark (default spray_bottle)")
     p.add_argument("--sweep-normals", type=int, default=32, metavar="N",
                    help="grasp points of the sweep benchmark (default 32)")
     p.add_argument("--sweep-angle-step", type=float, default=10.0, metavar="DEG",
@@ -36,23 +35,6 @@ def add_arguments(p) -> None:
     p.add_argument("--sweep-repeats", type=int, default=3, metavar="R",
                    help="steady-state repeats (median reported; default 3)")
     p.add_argument("--sweep-json", metavar="PATH", help="also write the results as JSON")
-
-
-def _cloud(name: str):
-    try:
-        from ..config import load_config
-        from ..objects import get_object, make_scene
-        from ..perception import cloud_from_scene
-
-        cfg = load_config()
-        intr, view, noise = cfg.camera.native()
-        pre, unseen = cfg.preprocess.native()
-        scene = make_scene(get_object(name), view, intr)
-        return cloud_from_scene(scene, noise, pre, unseen).cloud, name
-    except ImportError:
-        from ..synthetic import default_scene
-
-        return default_scene()[0], "synthetic bottle"
 
 
 def _timed(fn, repeats: int):
@@ -75,16 +57,18 @@ def measure(object_name: str = "spray_bottle", normals: int = 32, angle_step_deg
     import jax
     import numpy as np
 
-    from ..config import load_config, subsample_indices
+    from ..config import load_config
     from ..kernel import evaluate
+    from ..sources import grasp_indices, load_object_cloud
     from ..sweep import count_compiles
 
-    cloud, label = _cloud(object_name)
+    got = load_object_cloud(f"object:{object_name}", load_config())
+    cloud, label = got.cloud, got.label
     cfg = load_config("sweeps/bench64")
     grippers = cfg.sweep.grippers()
     G = grippers.shape[0]
     search = cfg.search.to_search(angle_step_deg)
-    idx = subsample_indices(np.asarray(cloud.mask), normals)
+    idx = grasp_indices(cloud, normals)
     r1 = np.asarray(grippers.r1)
     one = int(np.argmin(np.abs(r1 - 0.04) + np.abs(np.asarray(grippers.w) - 0.05)))
     single = grippers[one]
@@ -141,11 +125,11 @@ def measure(object_name: str = "spray_bottle", normals: int = 32, angle_step_deg
 
 def run(args) -> int:
     """Print the benchmark table (and write JSON with ``--sweep-json``)."""
-    from ..sweep import ProgressPrinter
+    from ..commands import progress_bar
 
     r = measure(getattr(args, "sweep_object", "spray_bottle"), getattr(args, "sweep_normals", 32),
                 getattr(args, "sweep_angle_step", 10.0), getattr(args, "sweep_repeats", 3),
-                progress=ProgressPrinter("bench --sweep", enabled=not getattr(args, "quiet", False)))
+                progress=progress_bar("bench --sweep", enabled=not getattr(args, "quiet", False)))
     print(f"sweep benchmark on {r['device']}, jax {r['jax']}")
     print(f"  cloud: {r['object']}, {r['points']} points, {r['unseen']} unseen; {r['grasp_points']} grasp "
           f"points x K={r['num_angles']} axes")

@@ -11,7 +11,7 @@ Lei & Wisse (ICMV 2016), Table I: points of each object's partial cloud and the 
    subsample) at 10 deg, with the preset's gripper (Lacquey Fetch by default).
 
 Compile time (the first call of a new shape) is reported apart from the steady state, the median
-of ``--repeats`` calls. Target of issue 3: pipeline + 1000 normals under 1 s on a 2-core CPU.
+of ``--repeats`` calls. Target: pipeline + 1000 normals under 1 s on a 2-core CPU.
 """
 
 from __future__ import annotations
@@ -69,12 +69,11 @@ def measure_object(name: str, cfg, folder: Path, repeats: int = 3, normals: int 
     import dataclasses
 
     import jax
-    import numpy as np
 
-    from ..config import subsample_indices
     from ..kernel import evaluate
     from ..objects import get_object, make_scene
     from ..perception import cloud_from_file, render, write_depth
+    from ..sources import grasp_indices
 
     intr, view, noise = cfg.camera.native()
     pre, unseen = cfg.preprocess.native()
@@ -94,8 +93,8 @@ def measure_object(name: str, cfg, folder: Path, repeats: int = 3, normals: int 
         jax.block_until_ready(c.reason)
         return c
 
-    one_idx = subsample_indices(np.asarray(cloud.mask), 1)
-    many_idx = subsample_indices(np.asarray(cloud.mask), normals)
+    one_idx = grasp_indices(cloud, 1)
+    many_idx = grasp_indices(cloud, normals)
     one_first, one, _ = _timed(lambda: run_kernel(one_idx), repeats)
     many_first, many, cands = _timed(lambda: run_kernel(many_idx), repeats)
     counts = cands.counts()

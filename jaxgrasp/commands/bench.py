@@ -29,10 +29,7 @@ def register(sub) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="--table1: dotted override, e.g. --set preprocess.unseen_voxel_size=0.006 (metres)")
     for mode in ["kernel", *_MODES.values()]:
-        try:
-            module = importlib.import_module(f"jaxgrasp.benchmarks.{mode}")
-        except ImportError:
-            continue
+        module = importlib.import_module(f"jaxgrasp.benchmarks.{mode}")
         if hasattr(module, "add_arguments"):
             group = p.add_argument_group(f"{mode} benchmark")
             module.add_arguments(group)

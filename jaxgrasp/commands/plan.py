@@ -2,9 +2,10 @@
 
 The input is a point cloud (PLY, PCD, NPZ/NPY points), a depth image (16-bit PNG [mm] or float
 NPY [m], intrinsics from its sidecar JSON or the preset's camera section), a saved ObjectCloud
-``.npz`` (used as it is), or ``object:NAME`` (a library object rendered by the preset's virtual
-camera). Prints the points each perception step kept, the candidates per rejection reason and the
-best grasp; writes a JSON record and a PNG figure.
+``.npz`` (used as it is), ``object:NAME`` (a library object rendered by the preset's virtual
+camera) or ``shape:NAME`` (a synthetic shape), all read by
+:func:`jaxgrasp.sources.load_object_cloud`. Prints the points each perception step kept, the
+candidates per rejection reason and the best grasp; writes a JSON record and a PNG figure.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+
+from . import add_normals_argument
 
 UNITS = "Units: lengths in metres, angles in degrees. Frames: camera (OpenCV) and, when the camera pose is known, world."
 
@@ -28,14 +31,13 @@ def register(subparsers) -> None:
     )
     p.add_argument("source", metavar="CLOUD_OR_DEPTH",
                    help="a .ply/.pcd/.npz/.npy cloud, a depth image (.png mm, .npy m), a saved "
-                        "ObjectCloud .npz, or object:NAME for a rendered library object")
+                        "ObjectCloud .npz, object:NAME for a rendered library object, or shape:NAME "
+                        "for a synthetic shape")
     p.add_argument("--preset", action="append", default=[], metavar="NAME",
                    help="preset(s) merged over configs/default.yaml in order, e.g. grippers/lacquey_fetch")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="dotted override, e.g. --set preprocess.voxel_size=0.003")
-    p.add_argument("--normals", type=int, metavar="N",
-                   help="grasp points searched: an evenly strided subsample of N points (default: "
-                        "search.num_normals, or all)")
+    add_normals_argument(p)
     p.add_argument("--out", default=None, metavar="PREFIX",
                    help="output prefix: writes PREFIX.json and PREFIX.png (default: jaxgrasp_out/plan/<name>)")
     p.add_argument("--no-png", action="store_true", help="write no figure")
@@ -55,47 +57,30 @@ def _best(cands):
 
 
 def perceive_source(source: str, cfg):
-    """``(PerceptionResult or None, ObjectCloud, label, scene or None)`` for a ``plan`` source."""
-    from ..errors import InputError
-    from ..perception import cloud_from_file, cloud_from_scene
-    from ..perception.io import is_object_cloud_file, sidecar_path
-    from ..types import ObjectCloud
+    """``(PerceptionResult or None, ObjectCloud, label, scene or None)`` of ``source``
+    (:func:`jaxgrasp.sources.load_object_cloud`)."""
+    from ..sources import load_object_cloud
 
-    pre, unseen = cfg.preprocess.native()
-    if source.startswith("object:"):
-        from ..objects import get_object, make_scene
-
-        intr, view, noise = cfg.camera.native()
-        scene = make_scene(get_object(source.split(":", 1)[1]), view, intr)
-        res = cloud_from_scene(scene, noise, pre, unseen)
-        return res, res.cloud, scene.obj.name, scene
-    path = Path(source)
-    if not path.exists():
-        raise InputError(f"{path}: file does not exist")
-    if is_object_cloud_file(path):
-        return None, ObjectCloud.load(path, min_points=pre.min_points), path.stem, None
-    intr = None
-    if path.suffix.lower() in (".png", ".npy") and not sidecar_path(path).exists():
-        intr = cfg.camera.intrinsics()  # a depth image without sidecar: the preset's camera
-    res = cloud_from_file(path, pre, unseen, intrinsics=intr)
-    return res, res.cloud, path.stem, None
+    got = load_object_cloud(source, cfg)
+    return got.perception, got.cloud, got.label, got.scene
 
 
 def plan(source: str, cfg, num_normals: int | None = None) -> dict:
     """Run the whole path on ``source`` with configuration ``cfg``; returns a record with the
     perception result, the candidates, the best grasp and timings (seconds)."""
     import jax
-    import numpy as np
 
-    from ..config import subsample_indices
     from ..kernel import evaluate
+    from ..sources import grasp_indices, load_object_cloud
+    from . import check_normals
 
+    num_normals = check_normals(num_normals)
     t0 = time.perf_counter()
-    res, cloud, label, scene = perceive_source(source, cfg)
+    got = load_object_cloud(source, cfg)
+    res, cloud, label, scene = got.perception, got.cloud, got.label, got.scene
     t1 = time.perf_counter()
     gripper, search = cfg.gripper_value(), cfg.search_value()
-    n = num_normals if num_normals is not None else cfg.search.num_normals
-    indices = None if n is None else subsample_indices(np.asarray(cloud.mask), n)
+    indices = grasp_indices(cloud, num_normals if num_normals is not None else cfg.search.num_normals)
     cands = evaluate(cloud, gripper, search, indices)
     jax.block_until_ready(cands.reason)
     t2 = time.perf_counter()

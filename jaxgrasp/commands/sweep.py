@@ -11,6 +11,8 @@ import argparse
 import sys
 import time
 
+from . import add_normals_argument, progress_bar
+
 UNITS = (
     "Units: lengths in metres (r1, r2 - r1, w), angle increments in degrees. Lists are comma "
     "separated: --r1 0.03,0.04,0.05."
@@ -63,8 +65,7 @@ def register(subparsers) -> None:
     p.add_argument("--layout", choices=("grid", "list"),
                    help="grid: every r1 x (r2 - r1) x w; list: the i-th of each (length-1 lists broadcast)")
     p.add_argument("--angle-steps", type=_floats, metavar="DEG,...", help="axis increments [deg], in (0, 180]")
-    p.add_argument("--normals", type=int, metavar="N",
-                   help="grasp points searched: an evenly strided subsample of N points (default: all)")
+    add_normals_argument(p)
     p.add_argument("--strategy", choices=("auto", "group", "subsample"), default="auto",
                    help="increments: auto = evaluate the finest and take sub-grids of its multiples, "
                         "others grouped by K; group = one evaluation per increment")
@@ -95,49 +96,27 @@ def flag_overrides(args) -> list[str]:
     return out
 
 
-def load_cloud(args, cfg, progress=None):
-    """``(cloud, label, scene)`` from ``--cloud`` / ``--object`` / ``--shape`` (scene: the
-    library object's :class:`~jaxgrasp.objects.base.TableScene`, else None)."""
-    from ..errors import InputError
-
+def cloud_source(args) -> str | None:
+    """The :func:`jaxgrasp.sources.load_object_cloud` source of ``--cloud`` / ``--object`` /
+    ``--shape`` (None: the synthetic default bottle)."""
     if getattr(args, "cloud", None):
-        from pathlib import Path
-
-        from ..types import ObjectCloud
-
-        path = Path(args.cloud)
-        if path.suffix.lower() == ".npz":
-            return ObjectCloud.load(path), path.stem, None
-        from ..perception import cloud_from_file
-
-        pre, unseen = cfg.preprocess.native()
-        return cloud_from_file(path, pre, unseen).cloud, path.stem, None
+        return args.cloud
     if getattr(args, "object", None):
-        from ..objects import get_object, make_scene
-        from ..perception import cloud_from_scene
-
-        intr, view, noise = cfg.camera.native()
-        scene = make_scene(get_object(args.object), view, intr)
-        pre, unseen = cfg.preprocess.native()
-        return cloud_from_scene(scene, noise, pre, unseen).cloud, args.object, scene
-    from .. import synthetic
-
-    name = getattr(args, "shape", None)
-    if not name:
-        return synthetic.default_scene()[0], "bottle", None
-    if name not in synthetic.SHAPES:
-        raise InputError(f"--shape: unknown shape {name!r}; valid: {', '.join(synthetic.SHAPES)}")
-    return synthetic.SHAPES[name]()[0], name, None
+        return f"object:{args.object}"
+    if getattr(args, "shape", None):
+        return f"shape:{args.shape}"
+    return None
 
 
 def run(args) -> int:
     from .. import config as C
-    from ..sweep import ProgressPrinter, sweep_config
+    from ..sources import load_object_cloud
+    from ..sweep import sweep_config
 
     t0 = time.perf_counter()
     cfg = C.load_config(*args.preset, overrides=flag_overrides(args))
-    bar = ProgressPrinter("sweep", enabled=not args.quiet)
-    cloud, label, scene = load_cloud(args, cfg)
+    got = load_object_cloud(cloud_source(args), cfg)
+    cloud, label, scene = got.cloud, got.label, got.scene
     G = int(cfg.sweep.arrays()[0].size)
     print(f"cloud {label}: {cloud.num_points} points, {cloud.num_unseen} unseen; "
           f"{G} grippers x {len(cfg.sweep.angle_steps_deg)} increments "
@@ -150,9 +129,9 @@ def run(args) -> int:
             raise InputError("--verify: physics needs the object's model: use --object NAME")
         from ..sweep import sim_verifier
 
-        kw["verifier"] = sim_verifier(scene, progress=ProgressPrinter("verify", enabled=not args.quiet))
+        kw["verifier"] = sim_verifier(scene, progress=progress_bar("verify", enabled=not args.quiet))
     res = sweep_config(cloud, cfg, strategy=args.strategy, gripper_batch=args.gripper_batch,
-                       label=label, progress=bar, **kw)
+                       label=label, progress=progress_bar("sweep", enabled=not args.quiet), **kw)
     out = _write_outputs(res, cfg, cloud, args, time.perf_counter() - t0)
     _print_summary(res)
     print(f"wrote {', '.join(str(p) for p in out)}")

@@ -28,7 +28,7 @@ import numpy as np
 import open3d as o3d
 
 from ..errors import InputError
-from ..files import atomic_write, load_npz, save_json_atomic, save_npz_atomic
+from ..files import atomic_write, is_object_cloud_file, load_npz, save_json_atomic, save_npz_atomic
 from ..objects.base import Intrinsics
 
 __all__ = [
@@ -90,7 +90,7 @@ def _check_points(path, pts: np.ndarray, what: str = "points") -> np.ndarray:
     return pts.astype(np.float64)
 
 
-def _pose(path, value) -> Optional[np.ndarray]:
+def _read_pose(path, value) -> Optional[np.ndarray]:
     if value is None:
         return None
     T = np.asarray(value, float)
@@ -106,6 +106,47 @@ _SIZES = {"char": 1, "int8": 1, "uchar": 1, "uint8": 1, "short": 2, "int16": 2, 
           "int": 4, "int32": 4, "uint": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
 
 
+def _header(path: Path, raw: bytes) -> Optional[tuple[int, Optional[int], int]]:
+    """``(points declared, bytes per point of a binary body or None, body offset)`` from the
+    header of a PLY or PCD file (its first bytes ``raw``), or None if there is no readable header.
+    The row size is known only where the points are fixed-size records at the start of the body
+    (PLY: the vertex element first, no list property)."""
+    lines = [line.split() for line in raw.decode("ascii", errors="replace").splitlines()]
+    if path.suffix.lower() == ".ply":
+        if not raw.startswith(b"ply") or b"end_header" not in raw:
+            return None
+        count, row, binary, first = None, 0, False, True
+        for p in filter(None, lines):
+            if p[0] == "format":
+                binary = p[1:2] != [] and p[1].startswith("binary")
+            elif p[0] == "element":
+                if count is not None:
+                    break
+                if p[1:2] == ["vertex"] and len(p) == 3 and p[2].isdigit():
+                    count = int(p[2])
+                else:
+                    first = False
+            elif p[0] == "property" and count is not None and row is not None:
+                row = None if p[1:2] == ["list"] else row + _SIZES.get(p[1] if len(p) > 1 else "", 0)
+            elif p[0] == "end_header":
+                break
+        end = raw.index(b"end_header")
+        body = raw.index(b"\n", end) + 1 if b"\n" in raw[end:] else end + 10
+        return None if count is None else (count, row if binary and first else None, body)
+    fields = {p[0].upper(): p[1:] for p in lines if p}
+    if "DATA" not in fields or "FIELDS" not in fields:
+        return None
+    count = next((int(fields[k][0]) for k in ("POINTS", "WIDTH") if fields.get(k) and fields[k][0].isdigit()), None)
+    if not count or fields["DATA"][:1] != ["binary"]:
+        return None if count is None else (count, None, 0)
+    try:
+        row = sum(int(a) * int(b) for a, b in zip(fields["SIZE"], fields.get("COUNT", ["1"] * len(fields["SIZE"]))))
+        body = raw.index(b"\n", raw.index(b"DATA")) + 1
+    except (KeyError, ValueError):
+        return None
+    return count, row, body
+
+
 def _header_count(path: Path) -> Optional[int]:
     """Number of points the PLY/PCD header declares, or None if the header cannot be read.
 
@@ -117,53 +158,13 @@ def _header_count(path: Path) -> Optional[int]:
         size = path.stat().st_size
     except OSError:
         return None
-    head = raw.decode("ascii", errors="replace")
-    lines = head.splitlines()
-    if path.suffix.lower() == ".ply":
-        end = raw.find(b"end_header")
-        if not head.startswith("ply") or end < 0:
-            return None
-        body = raw.index(b"\n", end) + 1 if b"\n" in raw[end:] else end + 10
-        count, row, binary, first = None, 0, False, True
-        for line in lines:
-            p = line.split()
-            if not p:
-                continue
-            if p[0] == "format":
-                binary = p[1].startswith("binary")
-            elif p[0] == "element":
-                if count is not None:
-                    break
-                if p[1] == "vertex" and len(p) == 3 and p[2].isdigit():
-                    count = int(p[2])
-                else:
-                    first = False
-            elif p[0] == "property" and count is not None:
-                row = None if (p[1] == "list" or row is None) else row + _SIZES.get(p[1], 0)
-            elif p[0] == "end_header":
-                break
-        if count is not None and binary and first and row and size < body + count * row:
-            raise InputError(f"{path}: cannot be parsed as PLY (truncated: header declares {count} "
-                             f"points, {size - body} bytes of data for {count * row})")
-        return count
-    fields = {line.split()[0].upper(): line.split()[1:] for line in lines if line.split()}
-    if "DATA" not in fields or "FIELDS" not in fields:
+    head = _header(path, raw)
+    if head is None:
         return None
-    count = None
-    for key in ("POINTS", "WIDTH"):
-        if key in fields and fields[key] and fields[key][0].isdigit():
-            count = int(fields[key][0])
-            break
-    if count and fields["DATA"] and fields["DATA"][0] == "binary":
-        try:
-            row = sum(int(a) * int(b) for a, b in zip(fields["SIZE"], fields.get("COUNT", ["1"] * len(fields["SIZE"]))))
-            body = raw.index(b"DATA")
-            body = raw.index(b"\n", body) + 1
-        except (KeyError, ValueError):
-            return None
-        if size < body + count * row:
-            raise InputError(f"{path}: cannot be parsed as PCD (truncated: header declares {count} "
-                             f"points, {size - body} bytes of data for {count * row})")
+    count, row, body = head
+    if count and row and size < body + count * row:
+        raise InputError(f"{path}: cannot be parsed as {path.suffix[1:].upper()} (truncated: header declares "
+                         f"{count} points, {size - body} bytes of data for {count * row})")
     return count
 
 
@@ -190,7 +191,7 @@ def read_point_file(path) -> RawCloud:
         key = "points" if "points" in d else ("xyz" if "xyz" in d else None)
         if key is None:
             raise InputError(f"{path}: no array 'points' (n, 3); found {sorted(d)}")
-        return RawCloud(_check_points(path, d[key]), _pose(path, d.get("camera_pose")), str(path))
+        return RawCloud(_check_points(path, d[key]), _read_pose(path, d.get("camera_pose")), str(path))
     if suffix == ".npy":
         arr = _load_npy(path)
         if arr.ndim == 2 and arr.shape[1] == 3:
@@ -226,7 +227,7 @@ def _read_sidecar(path: Path):
     except Exception as exc:  # noqa: BLE001 - re-raised with the file name
         raise InputError(f"{side}: cannot be read as depth-image metadata: needs fx, fy, cx, cy, "
                          f"width, height ({exc})") from None
-    return intr, _pose(side, meta.get("camera_pose"))
+    return intr, _read_pose(side, meta.get("camera_pose"))
 
 
 def depth_to_points(depth: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
@@ -279,7 +280,7 @@ def read_depth(path, intrinsics: Optional[Intrinsics] = None, camera_pose=None) 
     if (intr.height, intr.width) != depth.shape:
         raise InputError(f"{path}: image is {depth.shape[1]}x{depth.shape[0]} but intrinsics say "
                          f"{intr.width}x{intr.height}")
-    pose = _pose(path, camera_pose) if camera_pose is not None else side_pose
+    pose = _read_pose(path, camera_pose) if camera_pose is not None else side_pose
     pts = depth_to_points(depth, intr)
     if len(pts) == 0:
         raise InputError(f"{path}: holds no points (every pixel is 0: no return)")
@@ -300,20 +301,8 @@ def read_cloud(path, intrinsics: Optional[Intrinsics] = None, camera_pose=None) 
             return read_depth(path, intrinsics, camera_pose)
     raw = read_point_file(path)
     if camera_pose is not None:
-        raw = dataclasses.replace(raw, camera_pose=_pose(path, camera_pose))
+        raw = dataclasses.replace(raw, camera_pose=_read_pose(path, camera_pose))
     return raw
-
-
-def is_object_cloud_file(path) -> bool:
-    """Whether ``path`` is an ``.npz`` written by :meth:`ObjectCloud.save` (has ``normals``)."""
-    path = Path(path)
-    if path.suffix.lower() != ".npz" or not path.exists():
-        return False
-    try:
-        with np.load(path, allow_pickle=False) as d:
-            return "points" in d.files and "normals" in d.files
-    except Exception:  # noqa: BLE001 - not an npz: the reader reports it
-        return False
 
 
 # ------------------------------------------------------------------------------------ writers

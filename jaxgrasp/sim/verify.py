@@ -2,7 +2,7 @@
 
 * ``cpu``: C MuJoCo. ``mujoco.rollout`` (native thread pool) runs the episodes; the records are
   taken from its state trajectories every ``tick`` steps (kinematics + collision of the stored
-  state). Falls back to a plain ``mj_step`` loop over a thread pool if rollout is unavailable.
+  state).
 * ``mjx``: MuJoCo MJX (JAX): ``jit(vmap(episode))`` over ``mjx.Data``, a ``lax.scan`` over ticks
   of a ``lax.scan`` over steps, the record computed on device. The jitted function closes over
   the ``mjx.Model`` (passing it as an argument costs a large per-call overhead), and the batch is
@@ -18,7 +18,6 @@ hand's topology is fixed, so every gripper's model has the same sizes): on the C
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import os
 import time
@@ -178,6 +177,7 @@ class Verifier:
 
     def _run_cpu(self, qpos0: np.ndarray, ctrl: np.ndarray) -> dict:
         import mujoco
+        from mujoco import rollout
 
         m = self.scene.model
         B = qpos0.shape[0]
@@ -194,38 +194,15 @@ class Verifier:
             mujoco.mj_getState(m, d, init[e], spec)
         out = {k: [] for k in ("obj_pos", "obj_quat", "hand_pos", "flags")}
         t0 = time.perf_counter()
-        try:
-            from mujoco import rollout as _rollout
-        except ImportError:  # pragma: no cover - old mujoco
-            _rollout = None
         ticks = np.arange(ph.nticks) * ph.tick + ph.tick - 1
-        if _rollout is not None:
-            datas = [mujoco.MjData(m) for _ in range(self.nthread)]
-            with _rollout.Rollout(nthread=self.nthread) as ro:
-                for s in range(0, B, self.batch):
-                    e = min(B, s + self.batch)
-                    state, _ = ro.rollout(m, datas, init[s:e], np.ascontiguousarray(ctrl[s:e]))
-                    st = state[:, ticks]  # (b, T, nstate)
-                    for i in range(e - s):
-                        for k, v in zip(out, self._records_of_states(m, d, st[i])):
-                            out[k].append(v)
-        else:  # plain loop over mj_step, one MjData per thread
-            def one(e):
-                dd = mujoco.MjData(m)
-                mujoco.mj_setState(m, dd, init[e], spec)
-                rows = []
-                for k in range(ph.nstep):
-                    dd.ctrl[:] = ctrl[e, k]
-                    mujoco.mj_step(m, dd)
-                    if (k + 1) % ph.tick == 0:
-                        mujoco.mj_kinematics(m, dd)
-                        mujoco.mj_collision(m, dd)
-                        rows.append(self._records_from_data(m, dd, mujoco))
-                return [np.stack(v) for v in zip(*rows)]
-
-            with concurrent.futures.ThreadPoolExecutor(self.nthread) as pool:
-                for res in pool.map(one, range(B)):
-                    for k, v in zip(out, res):
+        datas = [mujoco.MjData(m) for _ in range(self.nthread)]
+        with rollout.Rollout(nthread=self.nthread) as ro:
+            for s in range(0, B, self.batch):
+                e = min(B, s + self.batch)
+                state, _ = ro.rollout(m, datas, init[s:e], np.ascontiguousarray(ctrl[s:e]))
+                st = state[:, ticks]  # (b, T, nstate)
+                for i in range(e - s):
+                    for k, v in zip(out, self._records_of_states(m, d, st[i])):
                         out[k].append(v)
         self.timings["sim_s"] = time.perf_counter() - t0
         return {k: np.stack(v) for k, v in out.items()}
@@ -359,7 +336,7 @@ def _rollout_many(verifiers: Sequence[Verifier], gid: np.ndarray, qpos0: np.ndar
                   nthread: int) -> dict:
     """All episodes in ONE ``mujoco.rollout`` call, one ``MjModel`` per episode (``verifiers[gid[e]]``)."""
     import mujoco
-    from mujoco import rollout as _rollout
+    from mujoco import rollout
 
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     models = [verifiers[g].scene.model for g in gid]
@@ -378,7 +355,7 @@ def _rollout_many(verifiers: Sequence[Verifier], gid: np.ndarray, qpos0: np.ndar
     ticks = np.arange(ph.nticks) * ph.tick + ph.tick - 1
     # rollout's thread data only needs the common size signature
     tdatas = [mujoco.MjData(models[0]) for _ in range(nthread)]
-    with _rollout.Rollout(nthread=nthread) as ro:
+    with rollout.Rollout(nthread=nthread) as ro:
         state, _ = ro.rollout(models, tdatas, init, np.ascontiguousarray(ctrl))
     st = state[:, ticks]
     out = {k: [] for k in ("obj_pos", "obj_quat", "hand_pos", "flags")}
