@@ -66,7 +66,7 @@ def progress_bar(label: str, enabled: bool = True, stream=None) -> Optional[Call
         if bar is None or bar.total != total:
             if bar is not None:
                 bar.close()
-            bar = tqdm(total=total, desc=label, file=stream, dynamic_ncols=True)
+            bar = tqdm(total=total, desc=label, file=stream, dynamic_ncols=True, mininterval=0)
         bar.set_postfix_str(message, refresh=False)
         bar.update(min(int(done), total) - bar.n)
         if done >= total:
