@@ -46,16 +46,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _best(cands):
-    try:
-        from ..select import best
-    except ImportError:  # selection module not present yet: the same rule in numpy
-        from ..sweep import _best_per_gripper_np
-
-        return _best_per_gripper_np(cands[0:1])[0]
-    return best(cands)
-
-
 def perceive_source(source: str, cfg):
     """``(PerceptionResult or None, ObjectCloud, label, scene or None)`` of ``source``
     (:func:`jaxgrasp.sources.load_object_cloud`)."""
@@ -71,6 +61,7 @@ def plan(source: str, cfg, num_normals: int | None = None) -> dict:
     import jax
 
     from ..kernel import evaluate
+    from ..select import best
     from ..sources import grasp_indices, load_object_cloud
     from . import check_normals
 
@@ -84,7 +75,7 @@ def plan(source: str, cfg, num_normals: int | None = None) -> dict:
     cands = evaluate(cloud, gripper, search, indices)
     jax.block_until_ready(cands.reason)
     t2 = time.perf_counter()
-    grasp = _best(cands)
+    grasp = best(cands)
     t3 = time.perf_counter()
     return {
         "label": label, "perception": res, "cloud": cloud, "scene": scene, "candidates": cands,
