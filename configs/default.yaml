@@ -1,5 +1,6 @@
 # jaxgrasp default configuration. Every preset in configs/ is merged over this file.
 # Units: lengths in metres [m], angles in degrees [deg], times in seconds [s].
+# Every field: `jaxgrasp config --fields` (units, valid ranges, defaults, meaning).
 # Load: jaxgrasp.config.load_config("grippers/lacquey_fetch", overrides=["search.angle_step_deg=10"])
 description: defaults (Lacquey Fetch-sized gripper, 10 deg axis increment)
 
@@ -8,7 +9,7 @@ gripper: lacquey_fetch          # configs/grippers/lacquey_fetch.yaml
 search:
   angle_step_deg: 10.0          # [deg] axis increment da, in (0, 180]; K = ceil(180 / da) axes
   slice_step: 0.002             # [m] force-balance slice width ds, in (0, 0.1]
-  eps: 1.0e-6                   # [m] contact tolerance, in [0, 0.001]
+  eps: 1e-6                     # [m] contact tolerance, in [0, 0.001]
   unseen_in_centre: true        # unseen points take part in first contact
   corridor: true                # check the approach corridor (addition to the paper)
   score_all: false              # score only collision-free candidates
@@ -17,25 +18,27 @@ search:
   memory_budget_mb: 256.0       # [MiB] kernel working memory per chunk
   num_normals: null             # grasp points searched (null: every point)
 
-camera:                         # virtual depth camera (jaxgrasp.perception)
-  width: 320                    # [px]
-  height: 240                   # [px]
-  fx: 262.5                     # [px] (525 px at 640x480, halved)
-  fy: 262.5                     # [px]
-  cx: null                      # [px] null: image centre
-  cy: null                      # [px]
+camera:                         # virtual depth camera (jaxgrasp.perception.CameraConfig)
   distance: 0.6                 # [m] camera centre to the object's bounding-box centre
   elevation_deg: 45.0           # [deg] above the table plane, seen from the object, in (0, 90]
   azimuth_deg: -60.0            # [deg] around the world z axis
   object_yaw_deg: 0.0           # [deg] object's rotation about world z on the table
   table_z: 0.0                  # [m] world height of the table top
   table_half_extent: 0.4        # [m] half side of the square table top
-  noise_sigma_a: 0.0            # [m] depth noise std, constant part
-  noise_sigma_at_1m: 0.0        # [m] depth noise std at 1 m: sigma = a + b z^2 (0: none)
-  dropout_angle_deg: 88.0       # [deg] drop returns seen more obliquely than this (90: none)
-  seed: 0
+  width: 320                    # [px]
+  height: 240                   # [px]
+  fx: 262.5                     # [px] (525 px at 640x480, halved)
+  fy: 262.5                     # [px]
+  cx: null                      # [px] null: image centre
+  cy: null                      # [px]
+  noise:                        # sensor model (jaxgrasp.perception.CameraNoise)
+    sigma_a: 0.0                # [m] depth noise std, constant part
+    sigma_b: 0.0                # [1/m] quadratic part: sigma = sigma_a + sigma_b z^2 (0: none)
+    dropout_start_deg: 88.0     # [deg] returns start to drop at this incidence angle
+    dropout_end_deg: 88.0       # [deg] and all drop beyond this one (equal: a hard threshold; 90: none)
+    seed: 0
 
-preprocess:                     # ALGORITHM.md sections 1 and 2 (jaxgrasp.perception)
+preprocess:                     # ALGORITHM.md section 1 (jaxgrasp.perception.PreprocessConfig)
   voxel_size: 0.002             # [m] voxel down-sampling (0: off)
   d_min: 0.1                    # [m] distance filter: keep camera distances in [d_min, d_max]
   d_max: 1.5                    # [m] (the arm's reach)
@@ -48,18 +51,37 @@ preprocess:                     # ALGORITHM.md sections 1 and 2 (jaxgrasp.percep
   cluster_min_points: 10
   normal_radius: 0.01           # [m] normal estimation radius
   normal_max_nn: 30
-  boundary_radius: 0.01         # [m] boundary detection radius
-  boundary_max_nn: 30
-  boundary_angle_deg: 90.0      # [deg] angular gap of a boundary point
-  unseen: true                  # compute the unseen part
-  unseen_step: null             # [m] spacing along a ray (null: voxel size)
-  unseen_depth: null            # [m] unseen depth L (null: largest side of the seen bounding box)
-  unseen_voxel_size: 0.004      # [m] down-sampling of the unseen points (null: voxel size)
-  clip_to_plane: true           # stop unseen rays at the table
   min_points: 50                # fewest points a step may leave
   seed: 0
 
+unseen:                         # ALGORITHM.md section 2 (jaxgrasp.perception.UnseenConfig)
+  enabled: true                 # compute the unseen part
+  boundary_radius: 0.01         # [m] boundary detection radius
+  boundary_max_nn: 30
+  boundary_angle_deg: 90.0      # [deg] angular gap of a boundary point
+  step: 0.0                     # [m] spacing along a ray (0: the preprocessing voxel size)
+  depth: 0.0                    # [m] unseen depth L (0: largest side of the seen bounding box)
+  voxel_size: 0.004             # [m] down-sampling of the unseen points (0: the preprocessing voxel size)
+  clip_to_plane: true           # stop unseen rays at the table
+  min_boundary_points: 3        # fewer boundary points is an error
+
 verify: default                 # configs/verify/default.yaml
+
+sim:                            # physics and the generated hand (jaxgrasp.sim.SimConfig)
+  open_angle: 60.0              # [deg] open finger direction, outward from -z, in (30, 90]
+  mount_length: 0.04            # [m] flange-to-palm adapter
+  pads: 3                       # capsules per side (palm and each phalanx)
+  stiffness: 10.0               # [N m/rad] tendon servo gain
+  squeeze: 0.3                  # over-closing command above 1 when grasping
+  overclose: 40.0               # [deg] distal joint range past the closed hexagon
+  distal_ratio: 0.6             # distal/proximal tendon coefficient
+  friction: 1.0                 # pad friction coefficient
+  timestep: 0.002               # [s] physics step
+  iterations: 8                 # constraint-solver iterations (Newton)
+  ls_iterations: 8              # line-search iterations
+  base_distance: 0.45           # [m] object to the UR5 base, horizontally
+  base_xy: null                 # [m] explicit (x, y) of the base (null: from base_distance)
+  table_friction: 0.8
 
 sweep:
   layout: grid                  # grid: r1 x r2_minus_r1 x w; list: zipped

@@ -81,7 +81,7 @@ def load_object_cloud(source, cfg=None) -> LoadedCloud:
     from .perception.io import sidecar_path
 
     cfg = _config(cfg)
-    pre, unseen = cfg.preprocess.native()
+    pre, unseen = cfg.preprocess, cfg.unseen
     intr = None
     if path.suffix.lower() in (".png", ".npy") and not sidecar_path(path).exists():
         intr = cfg.camera.intrinsics()  # a depth image without sidecar: the configuration's camera
@@ -102,7 +102,7 @@ def _library_object(name: str, cfg) -> LoadedCloud:
     from .perception import cloud_from_scene
 
     intr, view, noise = cfg.camera.native()
-    pre, unseen = cfg.preprocess.native()
+    pre, unseen = cfg.preprocess, cfg.unseen
     scene = make_scene(get_object(name), view, intr)
     res = cloud_from_scene(scene, noise, pre, unseen)
     return LoadedCloud(res.cloud, scene.obj.name, perception=res, scene=scene)

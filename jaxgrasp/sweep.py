@@ -624,9 +624,11 @@ def sweep_config(cloud: ObjectCloud, cfg, **kw) -> SweepResult:
     """:func:`sweep` driven by a :class:`jaxgrasp.config.Config`: its ``sweep`` section (grippers,
     increments, verify), ``search`` section (settings and ``num_normals``) and ``verify``
     section (options for the verifier). Keyword arguments override."""
+    from .sources import grasp_indices
+
     args = dict(
         grippers=cfg.sweep.grippers(), angle_steps_deg=cfg.sweep.angle_steps_deg,
-        search=cfg.search.to_search(), indices=cfg.search.indices(cloud), verify=cfg.sweep.verify,
+        search=cfg.search, indices=grasp_indices(cloud, cfg.search.num_normals), verify=cfg.sweep.verify,
         verify_options=cfg.verify,
     )
     args.update(kw)

@@ -27,6 +27,8 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .settings import Spec, check, setting
+from .settings import value as settings_value
 from .types import ObjectCloud
 
 __all__ = [
@@ -59,28 +61,15 @@ class Camera:
         along x is seen from the side.
     """
 
-    width: int = 320
-    height: int = 240
-    fov_deg: float = 60.0
-    distance: float = 0.5
-    elevation_deg: float = 45.0
-    azimuth_deg: float = -90.0
+    width: int = setting(320, "px", 8, None, kind=int, help="image width")
+    height: int = setting(240, "px", 8, None, kind=int, help="image height")
+    fov_deg: float = setting(60.0, "deg", 0.0, 170.0, lo_open=True, hi_open=True, help="horizontal field of view")
+    distance: float = setting(0.5, "m", 0.0, None, lo_open=True, help="camera centre to the object's box centre")
+    elevation_deg: float = setting(45.0, "deg", 0.0, 90.0, lo_open=True, help="viewing direction below the horizontal")
+    azimuth_deg: float = setting(-90.0, "deg", help="direction from the object to the camera, from world x")
 
     def __post_init__(self):
-        for name in ("width", "height"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 8:
-                raise InputError(f"Camera.{name}: must be an integer >= 8 pixels, got {v!r}")
-        checks = {
-            "fov_deg": (0.0, 170.0, "(0, 170) degrees"),
-            "distance": (0.0, math.inf, "(0, inf) m"),
-            "elevation_deg": (0.0, 90.0, "(0, 90] degrees"),
-        }
-        for name, (lo, hi, rng) in checks.items():
-            v = _finite(f"Camera.{name}", getattr(self, name))
-            if not (lo < v < hi or (name == "elevation_deg" and v == 90.0)):
-                raise InputError(f"Camera.{name}: must lie in {rng}, got {v!r}")
-        _finite("Camera.azimuth_deg", self.azimuth_deg)
+        check(self)
 
     @property
     def focal(self) -> float:
@@ -161,27 +150,21 @@ class SceneInfo:
 # validation
 
 
+_NUMBER = Spec()
+_POSITIVE = Spec(unit="m", lo=0.0, lo_open=True)
+_NONNEG = Spec(unit="m", lo=0.0)
+
+
 def _finite(name: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise InputError(f"{name}: must be a number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise InputError(f"{name}: must be finite, got {v!r}")
-    return v
+    return settings_value(name, v, _NUMBER)
 
 
 def _positive(name: str, v) -> float:
-    v = _finite(name, v)
-    if v <= 0:
-        raise InputError(f"{name}: must be > 0 m, got {v!r}")
-    return v
+    return settings_value(name, v, _POSITIVE)
 
 
 def _nonneg(name: str, v) -> float:
-    v = _finite(name, v)
-    if v < 0:
-        raise InputError(f"{name}: must be >= 0 m, got {v!r}")
-    return v
+    return settings_value(name, v, _NONNEG)
 
 
 # --------------------------------------------------------------------------------------------

@@ -26,6 +26,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .errors import InputError
+from .settings import ARRAY, check, degrees, fail, setting, specs
+from .settings import value as settings_value
 
 __all__ = [
     "Reason",
@@ -70,6 +72,15 @@ def _is_concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
 
+def _float_dtype(arr: np.ndarray):
+    """The float dtype jaxgrasp keeps ``arr`` in: its own if floating (float64 only with
+    ``jax_enable_x64``), else float32."""
+    dtype = arr.dtype if np.issubdtype(arr.dtype, np.floating) else np.dtype(np.float32)
+    if dtype == np.float64 and not jax.config.jax_enable_x64:
+        dtype = np.dtype(np.float32)
+    return dtype
+
+
 def _float_array(name: str, value, shape_tail: tuple[int, ...] | None = None, dtype=None):
     """Convert ``value`` to a float array, checking finiteness and the trailing shape."""
     if not _is_concrete(value):
@@ -80,11 +91,7 @@ def _float_array(name: str, value, shape_tail: tuple[int, ...] | None = None, dt
         raise InputError(f"{name}: cannot be read as a numeric array ({exc})") from None
     if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
         raise InputError(f"{name}: must be numeric, got dtype {arr.dtype}")
-    if dtype is None:
-        dtype = arr.dtype if np.issubdtype(arr.dtype, np.floating) else np.float32
-        if dtype == np.float64 and not jax.config.jax_enable_x64:
-            dtype = np.float32
-    arr = arr.astype(dtype)
+    arr = arr.astype(_float_dtype(arr) if dtype is None else dtype)
     if shape_tail is not None:
         nt = len(shape_tail)
         if arr.ndim < nt or tuple(arr.shape[arr.ndim - nt:]) != shape_tail:
@@ -132,36 +139,40 @@ class Reason(enum.IntEnum):
 
 @dataclasses.dataclass(frozen=True)
 class Gripper:
-    """An under-actuated gripper as a two-layer cylinder (ALGORITHM.md section 0).
+    """An under-actuated gripper as a two-layer cylinder (ALGORITHM.md section 0); the
+    ``gripper`` section of a configuration.
 
-    Fields share one shape ``(*G,)``: ``()`` for one gripper, ``(G,)`` for a sweep.
+    Fields share one shape ``(*G,)``: ``()`` for one gripper, ``(G,)`` for a sweep. The sizes are
+    validated here, once, for the kernel, the sweeps and the simulated hand alike.
 
     Attributes:
-      r1: inner radius [m]: the space the closed fingers envelop. ``0 < r1 < r2``.
-      r2: outer radius [m]: the outer surface of the closed fingers.
-      w: finger width [m] along the cylinder axis, ``w > 0``.
+      r1: inner radius [m], in (0, 0.5]: the space the closed fingers envelop. ``r1 < r2``.
+      r2: outer radius [m], in (0, 1]: the outer surface of the closed fingers.
+      w: finger width [m] along the cylinder axis, in (0, 0.5].
+      name: a label (free text; not part of the value: equal sizes are equal grippers, and jax
+        does not carry it through transformations).
     """
 
-    r1: jax.Array
-    r2: jax.Array
-    w: jax.Array
+    r1: jax.Array = setting(unit="m", lo=0.0, hi=0.5, lo_open=True, kind=ARRAY,
+                            help="inner radius: the space the closed fingers envelop")
+    r2: jax.Array = setting(unit="m", lo=0.0, hi=1.0, lo_open=True, kind=ARRAY,
+                            help="outer radius: the closed fingers' outer surface (> r1)")
+    w: jax.Array = setting(unit="m", lo=0.0, hi=0.5, lo_open=True, kind=ARRAY,
+                           help="finger width along the cylinder axis")
+    name: str = setting("", kind=str, compare=False, help="label of the gripper (free text)")
 
     def __post_init__(self):
-        vals = [_float_array(f"Gripper.{k}", getattr(self, k)) for k in ("r1", "r2", "w")]
-        if not all(_is_concrete(v) for v in vals):
+        if not all(_is_concrete(getattr(self, k)) for k in ("r1", "r2", "w")):
             return
-        r1, r2, w = np.broadcast_arrays(*[np.asarray(v) for v in vals])
-        if np.any(r1 <= 0):
-            raise InputError(f"Gripper.r1: must be > 0 m, got min {r1.min():.6g}")
+        check(self)  # r1, r2, w become numpy arrays (their given dtypes)
+        given = [getattr(self, k) for k in ("r1", "r2", "w")]
+        r1, r2, w = np.broadcast_arrays(*given)
         if np.any(r1 >= r2):
             i = int(np.argmax((r1 >= r2).ravel()))
-            raise InputError(
-                f"Gripper.r2: must be > r1 (valid: r1 < r2), got r1={r1.ravel()[i]:.6g} m, "
-                f"r2={r2.ravel()[i]:.6g} m"
-            )
-        if np.any(w <= 0):
-            raise InputError(f"Gripper.w: must be > 0 m, got min {w.min():.6g}")
-        dtype = vals[0].dtype
+            fail(self, "r2", f"must be > r1 (valid: r1 < r2 <= 1 m), got r1={r1.ravel()[i]:.6g} m, "
+                             f"r2={r2.ravel()[i]:.6g} m")
+        dtype = _float_dtype(given[0])
+        object.__setattr__(self, "_given", {"r1": r1, "r2": r2, "w": w})
         for k, v in zip(("r1", "r2", "w"), (r1, r2, w)):
             object.__setattr__(self, k, jnp.asarray(v, dtype=dtype))
 
@@ -169,6 +180,14 @@ class Gripper:
     def shape(self) -> tuple[int, ...]:
         """Batch shape ``(*G,)``."""
         return tuple(np.shape(self.r1))
+
+    def values(self) -> tuple[float, float, float]:
+        """``(r1, r2, w)`` [m] of a single gripper as host floats: the values given (before the
+        conversion to the kernel's dtype)."""
+        if np.size(self.r1) != 1:
+            raise InputError(f"Gripper: one gripper needed for its values, got shape {self.shape}")
+        given = self.__dict__.get("_given") or {}
+        return tuple(float(np.asarray(given.get(k, getattr(self, k))).reshape(())) for k in ("r1", "r2", "w"))
 
     def batched(self) -> "Gripper":
         """This gripper with a leading batch axis: shape ``(G,)`` (``G = 1`` for a single one).
@@ -180,6 +199,7 @@ class Gripper:
         if cached is not None:
             return cached
         out = object.__new__(Gripper)
+        object.__setattr__(out, "name", self.name)
         for k in ("r1", "r2", "w"):
             object.__setattr__(out, k, jnp.reshape(getattr(self, k), (-1,)))
         if all(_is_concrete(getattr(self, k)) for k in ("r1", "r2", "w")):
@@ -189,7 +209,7 @@ class Gripper:
         return out
 
     def __getitem__(self, idx) -> "Gripper":
-        return Gripper(self.r1[idx], self.r2[idx], self.w[idx])
+        return Gripper(self.r1[idx], self.r2[idx], self.w[idx], self.name)
 
     @staticmethod
     def grid(r1: Sequence[float], r2_minus_r1: Sequence[float] | float, w: Sequence[float]) -> "Gripper":
@@ -206,14 +226,15 @@ _pytree_dataclass(Gripper, ["r1", "r2", "w"])
 
 @dataclasses.dataclass(frozen=True)
 class Search:
-    """Search settings (static: changing one compiles a new kernel).
+    """Search settings (static: changing one compiles a new kernel); the ``search`` section of a
+    configuration (where the increment is ``angle_step_deg``, in degrees).
 
     Attributes:
       angle_step: increment ``da`` between cylinder axes around a normal [rad], in (0, pi].
         The number of axes is ``K = ceil(pi / da)`` (angles ``k * da``, ``k = 0..K-1``).
-      slice_step: force-balance slice width ``ds`` [m], > 0.
-      eps: contact tolerance [m], >= 0: a point with ``rho <= r1 + eps`` is grasped, not a
-        collision (ALGORITHM.md section 5).
+      slice_step: force-balance slice width ``ds`` [m], in (0, 0.1].
+      eps: contact tolerance [m], in [0, 0.001]: a point with ``rho <= r1 + eps`` is grasped,
+        not a collision (ALGORITHM.md section 5).
       unseen_in_centre: whether unseen points take part in first contact (section 4).
       corridor: whether the approach corridor is checked (section 5, an addition to the paper).
       score_all: compute ``sigma_s``, ``n_grasped`` and ``width`` for every candidate with band
@@ -223,43 +244,37 @@ class Search:
         ``ceil(max w / ds)`` rounded up to a multiple of 8).
       neighbour_capacity: static cap on points considered per grasp point (``None``: derived
         from the cloud and grippers, rounded up to a bucket; it is exact, never truncating).
-      memory_budget_mb: bound on the kernel's working memory per chunk [MiB], > 0.
+      memory_budget_mb: bound on the kernel's working memory per chunk [MiB], in (0, 1e6].
+      num_normals: how many grasp points the commands search (None: every point), an evenly
+        strided subsample (:func:`jaxgrasp.sources.grasp_indices`). Not part of the kernel's
+        identity (excluded from equality and hash): the kernel takes the indices themselves.
     """
 
-    angle_step: float = math.radians(10.0)
-    slice_step: float = 0.002
-    eps: float = 1e-6
-    unseen_in_centre: bool = True
-    corridor: bool = True
-    score_all: bool = False
-    max_slices: int | None = None
-    neighbour_capacity: int | None = None
-    memory_budget_mb: float = 256.0
+    angle_step: float = setting(math.radians(10.0), "rad", 0.0, math.pi, lo_open=True,
+                                alias=degrees("angle_step_deg"),
+                                help="axis increment da; K = ceil(180 deg / da) axes")
+    slice_step: float = setting(0.002, "m", 0.0, 0.1, lo_open=True, help="force-balance slice width ds")
+    eps: float = setting(1e-6, "m", 0.0, 1e-3, help="contact tolerance")
+    unseen_in_centre: bool = setting(True, kind=bool, help="unseen points take part in first contact")
+    corridor: bool = setting(True, kind=bool, help="check the approach corridor (an addition to the paper)")
+    score_all: bool = setting(False, kind=bool,
+                              help="score every candidate with band points, not only collision-free ones")
+    max_slices: int | None = setting(None, lo=1, kind=int, nullable=True,
+                                     help="static cap on slices per candidate (null: derived from w / ds)")
+    neighbour_capacity: int | None = setting(None, lo=1, kind=int, nullable=True,
+                                             help="static cap on points per grasp point (null: derived, exact)")
+    memory_budget_mb: float = setting(256.0, "MiB", 0.0, 1e6, lo_open=True,
+                                      help="kernel working memory per chunk")
+    num_normals: int | None = setting(None, lo=1, kind=int, nullable=True, compare=False,
+                                      help="grasp points searched (null: every point)")
 
     def __post_init__(self):
-        def num(name, lo, hi, lo_open=True, hi_open=False):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
-                raise InputError(f"Search.{name}: must be a number, got {type(v).__name__}")
-            v = float(v)
-            ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-            if not ok:
-                rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-                raise InputError(f"Search.{name}: must lie in {rng}, got {v!r}")
-            object.__setattr__(self, name, v)
+        check(self)
 
-        num("angle_step", 0.0, math.pi)
-        num("slice_step", 0.0, math.inf, hi_open=True)
-        num("eps", 0.0, math.inf, lo_open=False, hi_open=True)
-        num("memory_budget_mb", 0.0, math.inf, hi_open=True)
-        for name in ("unseen_in_centre", "corridor", "score_all"):
-            if not isinstance(getattr(self, name), (bool, np.bool_)):
-                raise InputError(f"Search.{name}: must be true or false, got {getattr(self, name)!r}")
-            object.__setattr__(self, name, bool(getattr(self, name)))
-        for name in ("max_slices", "neighbour_capacity"):
-            v = getattr(self, name)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1):
-                raise InputError(f"Search.{name}: must be a positive integer or None, got {v!r}")
+    @property
+    def angle_step_deg(self) -> float:
+        """The increment [deg] (as a configuration gives it)."""
+        return specs(self)["angle_step"].alias.to_yaml(self.angle_step)
 
     @property
     def num_angles(self) -> int:
@@ -274,9 +289,8 @@ class Search:
     @staticmethod
     def from_degrees(angle_step_deg: float = 10.0, **kw) -> "Search":
         """``Search`` with the increment given in degrees, in (0, 180]."""
-        if not isinstance(angle_step_deg, (int, float)) or not (0 < angle_step_deg <= 180):
-            raise InputError(f"Search.angle_step_deg: must lie in (0, 180] degrees, got {angle_step_deg!r}")
-        return Search(angle_step=math.radians(angle_step_deg), **kw)
+        deg = settings_value("Search.angle_step_deg", angle_step_deg, specs(Search)["angle_step"].yaml_view())
+        return Search(angle_step=math.radians(deg), **kw)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -27,13 +27,13 @@ def test_presets_exist():
 @pytest.mark.parametrize("name", NAMES)
 def test_every_preset_loads_into_library_types(name):
     cfg = C.load_config(name)
-    g = cfg.gripper.to_gripper()
+    g = cfg.gripper
     assert isinstance(g, Gripper) and float(g.r1) < float(g.r2)
-    s = cfg.search.to_search()
+    s = cfg.search
     assert isinstance(s, Search) and s.num_angles == math.ceil(180 / cfg.search.angle_step_deg - 1e-9)
     sw = cfg.sweep.grippers()
     assert sw.shape == (cfg.sweep.arrays()[0].size,)
-    ep = cfg.verify.native()
+    ep = cfg.verify.episode()
     assert ep.lift_height == cfg.verify.lift_height and len(ep.tugs) == len(cfg.verify.tugs)
     intr = cfg.camera.intrinsics()
     assert intr.width == cfg.camera.width
@@ -51,7 +51,7 @@ def test_default_yaml_equals_dataclass_defaults():
 
 def test_lacquey_fetch_size_and_source():
     cfg = C.load_config("grippers/lacquey_fetch")
-    assert (cfg.gripper.r1, cfg.gripper.r2, cfg.gripper.w) == (0.04, 0.06, 0.05)
+    assert cfg.gripper.values() == (0.04, 0.06, 0.05)
     text = (C.configs_dir() / "grippers" / "lacquey_fetch.yaml").read_text()
     assert "Source" in text and "lacqueyFetch" in text
 
@@ -74,8 +74,8 @@ def test_every_preset_runs_on_a_tiny_cloud(tiny):
     jobs: dict = {}  # Search -> list of (preset, r1, r2, w)
     for name in NAMES:
         cfg = C.load_config(name)
-        s = dataclasses.replace(cfg.search.to_search(), neighbour_capacity=4096)
-        jobs.setdefault(s, []).append((name, cfg.gripper.r1, cfg.gripper.r2, cfg.gripper.w))
+        s = dataclasses.replace(cfg.search, neighbour_capacity=4096)
+        jobs.setdefault(s, []).append((name, *cfg.gripper.values()))
         r1, r2, w = cfg.sweep.arrays()
         for grp in plan_increments(cfg.sweep.angle_steps_deg):
             sg = dataclasses.replace(s, angle_step=math.radians(grp.base_deg))
@@ -112,8 +112,8 @@ def test_camera_and_preprocess_presets_render_and_preprocess(name):
     cfg = C.load_config(name, overrides=["camera.width=160", "camera.height=120", "camera.fx=131.25",
                                          "camera.fy=131.25"])
     intr, view, noise = cfg.camera.native()
-    pre, unseen = cfg.preprocess.native()
-    assert pre.voxel_size == cfg.preprocess.voxel_size and pre.max_distance == cfg.preprocess.d_max
+    pre, unseen = cfg.preprocess, cfg.unseen
+    assert pre.voxel_size == cfg.preprocess.voxel_size and pre.d_max == cfg.preprocess.d_max
     res = cloud_from_scene(make_scene(get_object("water_bottle"), view, intr), noise, pre, unseen)
     assert res.cloud.num_points >= cfg.preprocess.min_points
 
@@ -197,10 +197,10 @@ def test_overrides_apply_in_order_and_parse_yaml_values():
     assert cfg.search.angle_step_deg == 15.0 and cfg.search.num_normals is None
     assert cfg.search.corridor is False and cfg.search.slice_step == 0.003  # from the preset
     assert cfg.sweep.w == (0.02, 0.04)
-    assert (cfg.gripper.name, cfg.gripper.r1, cfg.gripper.w) == ("large", 0.06, 0.07)
+    assert (cfg.gripper.name, *cfg.gripper.values()[::2]) == ("large", 0.06, 0.07)
     assert cfg.verify.tugs == ((0.0, 0.0, 1.0),)
     assert cfg.sources[-1] == "override 'verify.tugs=[[0, 0, 1]]'"
-    assert math.isclose(cfg.search.to_search().angle_step, math.radians(15))
+    assert math.isclose(cfg.search.angle_step, math.radians(15))
 
 
 def test_yaml_round_trip(tmp_path):
@@ -213,8 +213,8 @@ def test_yaml_round_trip(tmp_path):
 
 def test_direct_construction_validates_and_is_frozen():
     with pytest.raises(ConfigError, match=r"search.angle_step_deg: must be a number in \(0, 180\] deg"):
-        C.SearchConfig(angle_step_deg=0)
-    s = C.SearchConfig()
+        C.section("search", angle_step_deg=0)
+    s = C.section("search")
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.angle_step_deg = 5
     assert C.field_info("gripper")["r1"] == "a number in (0, 0.5] m"
@@ -229,9 +229,11 @@ def test_sweep_section_grid_and_list():
 
 
 def test_num_normals_subsample_is_even_and_deterministic(tiny):
+    from jaxgrasp.sources import grasp_indices
+
     cloud, _ = tiny
-    cfg = C.SearchConfig(num_normals=10)
-    a, b = cfg.indices(cloud), cfg.indices(cloud)
+    cfg = C.section("search", num_normals=10)
+    a, b = grasp_indices(cloud, cfg.num_normals), grasp_indices(cloud, cfg.num_normals)
     assert a.tolist() == b.tolist() and len(set(a.tolist())) == 10
     assert np.asarray(cloud.mask)[a].all()
-    assert C.SearchConfig().indices(cloud) is None
+    assert grasp_indices(cloud, C.section("search").num_normals) is None

@@ -90,7 +90,7 @@ def test_voxel_step_thins_and_keeps_object(pre, rendering):
 
 def test_distance_filter_drops_far_table(rendering, scene, mesh_distance):
     obj_far = np.linalg.norm(rendering.object_points, axis=1).max()
-    cfg = dataclasses.replace(PRE, max_distance=float(obj_far) + 0.01, remove_table=False)
+    cfg = dataclasses.replace(PRE, d_max=float(obj_far) + 0.01, remove_table=False)
     out = preprocess(rendering.points, cfg, scene.camera_pose, keep_stages=True)
     kept = out.stages["distance_filter"]
     assert np.linalg.norm(kept, axis=1).max() <= obj_far + 0.01 + 1e-9
@@ -206,8 +206,8 @@ def _plane_cloud(n=3000, z=0.6, seed=0):
     [
         ("input", "min_points", lambda: _plane_cloud(10), PRE),
         ("voxel_down_sample", "voxel_size", lambda: _plane_cloud(3000), dataclasses.replace(PRE, voxel_size=0.1)),
-        ("distance_filter", "max_distance", lambda: _plane_cloud(3000),
-         dataclasses.replace(PRE, max_distance=0.3)),
+        ("distance_filter", "d_max", lambda: _plane_cloud(3000),
+         dataclasses.replace(PRE, d_max=0.3)),
         ("table_plane", "plane_distance",
          lambda: np.concatenate([_plane_cloud(3000), _plane_cloud(20, z=0.55)[:20]]), PRE),
         ("far_side", "plane_distance",
@@ -282,7 +282,7 @@ def test_camera_points_match_depth(rendering):
     "cls,kw,field",
     [
         (PreprocessConfig, {"voxel_size": -0.001}, "voxel_size"),
-        (PreprocessConfig, {"max_distance": 0.05}, "max_distance"),
+        (PreprocessConfig, {"d_max": 0.05}, "d_max"),
         (PreprocessConfig, {"plane_ransac_n": 2}, "plane_ransac_n"),
         (PreprocessConfig, {"cluster_eps": float("nan")}, "cluster_eps"),
         (PreprocessConfig, {"min_points": 1.5}, "min_points"),

@@ -15,7 +15,6 @@ from jaxgrasp.perception import (
     read_point_file, render, write_depth, write_point_cloud,
 )
 from jaxgrasp.perception.io import depth_to_points, is_object_cloud_file, sidecar_path
-from jaxgrasp.perception.presets import camera_from_preset, preprocess_from_preset, unseen_from_preset
 
 SMALL = Intrinsics().scaled(0.5)
 PRE = PreprocessConfig(voxel_size=0.003)
@@ -100,12 +99,12 @@ def test_presets_map_onto_perception_configs():
     from jaxgrasp.config import load_config
 
     cfg = load_config("camera/kinect_v1", overrides=["preprocess.voxel_size=0.004"])
-    pre, un = preprocess_from_preset(cfg), unseen_from_preset(cfg)
-    intr, view, noise = camera_from_preset(cfg)
-    assert pre.voxel_size == 0.004 and pre.max_distance == cfg.preprocess.d_max
-    assert un.step == 0.0 and un.boundary_radius == cfg.preprocess.boundary_radius
+    pre, un = cfg.preprocess, cfg.unseen
+    intr, view, noise = cfg.camera.native()
+    assert pre.voxel_size == 0.004 and pre.d_max == cfg.preprocess.d_max
+    assert un.step == 0.0 and un.boundary_radius == cfg.unseen.boundary_radius
     assert (intr.width, intr.height) == (640, 480) and view.distance == cfg.camera.distance
-    assert noise.sigma(1.0) == pytest.approx(cfg.camera.noise_sigma_at_1m)
+    assert noise.sigma(1.0) == pytest.approx(cfg.camera.noise.sigma_b)
 
 
 # ---------------------------------------------------------------------------- bad inputs

@@ -123,9 +123,9 @@ def test_unreachable_grasp_is_reported_not_simulated():
 
 def test_hand_geometry_validation_names_field():
     with pytest.raises(InputError, match="r2"):
-        HandGeometry(0.05, 0.04, 0.02)
+        HandGeometry.from_gripper((0.05, 0.04, 0.02))
     with pytest.raises(InputError, match="open_angle"):
-        HandGeometry(0.04, 0.05, 0.02, open_angle=10.0)
+        HandGeometry.from_gripper((0.04, 0.05, 0.02), open_angle=10.0)
 
 
 def test_scene_collision_filter():

@@ -8,5 +8,7 @@ camera:
   fy: 525.0               # [px]
   distance: 0.7           # [m]
   elevation_deg: 45.0     # [deg]
-  noise_sigma_at_1m: 0.0015   # [m]
-  dropout_angle_deg: 80.0     # [deg]
+  noise:
+    sigma_b: 0.0015           # [1/m] 1.5 mm std at 1 m
+    dropout_start_deg: 80.0   # [deg] a hard dropout threshold
+    dropout_end_deg: 80.0     # [deg]

@@ -5,4 +5,5 @@ camera:
   fx: 131.25              # [px]
   fy: 131.25              # [px]
   distance: 0.5           # [m]
-  noise_sigma_at_1m: 0.0  # [m]
+  noise:
+    sigma_b: 0.0          # [1/m]

@@ -3,4 +3,5 @@ preprocess:
   voxel_size: 0.005       # [m]
   cluster_eps: 0.015      # [m]
   normal_radius: 0.015    # [m]
+unseen:
   boundary_radius: 0.015  # [m]

@@ -1,5 +1,6 @@
 # Physics verification on the CPU backend (MuJoCo native rollout): settle, approach, close, lift,
-# hold. Field names and meanings are those of jaxgrasp.sim.episode.EpisodeConfig.
+# hold. Field names and meanings: jaxgrasp.sim.VerifyConfig (backend, top_k, threads) and
+# jaxgrasp.sim.EpisodeConfig (the episode).
 verify:
   backend: cpu            # cpu | mjx
   top_k: 8                # grasps verified per plan
@@ -21,3 +22,4 @@ verify:
   knock_distance: 0.03    # [m] displacement before closing that counts as knocked over
   knock_tilt_deg: 20.0    # [deg]
   max_joint_jump: 0.6     # [rad] between IK knots
+  contact_window: 0.06    # [s] a finger touches at a moment if it touched within this window

@@ -67,7 +67,7 @@ def measure(object_name: str = "spray_bottle", normals: int = 32, angle_step_deg
     cfg = load_config("sweeps/bench64")
     grippers = cfg.sweep.grippers()
     G = grippers.shape[0]
-    search = cfg.search.to_search(angle_step_deg)
+    search = cfg.search_value(angle_step_deg)
     idx = grasp_indices(cloud, normals)
     r1 = np.asarray(grippers.r1)
     one = int(np.argmin(np.abs(r1 - 0.04) + np.abs(np.asarray(grippers.w) - 0.05)))

@@ -47,7 +47,8 @@ PAPER = {
 #: Overrides of the Table I camera (a Kinect-v1-like sensor) and preprocessing.
 CAMERA = [
     "camera.width=640", "camera.height=480", "camera.fx=525.0", "camera.fy=525.0",
-    "camera.noise_sigma_at_1m=0.0015", "camera.dropout_angle_deg=80.0", "preprocess.voxel_size=0.002",
+    "camera.noise.sigma_b=0.0015", "camera.noise.dropout_start_deg=80.0", "camera.noise.dropout_end_deg=80.0",
+    "preprocess.voxel_size=0.002",
 ]
 
 
@@ -76,7 +77,7 @@ def measure_object(name: str, cfg, folder: Path, repeats: int = 3, normals: int 
     from ..sources import grasp_indices
 
     intr, view, noise = cfg.camera.native()
-    pre, unseen = cfg.preprocess.native()
+    pre, unseen = cfg.preprocess, cfg.unseen
     d, el, az = VIEWS.get(name, (view.distance, view.elevation_deg, view.azimuth_deg))
     view = dataclasses.replace(view, distance=d, elevation_deg=el, azimuth_deg=az)
     scene = make_scene(get_object(name), view, intr)

@@ -27,7 +27,7 @@ def register(sub) -> None:
     p.add_argument("--preset", action="append", default=[], metavar="NAME",
                    help="--table1: preset(s) merged over configs/default.yaml")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="--table1: dotted override, e.g. --set preprocess.unseen_voxel_size=0.006 (metres)")
+                   help="--table1: dotted override, e.g. --set unseen.voxel_size=0.006 (metres)")
     for mode in ["kernel", *_MODES.values()]:
         module = importlib.import_module(f"jaxgrasp.benchmarks.{mode}")
         if hasattr(module, "add_arguments"):

@@ -5,7 +5,8 @@ camera (open3d ray casting), through the perception pipeline (table removal, clu
 normals, unseen part), every candidate evaluated by the kernel, the best grasp chosen, a JSON
 record and a PNG figure written. ``--synthetic`` uses the numpy-only synthetic bottle instead
 (no open3d needed). ``--verify`` checks the top grasps in physics (MuJoCo, UR5 + under-actuated
-gripper) and prints a success table.
+gripper) with the preset's ``verify`` (backend, top_k, threads, episode) and ``sim`` sections,
+and prints a success table.
 """
 
 from __future__ import annotations
@@ -13,6 +14,9 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+
+from ..config import override_help
+from . import add_normals_argument, check_normals
 
 UNITS = "Units: lengths in metres, angles in degrees; poses in the camera frame (OpenCV)."
 
@@ -31,10 +35,12 @@ def register(subparsers) -> None:
     p.add_argument("--preset", action="append", default=[], metavar="NAME",
                    help="preset(s) merged over configs/default.yaml, e.g. grippers/lacquey_fetch")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="dotted override, e.g. --set search.angle_step_deg=15")
-    p.add_argument("--normals", type=int, metavar="N", help="grasp points searched (default: the preset's)")
-    p.add_argument("--verify", action="store_true", help="verify the top-k grasps in physics (CPU MuJoCo)")
-    p.add_argument("--top-k", type=int, default=8, metavar="K", help="grasps verified with --verify (default 8)")
+                   help=override_help("search.angle_step_deg=15"))
+    add_normals_argument(p)
+    p.add_argument("--verify", action="store_true",
+                   help="verify the top-k grasps in physics (the preset's verify and sim sections)")
+    p.add_argument("--top-k", type=int, metavar="K", help="grasps verified with --verify (default: verify.top_k)")
+    p.add_argument("--backend", choices=("cpu", "mjx"), help="physics backend (default: verify.backend)")
     p.add_argument("--out", default="jaxgrasp_out/demo", metavar="DIR", help="output folder (default jaxgrasp_out/demo)")
     p.set_defaults(func=run)
 
@@ -44,15 +50,19 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from .. import viz
-    from ..config import load_config, subsample_indices
+    from ..config import load_config
     from ..errors import InputError
     from ..files import save_json_atomic
     from ..kernel import evaluate
     from ..select import best, top_k
+    from ..sources import grasp_indices
 
-    if args.top_k < 1:
+    if args.top_k is not None and args.top_k < 1:
         raise InputError(f"--top-k: must be >= 1, got {args.top_k}")
     cfg = load_config(*args.preset, overrides=args.overrides)
+    vc = cfg.verify
+    k = args.top_k if args.top_k is not None else vc.top_k
+    backend = args.backend or vc.backend
     out = Path(args.out)
     t0 = time.perf_counter()
     scene = res = None
@@ -67,8 +77,8 @@ def run(args: argparse.Namespace) -> int:
         res, cloud, label, scene = perceive_source(f"object:{args.object}", cfg)
     t1 = time.perf_counter()
     gripper, search = cfg.gripper_value(), cfg.search_value()
-    n = args.normals if args.normals is not None else cfg.search.num_normals
-    indices = None if n is None else subsample_indices(np.asarray(cloud.mask), n)
+    n = check_normals(args.normals)
+    indices = grasp_indices(cloud, n if n is not None else cfg.search.num_normals)
     cands = evaluate(cloud, gripper, search, indices)
     jax.block_until_ready(cands.reason)
     t2 = time.perf_counter()
@@ -80,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     if res is not None:
         print(res.report())
     print(f"cloud: {cloud.num_points} points, {cloud.num_unseen} unseen points")
-    print(f"gripper: r1 = {cfg.gripper.r1:.4f} m, r2 = {cfg.gripper.r2:.4f} m, w = {cfg.gripper.w:.4f} m")
+    r1, r2, w = gripper.values()
+    print(f"gripper: r1 = {r1:.4f} m, r2 = {r2:.4f} m, w = {w:.4f} m")
     counts = cands.counts()
     real = sum(counts.values())
     print(f"candidates evaluated: {real} ({M} grasp points x {K} axis angles)")
@@ -97,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     record = {
         "scene": label,
         "cloud": {"points": cloud.num_points, "unseen": cloud.num_unseen},
-        "gripper_m": {"r1": cfg.gripper.r1, "r2": cfg.gripper.r2, "w": cfg.gripper.w},
+        "gripper_m": {"r1": r1, "r2": r2, "w": w},
         "candidates": {"grasp_points": M, "angles": K, "evaluated": real, "reasons": counts},
         "grasp": None if grasp is None else grasp.to_dict(),
         "seconds": {"perception": t1 - t0, "kernel": t2 - t1, "select": t3 - t2},
@@ -109,11 +120,11 @@ def run(args: argparse.Namespace) -> int:
         else:
             from ..sim import verify
 
-            grasps = top_k(cands, args.top_k)
+            grasps = top_k(cands, k)
             t4 = time.perf_counter()
-            outcomes = verify(grasps, scene, backend="cpu")
+            outcomes = verify(grasps, scene, config=cfg.sim, **dict(vc.options(), backend=backend))
             t5 = time.perf_counter()
-            print(f"verify: {len(grasps)} grasps on the CPU backend in {t5 - t4:.2f} s")
+            print(f"verify: {len(grasps)} grasps on the {backend.upper()} backend in {t5 - t4:.2f} s")
             print(f"  {'rank':>4} {'sigma_deg':>9} {'success':>8}  reason")
             for i, (g_, o) in enumerate(zip(grasps, outcomes)):
                 print(f"  {i:>4} {np.degrees(g_.sigma):>9.3f} {str(bool(o.success)):>8}  {o.reason_name}")

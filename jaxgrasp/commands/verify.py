@@ -6,12 +6,16 @@ primitives; a bare cloud through a convex-hull proxy (marked approximate: its un
 guess) in the world frame of the perception's table estimate. Prints one row per grasp (rank,
 sigma_s, success, reason, lift) and writes PREFIX.json and a PNG of the best verified grasp
 (PREFIX.png: MuJoCo offscreen rendering, else a matplotlib drawing of the final poses).
+The episode, backend, top-k and threads come from the configuration's ``verify`` section, the
+physics and the hand from its ``sim`` section.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+from ..config import override_help
 
 UNITS = "Units: lengths in metres (table in mm), angles in degrees."
 
@@ -30,7 +34,7 @@ def register(subparsers) -> None:
     p.add_argument("--preset", action="append", default=[], metavar="NAME",
                    help="preset(s) merged over configs/default.yaml, e.g. grippers/lacquey_fetch")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="dotted override, e.g. --set verify.lift_height=0.15")
+                   help=override_help("verify.lift_height=0.15"))
     p.add_argument("--normals", type=int, metavar="N", help="grasp points searched (default: search.num_normals)")
     p.add_argument("--top-k", type=int, metavar="K", help="grasps verified (default: verify.top_k)")
     p.add_argument("--backend", choices=("cpu", "mjx"), help="physics backend (default: verify.backend)")
@@ -41,14 +45,15 @@ def register(subparsers) -> None:
 
 
 def _sim_scene(rec, cfg, gripper):
-    """The physics scene of a plan record: the library object, or a proxy of the cloud."""
+    """The physics scene of a plan record (the configuration's ``sim`` section): the library
+    object, or a proxy of the cloud."""
     import numpy as np
 
     from ..errors import SimulationError
     from ..sim import build_scene, proxy_object
 
     if rec["scene"] is not None:
-        return build_scene(rec["scene"], gripper), rec["scene"].camera_pose
+        return build_scene(rec["scene"], gripper, cfg.sim), rec["scene"].camera_pose
     res = rec["perception"]
     pose = None if res is None else getattr(res, "camera_pose", None)
     if pose is None:
@@ -61,7 +66,8 @@ def _sim_scene(rec, cfg, gripper):
     pts = np.concatenate([cloud.valid_points(), cloud.valid_unseen()])
     world = pts @ pose[:3, :3].T + pose[:3, 3]
     obj, T_obj = proxy_object(world, table_z=0.0)
-    return build_scene(obj=obj, object_pose=T_obj, gripper=gripper, camera_pose=pose, approximate=True), pose
+    return build_scene(obj=obj, object_pose=T_obj, gripper=gripper, config=cfg.sim, camera_pose=pose,
+                       approximate=True), pose
 
 
 def run(args: argparse.Namespace) -> int:
@@ -88,9 +94,10 @@ def run(args: argparse.Namespace) -> int:
         return 1
     gripper = tuple(grasps[0].gripper)
     scene, cam = _sim_scene(rec, cfg, gripper)
-    episode = vc.native()
+    opts = vc.options()
+    episode = opts["episode"]
     T = np.asarray(cam) @ np.stack([g.pose for g in grasps])
-    v = Verifier(scene, episode, backend, batch=len(grasps), nthread=vc.threads or None)
+    v = Verifier(scene, episode, backend, batch=len(grasps), nthread=opts["nthread"])
     outcomes = v.run(T)
     tm = v.timings
     approx = " (object: convex proxy of the cloud, approximate)" if scene.approximate else ""

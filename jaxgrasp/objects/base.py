@@ -14,6 +14,7 @@ from typing import Optional
 
 import numpy as np
 
+from .. import settings
 from ..errors import InputError
 
 __all__ = ["Primitive", "ObjectModel", "Intrinsics", "TableScene", "PRIMITIVE_KINDS"]
@@ -63,6 +64,10 @@ class Primitive:
         object.__setattr__(self, "quat", tuple(float(v) for v in q / np.linalg.norm(q)))
 
 
+_MASS = settings.Spec(unit="kg", lo=0.0, lo_open=True)
+_FRICTION = settings.Spec(lo=0.0, lo_open=True)
+
+
 @dataclasses.dataclass(frozen=True)
 class ObjectModel:
     """A graspable object: primitives (for physics and rendering) and its physical properties.
@@ -86,10 +91,8 @@ class ObjectModel:
     def __post_init__(self):
         if not self.parts:
             raise InputError(f"ObjectModel.parts: object {self.name!r} has no parts")
-        if not (np.isfinite(self.mass) and self.mass > 0):
-            raise InputError(f"ObjectModel.mass: must be > 0 kg, got {self.mass!r}")
-        if not (np.isfinite(self.friction) and self.friction > 0):
-            raise InputError(f"ObjectModel.friction: must be > 0, got {self.friction!r}")
+        settings.value("ObjectModel.mass", self.mass, _MASS)
+        settings.value("ObjectModel.friction", self.friction, _FRICTION)
         object.__setattr__(self, "parts", tuple(self.parts))
 
 

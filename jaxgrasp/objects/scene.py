@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
+from ..settings import check, setting
 from .base import Intrinsics, ObjectModel, TableScene
 from .mesh import object_mesh
 
@@ -27,30 +27,24 @@ class ViewConfig:
       distance: camera centre to the object's bounding-box centre [m], in (0.05, 10].
       elevation_deg: angle of the camera above the table plane, seen from the object [deg], in
         (0, 90] (90: straight down; a tiny offset keeps the look-at frame defined).
-      azimuth_deg: camera direction around the world z axis, seen from the object [deg].
-      object_yaw_deg: rotation of the object about world z on the table [deg].
-      table_z: world height of the table top [m].
-      table_half_extent: half side of the square table top [m], > 0.
+      azimuth_deg: camera direction around the world z axis, seen from the object [deg], in
+        [-360, 360].
+      object_yaw_deg: rotation of the object about world z on the table [deg], in [-360, 360].
+      table_z: world height of the table top [m], in [-10, 10].
+      table_half_extent: half side of the square table top [m], in (0, 10].
     """
 
-    distance: float = 0.6
-    elevation_deg: float = 45.0
-    azimuth_deg: float = -60.0
-    object_yaw_deg: float = 0.0
-    table_z: float = 0.0
-    table_half_extent: float = 0.4
+    distance: float = setting(0.6, "m", 0.05, 10.0, lo_open=True,
+                              help="camera centre to the object's bounding-box centre")
+    elevation_deg: float = setting(45.0, "deg", 0.0, 90.0, lo_open=True,
+                                   help="camera above the table plane, seen from the object")
+    azimuth_deg: float = setting(-60.0, "deg", -360.0, 360.0, help="camera direction around the world z axis")
+    object_yaw_deg: float = setting(0.0, "deg", -360.0, 360.0, help="object's rotation about world z on the table")
+    table_z: float = setting(0.0, "m", -10.0, 10.0, help="world height of the table top")
+    table_half_extent: float = setting(0.4, "m", 0.0, 10.0, lo_open=True, help="half side of the square table top")
 
     def __post_init__(self):
-        for name in dataclasses.fields(self):
-            v = getattr(self, name.name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise InputError(f"ViewConfig.{name.name}: must be a finite number, got {v!r}")
-        if not 0.05 < self.distance <= 10:
-            raise InputError(f"ViewConfig.distance: must lie in (0.05, 10] m, got {self.distance!r}")
-        if not 0 < self.elevation_deg <= 90:
-            raise InputError(f"ViewConfig.elevation_deg: must lie in (0, 90] deg, got {self.elevation_deg!r}")
-        if not self.table_half_extent > 0:
-            raise InputError(f"ViewConfig.table_half_extent: must be > 0 m, got {self.table_half_extent!r}")
+        check(self)
 
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:

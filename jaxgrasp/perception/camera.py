@@ -5,21 +5,23 @@ the camera frame (OpenCV: x right, y down, z forward), so the hit distance along
 depth ``z``. Optional sensor model (:class:`CameraNoise`): Gaussian depth noise with standard
 deviation ``sigma(z) = sigma_a + sigma_b z^2`` (structured-light / stereo sensors) and dropout of
 returns at grazing angles. Deterministic for a given ``CameraNoise.seed``.
+
+:class:`CameraConfig` is a configuration's virtual camera (viewpoint, pinhole, sensor model).
+open3d is imported by :func:`render`, so that the settings load without it.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
-import open3d as o3d
 
-from ..errors import InputError
 from ..objects.base import Intrinsics, TableScene
 from ..objects.mesh import scene_meshes, transform_points
+from ..objects.scene import ViewConfig
+from ..settings import check, fail, setting
 
-__all__ = ["CameraNoise", "NO_NOISE", "Rendering", "render", "pixel_rays"]
+__all__ = ["CameraNoise", "NO_NOISE", "CameraConfig", "Rendering", "render", "pixel_rays"]
 
 OBJECT_LABEL = 0  #: ``Rendering.labels`` value of object pixels
 TABLE_LABEL = 1  #: ``Rendering.labels`` value of table pixels
@@ -31,41 +33,30 @@ class CameraNoise:
     """Depth-sensor model of the virtual camera.
 
     Attributes:
-      sigma_a: constant part of the depth noise's standard deviation [m], >= 0.
-      sigma_b: quadratic part [1/m], >= 0: ``sigma(z) = sigma_a + sigma_b * z**2`` [m].
+      sigma_a: constant part of the depth noise's standard deviation [m], in [0, 0.05].
+      sigma_b: quadratic part [1/m], in [0, 0.05]: ``sigma(z) = sigma_a + sigma_b * z**2`` [m]
+        (so ``sigma_b`` is the std at 1 m beyond ``sigma_a``).
       dropout_start_deg: incidence angle (between the viewing ray and the surface normal) [deg]
         from which returns start to drop out, in [0, 90].
       dropout_end_deg: angle at and beyond which every return drops out [deg], in
-        [dropout_start_deg, 90]; the drop probability rises linearly in between.
+        [dropout_start_deg, 90]; the drop probability rises linearly in between (equal angles:
+        a hard threshold).
       seed: seed of the noise and dropout draws (same seed, same image), >= 0.
     """
 
-    sigma_a: float = 0.0005
-    sigma_b: float = 0.0015
-    dropout_start_deg: float = 75.0
-    dropout_end_deg: float = 88.0
-    seed: int = 0
+    sigma_a: float = setting(0.0005, "m", 0.0, 0.05, help="depth noise std, constant part")
+    sigma_b: float = setting(0.0015, "1/m", 0.0, 0.05,
+                             help="depth noise std, quadratic part: sigma = sigma_a + sigma_b z^2")
+    dropout_start_deg: float = setting(75.0, "deg", 0.0, 90.0, help="incidence angle where returns start to drop")
+    dropout_end_deg: float = setting(88.0, "deg", 0.0, 90.0,
+                                     help="incidence angle beyond which every return drops (90: none)")
+    seed: int = setting(0, lo=0, kind=int, help="seed of the noise and dropout draws")
 
     def __post_init__(self):
-        for name in ("sigma_a", "sigma_b", "dropout_start_deg", "dropout_end_deg"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise InputError(f"CameraNoise.{name}: must be a finite number, got {v!r}")
-        if self.sigma_a < 0:
-            raise InputError(f"CameraNoise.sigma_a: must be >= 0 m, got {self.sigma_a!r}")
-        if self.sigma_b < 0:
-            raise InputError(f"CameraNoise.sigma_b: must be >= 0 1/m, got {self.sigma_b!r}")
-        if not 0 <= self.dropout_start_deg <= 90:
-            raise InputError(
-                f"CameraNoise.dropout_start_deg: must lie in [0, 90] deg, got {self.dropout_start_deg!r}"
-            )
-        if not self.dropout_start_deg <= self.dropout_end_deg <= 90:
-            raise InputError(
-                f"CameraNoise.dropout_end_deg: must lie in [dropout_start_deg={self.dropout_start_deg:g}, 90] "
-                f"deg, got {self.dropout_end_deg!r}"
-            )
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise InputError(f"CameraNoise.seed: must be an integer >= 0, got {self.seed!r}")
+        check(self)
+        if not self.dropout_start_deg <= self.dropout_end_deg:
+            fail(self, "dropout_end_deg",
+                 f"must lie in [dropout_start_deg={self.dropout_start_deg:g}, 90] deg, got {self.dropout_end_deg!r}")
 
     def sigma(self, z) -> np.ndarray:
         """Depth noise standard deviation [m] at depth ``z`` [m]."""
@@ -75,6 +66,51 @@ class CameraNoise:
 
 #: an ideal sensor: no noise, no dropout.
 NO_NOISE = CameraNoise(0.0, 0.0, 90.0, 90.0, 0)
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraConfig(ViewConfig):
+    """The virtual depth camera of a configuration (its ``camera`` section): the viewpoint (the
+    fields of :class:`~jaxgrasp.objects.scene.ViewConfig`), the pinhole and the sensor model.
+
+    Attributes:
+      distance, elevation_deg, azimuth_deg, object_yaw_deg, table_z, table_half_extent: the
+        viewpoint, see :class:`~jaxgrasp.objects.scene.ViewConfig`.
+      width, height: image size [px], in [8, 4096].
+      fx, fy: focal lengths [px], in (0, 1e5].
+      cx, cy: principal point [px], or None for the image centre ``((width-1)/2, (height-1)/2)``.
+      noise: the sensor model (:class:`CameraNoise`); by default no depth noise and returns
+        dropped beyond 88 deg incidence.
+    """
+
+    width: int = setting(320, "px", 8, 4096, kind=int, help="image width")
+    height: int = setting(240, "px", 8, 4096, kind=int, help="image height")
+    fx: float = setting(262.5, "px", 0.0, 1e5, lo_open=True, help="focal length along x (525 px at 640x480, halved)")
+    fy: float = setting(262.5, "px", 0.0, 1e5, lo_open=True, help="focal length along y")
+    cx: float | None = setting(None, "px", 0.0, 1e5, nullable=True, help="principal point x (null: image centre)")
+    cy: float | None = setting(None, "px", 0.0, 1e5, nullable=True, help="principal point y (null: image centre)")
+    noise: CameraNoise = setting(CameraNoise(0.0, 0.0, 88.0, 88.0, 0), kind=CameraNoise,
+                                 help="sensor model")
+
+    def principal_point(self) -> tuple[float, float]:
+        """``(cx, cy)`` [px], the image centre where None."""
+        cx = (self.width - 1) / 2 if self.cx is None else self.cx
+        cy = (self.height - 1) / 2 if self.cy is None else self.cy
+        return cx, cy
+
+    def intrinsics(self) -> Intrinsics:
+        """The pinhole :class:`~jaxgrasp.objects.base.Intrinsics`."""
+        cx, cy = self.principal_point()
+        return Intrinsics(fx=self.fx, fy=self.fy, cx=cx, cy=cy, width=self.width, height=self.height)
+
+    def view(self) -> ViewConfig:
+        """The viewpoint as a plain :class:`~jaxgrasp.objects.scene.ViewConfig`."""
+        return ViewConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(ViewConfig)})
+
+    def native(self) -> tuple[Intrinsics, ViewConfig, CameraNoise]:
+        """``(intrinsics, view, noise)``: what :func:`~jaxgrasp.objects.make_scene` and
+        :func:`render` take."""
+        return self.intrinsics(), self.view(), self.noise
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,7 +151,9 @@ def pixel_rays(intrinsics: Intrinsics) -> np.ndarray:
     )
 
 
-def _add(scene: o3d.t.geometry.RaycastingScene, v: np.ndarray, f: np.ndarray) -> int:
+def _add(scene: "o3d.t.geometry.RaycastingScene", v: np.ndarray, f: np.ndarray) -> int:
+    import open3d as o3d
+
     return scene.add_triangles(
         o3d.core.Tensor(np.ascontiguousarray(v, np.float32)),
         o3d.core.Tensor(np.ascontiguousarray(f, np.uint32)),
@@ -132,6 +170,8 @@ def render(scene: TableScene, noise: CameraNoise | None = NO_NOISE, resolution: 
 
     Returns a :class:`Rendering` (camera frame, metres).
     """
+    import open3d as o3d
+
     intr = scene.intrinsics
     cam_from_world = np.linalg.inv(np.asarray(scene.camera_pose, float))
     (ov, of), (tv, tf) = scene_meshes(scene, resolution)

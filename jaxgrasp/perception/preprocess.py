@@ -4,8 +4,8 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
 
 1. ``input``: the points read.
 2. ``voxel_down_sample``: one point per ``voxel_size`` cube (open3d, centroid of each voxel).
-3. ``distance_filter``: keep points whose distance to the camera lies in
-   ``[min_distance, max_distance]`` (out of the arm's reach otherwise).
+3. ``distance_filter``: keep points whose distance to the camera lies in ``[d_min, d_max]``
+   (out of the arm's reach otherwise).
 4. ``table_plane``: RANSAC plane fit (open3d ``segment_plane``); its inliers (within
    ``plane_distance``) are removed.
 5. ``far_side``: points on the far side of the plane from the camera are removed.
@@ -14,6 +14,9 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
 
 A step that leaves fewer than ``min_points`` points raises :class:`PerceptionError` naming the
 step and the parameter to change; nothing is ever silently empty.
+
+open3d is imported by the functions that use it, so that :class:`PreprocessConfig` loads
+without it.
 """
 
 from __future__ import annotations
@@ -24,91 +27,61 @@ import time
 from typing import Optional
 
 import numpy as np
-import open3d as o3d
 
-from ..errors import InputError, PerceptionError
+from ..errors import PerceptionError
+from ..settings import check, fail, qualified, setting
 
 __all__ = ["PreprocessConfig", "Step", "Preprocessed", "preprocess", "voxel_down_sample"]
 
 
-def _check_fields(obj, ranges: dict) -> None:
-    """Validate numeric fields: ``ranges[name] = (lo, hi, lo_open, hi_open, integer)``."""
-    cls = type(obj).__name__
-    for name, (lo, hi, lo_open, hi_open, integer) in ranges.items():
-        v = getattr(obj, name)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
-            kind = "an integer" if integer else "a number"
-            raise InputError(f"{cls}.{name}: must be {kind}, got {v!r}")
-        ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
-        if not ok:
-            rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
-            raise InputError(f"{cls}.{name}: must lie in {rng}, got {v!r}")
-
-
 @dataclasses.dataclass(frozen=True)
 class PreprocessConfig:
-    """Parameters of :func:`preprocess` (lengths in metres).
+    """Parameters of :func:`preprocess` (lengths in metres); the ``preprocess`` section of a
+    configuration.
 
     Attributes:
       voxel_size: edge of the down-sampling voxel [m], in [0, 0.1] (0: no down-sampling).
-      min_distance: nearest kept point's distance from the camera [m], >= 0.
-      max_distance: farthest kept point's distance from the camera (the arm's reach) [m],
-        > min_distance.
+      d_min: nearest kept point's distance from the camera [m], in [0, 10].
+      d_max: farthest kept point's distance from the camera (the arm's reach) [m], in (0, 10],
+        > d_min.
       remove_table: fit and remove the support plane (off for a cloud of the object alone).
       plane_distance: RANSAC inlier distance to the plane [m], in (0, 0.1]; points closer than
         this to the plane, or beyond it, are removed.
-      plane_ransac_n: points per RANSAC hypothesis, >= 3.
-      plane_iterations: RANSAC iterations, >= 1.
+      plane_ransac_n: points per RANSAC hypothesis, in [3, 10].
+      plane_iterations: RANSAC iterations, in [1, 1e6].
       plane_max_tilt_deg: when the camera pose is known, the largest angle between the plane's
         normal and world z accepted as a table [deg], in (0, 90].
       cluster_eps: DBSCAN neighbourhood radius [m], in (0, 0.2]: points closer than this join a
         cluster.
       cluster_min_points: DBSCAN core-point neighbour count, >= 1.
       normal_radius: radius of the normal-estimation neighbourhood [m], in (0, 0.2].
-      normal_max_nn: at most this many neighbours per normal, >= 3.
+      normal_max_nn: at most this many neighbours per normal, in [3, 1000].
       min_points: fewest object points any step may leave (the search's need), >= 3.
       seed: seed of open3d's RANSAC (same seed, same plane), >= 0.
     """
 
-    voxel_size: float = 0.002
-    min_distance: float = 0.1
-    max_distance: float = 1.5
-    remove_table: bool = True
-    plane_distance: float = 0.005
-    plane_ransac_n: int = 3
-    plane_iterations: int = 200
-    plane_max_tilt_deg: float = 30.0
-    cluster_eps: float = 0.01
-    cluster_min_points: int = 10
-    normal_radius: float = 0.01
-    normal_max_nn: int = 30
-    min_points: int = 50
-    seed: int = 0
+    voxel_size: float = setting(0.002, "m", 0.0, 0.1, help="voxel down-sampling edge (0: off)")
+    d_min: float = setting(0.1, "m", 0.0, 10.0, help="distance filter: nearest kept camera distance")
+    d_max: float = setting(1.5, "m", 0.0, 10.0, lo_open=True,
+                           help="distance filter: farthest kept camera distance (the arm's reach)")
+    remove_table: bool = setting(True, kind=bool, help="fit and remove the support plane")
+    plane_distance: float = setting(0.005, "m", 0.0, 0.1, lo_open=True, help="RANSAC table-plane inlier distance")
+    plane_ransac_n: int = setting(3, "", 3, 10, kind=int, help="points per RANSAC hypothesis")
+    plane_iterations: int = setting(200, "", 1, 1_000_000, kind=int, help="RANSAC iterations")
+    plane_max_tilt_deg: float = setting(30.0, "deg", 0.0, 90.0, lo_open=True,
+                                        help="plane normal vs world up, when the camera pose is known")
+    cluster_eps: float = setting(0.01, "m", 0.0, 0.2, lo_open=True, help="Euclidean (DBSCAN) clustering distance")
+    cluster_min_points: int = setting(10, lo=1, kind=int, help="DBSCAN core-point neighbour count")
+    normal_radius: float = setting(0.01, "m", 0.0, 0.2, lo_open=True, help="normal estimation radius")
+    normal_max_nn: int = setting(30, "", 3, 1000, kind=int, help="at most this many neighbours per normal")
+    min_points: int = setting(50, lo=3, kind=int, help="fewest points a step may leave")
+    seed: int = setting(0, lo=0, kind=int, help="RANSAC seed")
 
     def __post_init__(self):
-        inf = math.inf
-        _check_fields(self, {
-            "voxel_size": (0, 0.1, False, False, False),
-            "min_distance": (0, inf, False, True, False),
-            "max_distance": (0, inf, True, True, False),
-            "plane_distance": (0, 0.1, True, False, False),
-            "plane_ransac_n": (3, 1 << 20, False, False, True),
-            "plane_iterations": (1, 1 << 30, False, False, True),
-            "plane_max_tilt_deg": (0, 90, True, False, False),
-            "cluster_eps": (0, 0.2, True, False, False),
-            "cluster_min_points": (1, 1 << 20, False, False, True),
-            "normal_radius": (0, 0.2, True, False, False),
-            "normal_max_nn": (3, 1 << 20, False, False, True),
-            "min_points": (3, 1 << 30, False, False, True),
-            "seed": (0, 2**31 - 1, False, False, True),
-        })
-        if self.max_distance <= self.min_distance:
-            raise InputError(
-                f"PreprocessConfig.max_distance: must be > min_distance={self.min_distance:g} m, "
-                f"got {self.max_distance!r}"
-            )
-        if not isinstance(self.remove_table, bool):
-            raise InputError(f"PreprocessConfig.remove_table: must be true or false, got {self.remove_table!r}")
+        check(self)
+        if not self.d_max > self.d_min:
+            fail(self, "d_max", f"must be > {qualified(self, 'd_min')}, got d_min={self.d_min:g} m, "
+                                f"d_max={self.d_max:g} m")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -142,7 +115,9 @@ class Preprocessed:
     stages: Optional[dict] = None
 
 
-def _pcd(points: np.ndarray) -> o3d.geometry.PointCloud:
+def _pcd(points: np.ndarray) -> "o3d.geometry.PointCloud":
+    import open3d as o3d
+
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(points, np.float64)))
 
 
@@ -167,6 +142,8 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
 
     Raises :class:`PerceptionError` when a step leaves fewer than ``config.min_points`` points.
     """
+    import open3d as o3d
+
     c = config
     steps: list[Step] = []
     stages: dict = {}
@@ -193,9 +170,9 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     record("voxel_down_sample", pts, "voxel_size", f"decrease voxel_size={c.voxel_size:g} m")
 
     dist = np.linalg.norm(pts, axis=1) if len(pts) else np.zeros(1)
-    pts = pts[(dist >= c.min_distance) & (dist <= c.max_distance)]
-    record("distance_filter", pts, "min_distance/max_distance",
-           f"widen [min_distance, max_distance] = [{c.min_distance:g}, {c.max_distance:g}] m "
+    pts = pts[(dist >= c.d_min) & (dist <= c.d_max)]
+    record("distance_filter", pts, "d_min/d_max",
+           f"widen [d_min, d_max] = [{c.d_min:g}, {c.d_max:g}] m "
            f"(points lie at {dist.min():.3f} to {dist.max():.3f} m)")
 
     plane = None

@@ -5,7 +5,7 @@ point whose neighbours, projected on its tangent plane, leave an angular gap abo
 ``boundary_angle_deg``), in the camera frame. For each ``b`` in ``B`` with viewing direction
 ``d = b / |b|`` (camera at the origin) the samples ``b + t d``, ``t = dt, 2 dt, ..., L``, are
 kept while they stay on the camera's side of the support plane (nothing hides under the table).
-Their union, voxel-down-sampled, is ``U``.
+Their union, voxel-down-sampled, is ``U``. open3d is imported by the functions that use it.
 """
 
 from __future__ import annotations
@@ -15,56 +15,50 @@ import math
 from typing import Optional
 
 import numpy as np
-import open3d as o3d
 
-from ..errors import InputError, PerceptionError
-from .preprocess import _check_fields, voxel_down_sample
+from ..errors import PerceptionError
+from ..settings import check, setting
+from .preprocess import voxel_down_sample
 
 __all__ = ["UnseenConfig", "Unseen", "boundary_points", "unseen_points"]
 
 
 @dataclasses.dataclass(frozen=True)
 class UnseenConfig:
-    """Parameters of :func:`unseen_points` (lengths in metres; 0 means "derive", as stated).
+    """Parameters of :func:`unseen_points` (lengths in metres; 0 means "derive", as stated); the
+    ``unseen`` section of a configuration.
 
     Attributes:
       enabled: compute the unseen part (off: ``U`` is empty).
       boundary_radius: neighbourhood radius of the boundary test [m], in (0, 0.2].
-      boundary_max_nn: at most this many neighbours in the boundary test, >= 3.
+      boundary_max_nn: at most this many neighbours in the boundary test, in [3, 1000].
       boundary_angle_deg: angular gap that makes a point a boundary point [deg], in (0, 360).
-      step: sample spacing ``dt`` along each ray [m], >= 0 (0: the preprocessing voxel size).
-      depth: unseen depth ``L`` [m], >= 0 (0: the largest side of the seen cloud's bounding box).
-      voxel_size: down-sampling voxel of ``U`` [m], in [0, 0.1] (0: the preprocessing voxel size);
-        coarser than the seen cloud's by default: ``U`` only blocks the fingers, it is never scored.
+      step: sample spacing ``dt`` along each ray [m], in [0, 0.05] (0: the preprocessing voxel
+        size).
+      depth: unseen depth ``L`` [m], in [0, 1] (0: the largest side of the seen cloud's bounding
+        box).
+      voxel_size: down-sampling voxel of ``U`` [m], in [0, 0.1] (0: the preprocessing voxel
+        size); coarser than the seen cloud's by default: ``U`` only blocks the fingers, it is
+        never scored.
       clip_to_plane: stop the rays at the support plane when one was found.
       min_boundary_points: fewer boundary points than this is an error, >= 1.
     """
 
-    enabled: bool = True
-    boundary_radius: float = 0.01
-    boundary_max_nn: int = 30
-    boundary_angle_deg: float = 90.0
-    step: float = 0.0
-    depth: float = 0.0
-    voxel_size: float = 0.004
-    clip_to_plane: bool = True
-    min_boundary_points: int = 3
+    enabled: bool = setting(True, kind=bool, help="compute the unseen part")
+    boundary_radius: float = setting(0.01, "m", 0.0, 0.2, lo_open=True, help="boundary detection radius")
+    boundary_max_nn: int = setting(30, "", 3, 1000, kind=int, help="at most this many neighbours in the boundary test")
+    boundary_angle_deg: float = setting(90.0, "deg", 0.0, 360.0, lo_open=True, hi_open=True,
+                                        help="angular gap that makes a point a boundary point")
+    step: float = setting(0.0, "m", 0.0, 0.05, help="spacing along a ray (0: the preprocessing voxel size)")
+    depth: float = setting(0.0, "m", 0.0, 1.0,
+                           help="unseen depth L (0: largest side of the seen bounding box)")
+    voxel_size: float = setting(0.004, "m", 0.0, 0.1,
+                                help="down-sampling of the unseen points (0: the preprocessing voxel size)")
+    clip_to_plane: bool = setting(True, kind=bool, help="stop the unseen rays at the table")
+    min_boundary_points: int = setting(3, lo=1, kind=int, help="fewer boundary points is an error")
 
     def __post_init__(self):
-        inf = math.inf
-        _check_fields(self, {
-            "boundary_radius": (0, 0.2, True, False, False),
-            "boundary_max_nn": (3, 1 << 20, False, False, True),
-            "boundary_angle_deg": (0, 360, True, True, False),
-            "step": (0, 1.0, False, False, False),
-            "depth": (0, 10.0, False, False, False),
-            "voxel_size": (0, 0.1, False, False, False),
-            "min_boundary_points": (1, 1 << 30, False, False, True),
-        })
-        for name in ("enabled", "clip_to_plane"):
-            if not isinstance(getattr(self, name), bool):
-                raise InputError(f"UnseenConfig.{name}: must be true or false, got {getattr(self, name)!r}")
-        del inf
+        check(self)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,6 +83,8 @@ class Unseen:
 def boundary_points(points, normals, radius: float, max_nn: int = 30, angle_deg: float = 90.0) -> np.ndarray:
     """``(n,)`` bool mask of the boundary points of ``(n, 3)`` points with ``(n, 3)`` normals
     (open3d tensor ``compute_boundary_points``)."""
+    import open3d as o3d
+
     pcd = o3d.t.geometry.PointCloud(o3d.core.Tensor(np.ascontiguousarray(points, np.float32)))
     pcd.point.normals = o3d.core.Tensor(np.ascontiguousarray(normals, np.float32))
     _, mask = pcd.compute_boundary_points(float(radius), int(max_nn), float(angle_deg))

@@ -9,16 +9,18 @@ This sub-package is the only place in jaxgrasp that imports ``mujoco`` (lazily: 
 * :class:`Verifier` -- a compiled scene on one backend, reused over batches (benchmarks, tests).
 * :func:`build_scene`, :func:`proxy_object` -- the MJCF scene (and a convex proxy for a bare
   point cloud).
+* Settings: :class:`EpisodeConfig` and :class:`VerifyConfig` (the ``verify`` section),
+  :class:`SimConfig` with :class:`HandConfig` (the ``sim`` section).
 * :mod:`~jaxgrasp.sim.kinematics` -- UR5 FK and the closed-form 8-branch IK in JAX.
 """
 
-from .episode import EpisodeConfig, Outcome, OutcomeReason, Plan, plan_episodes
-from .gripper import HandGeometry
+from .episode import EpisodeConfig, EpisodePlan, Outcome, OutcomeReason, VerifyConfig, plan_episodes
+from .gripper import HandConfig, HandGeometry
 from .scene import SimConfig, SimScene, build_scene, proxy_object
 from .verify import BACKENDS, Verifier, verify, verify_many
 
 __all__ = [
-    "BACKENDS", "EpisodeConfig", "HandGeometry", "Outcome", "OutcomeReason", "Plan", "SimConfig",
-    "SimScene", "Verifier", "build_scene", "plan_episodes", "proxy_object", "verify",
-    "verify_many",
+    "BACKENDS", "EpisodeConfig", "EpisodePlan", "HandConfig", "HandGeometry", "Outcome", "OutcomeReason",
+    "SimConfig", "SimScene", "Verifier", "VerifyConfig", "build_scene", "plan_episodes", "proxy_object",
+    "verify", "verify_many",
 ]

@@ -24,12 +24,12 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import InputError
+from ..settings import DIRECTIONS, check, setting
 from . import kinematics
 from .ur5 import HOME, JOINT_LIMITS
 
 __all__ = [
-    "EpisodeConfig", "OutcomeReason", "Outcome", "Plan", "Phases", "plan_episodes", "controls",
+    "EpisodeConfig", "OutcomeReason", "Outcome", "EpisodePlan", "Phases", "plan_episodes", "controls",
     "judge", "FLAG_NAMES", "grasp_flip",
 ]
 
@@ -61,60 +61,50 @@ class EpisodeConfig:
 
     Attributes:
       settle, approach_time, close_time, close_hold, lift_time, hold_time, tug_time: phase
-        durations [s] (each >= 0; approach, close and lift > 0), rounded to whole ticks.
-      approach_distance: pre-grasp standoff along the approach line [m], >= 0.
-      lift_height: lift [m], > 0.
-      tugs: world directions of the tugs, ``(T, 3)`` (empty: no tugs).
-      tug_distance: tug amplitude [m], >= 0.
-      waypoints: IK knots per straight segment (approach, lift), >= 1.
-      tick: physics steps between two records, >= 1.
+        durations [s], each in [0, 60] (approach, close and lift > 0), rounded to whole ticks.
+      approach_distance: pre-grasp standoff along the approach line [m], in [0, 0.5].
+      lift_height: lift [m], in (0, 1].
+      tugs: world directions of the tugs, ``(T, 3)`` (empty: no tugs); stored as unit vectors.
+      tug_distance: tug amplitude [m], in [0, 0.2].
+      waypoints: IK knots per straight segment (approach, lift), in [1, 100].
+      tick: physics steps between two records, in [1, 1000].
       success_fraction: fraction of ``lift_height`` the object must be raised, in (0, 1].
-      knock_distance: object displacement before closing that counts as knocked over [m], > 0.
-      knock_tilt_deg: object tilt before closing that counts as knocked over [deg], > 0.
-      contact_window: a finger "touches" at a moment if it touched within this window [s], > 0.
+      knock_distance: object displacement before closing that counts as knocked over [m], in
+        (0, 1].
+      knock_tilt_deg: object tilt before closing that counts as knocked over [deg], in (0, 90].
       max_joint_jump: largest joint change between consecutive knots [rad] (IK branch flips
-        above it make the path unreachable), > 0.
+        above it make the path unreachable), in (0, 6.3].
+      contact_window: a finger "touches" at a moment if it touched within this window [s], in
+        (0, 1].
     """
 
-    settle: float = 0.08
-    approach_distance: float = 0.10
-    approach_time: float = 0.5
-    close_time: float = 0.35
-    close_hold: float = 0.15
-    lift_height: float = 0.10
-    lift_time: float = 0.5
-    hold_time: float = 0.3
-    tugs: tuple = ()
-    tug_distance: float = 0.03
-    tug_time: float = 0.3
-    waypoints: int = 5
-    tick: int = 10
-    success_fraction: float = 0.8
-    knock_distance: float = 0.03
-    knock_tilt_deg: float = 20.0
-    max_joint_jump: float = 0.6
-    contact_window: float = 0.06
+    settle: float = setting(0.08, "s", 0.0, 60.0, help="arm at the pre-grasp, hand open")
+    approach_distance: float = setting(0.10, "m", 0.0, 0.5, help="pre-grasp stand-off along the approach line")
+    approach_time: float = setting(0.5, "s", 0.0, 60.0, lo_open=True, help="straight line to the grasp pose")
+    close_time: float = setting(0.35, "s", 0.0, 60.0, lo_open=True, help="grip ramps from open to closed")
+    close_hold: float = setting(0.15, "s", 0.0, 60.0, help="closed, before the lift")
+    lift_height: float = setting(0.10, "m", 0.0, 1.0, lo_open=True, help="lift after closing (world z)")
+    lift_time: float = setting(0.5, "s", 0.0, 60.0, lo_open=True, help="duration of the lift")
+    hold_time: float = setting(0.3, "s", 0.0, 60.0, help="still, after the lift")
+    tugs: tuple = setting((), kind=DIRECTIONS, help="world directions [x, y, z] of tugs while holding")
+    tug_distance: float = setting(0.03, "m", 0.0, 0.2, help="tug amplitude")
+    tug_time: float = setting(0.3, "s", 0.0, 60.0, help="duration of each tug")
+    waypoints: int = setting(5, "", 1, 100, kind=int, help="IK knots per straight segment")
+    tick: int = setting(10, "", 1, 1000, kind=int, help="physics steps per record")
+    success_fraction: float = setting(0.8, "", 0.0, 1.0, lo_open=True,
+                                      help="success: raised by this fraction of lift_height, touching both fingers")
+    knock_distance: float = setting(0.03, "m", 0.0, 1.0, lo_open=True,
+                                    help="object displacement before closing that counts as knocked over")
+    knock_tilt_deg: float = setting(20.0, "deg", 0.0, 90.0, lo_open=True,
+                                    help="object tilt before closing that counts as knocked over")
+    max_joint_jump: float = setting(0.6, "rad", 0.0, 6.3, lo_open=True, help="largest joint change between IK knots")
+    contact_window: float = setting(0.06, "s", 0.0, 1.0, lo_open=True,
+                                    help="a finger touches at a moment if it touched within this window")
 
     def __post_init__(self):
-        for k in ("settle", "close_hold", "hold_time", "tug_time", "approach_distance", "tug_distance"):
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise InputError(f"EpisodeConfig.{k}: must be a finite number >= 0, got {v!r}")
-        for k in ("approach_time", "close_time", "lift_time", "lift_height", "knock_distance",
-                  "knock_tilt_deg", "max_joint_jump", "contact_window"):
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InputError(f"EpisodeConfig.{k}: must be a finite number > 0, got {v!r}")
-        if not (0 < self.success_fraction <= 1):
-            raise InputError(f"EpisodeConfig.success_fraction: must lie in (0, 1], got {self.success_fraction!r}")
-        for k in ("waypoints", "tick"):
-            v = getattr(self, k)
-            if not isinstance(v, (int, np.integer)) or v < 1:
-                raise InputError(f"EpisodeConfig.{k}: must be an integer >= 1, got {v!r}")
-        tugs = np.asarray(self.tugs, float).reshape(-1, 3) if len(self.tugs) else np.zeros((0, 3))
+        check(self)
+        tugs = np.asarray(self.tugs, float).reshape(-1, 3) if self.tugs else np.zeros((0, 3))
         n = np.linalg.norm(tugs, axis=1)
-        if np.any(n < 1e-9) or not np.isfinite(tugs).all():
-            raise InputError("EpisodeConfig.tugs: each direction must be 3 finite numbers, not all zero")
         object.__setattr__(self, "tugs", tuple(map(tuple, (tugs / n[:, None]).tolist())))
 
     def phases(self, dt: float) -> "Phases":
@@ -136,6 +126,35 @@ class EpisodeConfig:
             tick=t,
             dt=dt,
         )
+
+
+@dataclasses.dataclass(frozen=True)
+class VerifyConfig(EpisodeConfig):
+    """Physics verification of chosen grasps (the ``verify`` section of a configuration): the
+    backend, how many grasps, and the episode (the fields of :class:`EpisodeConfig`).
+
+    Attributes:
+      backend: ``cpu`` (MuJoCo's native rollout) or ``mjx`` (batched MJX, for a GPU).
+      top_k: grasps of a plan verified, in [1, 100000].
+      threads: CPU threads for the cpu backend, in [0, 1024] (0: all cores).
+    """
+
+    backend: str = setting("cpu", kind=str, choices=("cpu", "mjx"), help="physics backend")
+    top_k: int = setting(8, "", 1, 100_000, kind=int, help="grasps verified per plan")
+    threads: int = setting(0, "", 0, 1024, kind=int, help="CPU threads of the cpu backend (0: all cores)")
+
+    def episode(self) -> EpisodeConfig:
+        """The episode settings as a plain :class:`EpisodeConfig`."""
+        return EpisodeConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(EpisodeConfig)})
+
+    def native(self) -> EpisodeConfig:
+        """Same as :meth:`episode`."""
+        return self.episode()
+
+    def options(self) -> dict:
+        """Keyword arguments of :func:`jaxgrasp.sim.verify` and :func:`~jaxgrasp.sim.verify_many`:
+        ``backend``, ``episode``, ``nthread``."""
+        return {"backend": self.backend, "episode": self.episode(), "nthread": self.threads or None}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,7 +197,7 @@ class Phases:
 
 
 @dataclasses.dataclass(frozen=True)
-class Plan:
+class EpisodePlan:
     """Open-loop plans of ``B`` episodes (numpy).
 
     Attributes:
@@ -254,7 +273,7 @@ def _solve_padded(T: np.ndarray, ref: np.ndarray):
     return np.asarray(q, float)[:n], np.asarray(ok)[:n], np.asarray(cost, float)[:n]
 
 
-def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray] = None) -> Plan:
+def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray] = None) -> EpisodePlan:
     """IK plans for grasp poses ``T_world`` ``(B, 4, 4)`` (world frame, grasp convention of
     :class:`jaxgrasp.Grasp`) in ``scene`` (:class:`jaxgrasp.sim.scene.SimScene`).
 
@@ -309,7 +328,7 @@ def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray]
     for k in range(ph.n_tugs):
         times.append(t2 + ph.tug * dt * (k + 0.5)), knots.append(qpath[:, 2 * W + 1 + k]), grip.append(1.0)
         times.append(t2 + ph.tug * dt * (k + 1)), knots.append(qpath[:, 2 * W]), grip.append(1.0)
-    return Plan(
+    return EpisodePlan(
         ok=ok[np.arange(B), pick],
         q0=qpath[:, 0],
         q_grasp=qpath[:, W],
@@ -320,7 +339,7 @@ def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray]
     )
 
 
-def controls(plan: Plan, phases: Phases, close_command: float = 1.0, dtype=np.float64) -> np.ndarray:
+def controls(plan: EpisodePlan, phases: Phases, close_command: float = 1.0, dtype=np.float64) -> np.ndarray:
     """Control sequences ``(B, nstep, 7)``: 6 arm joint targets [rad] and the grip command
     (plan's grip 0..1 scaled by ``close_command``, see :attr:`HandGeometry.close_command`), for
     step ``k`` at time ``k * dt`` (linear interpolation between knots)."""
@@ -432,7 +451,7 @@ def _recent(flag: np.ndarray, i: int, w: int) -> bool:
     return bool(flag[max(0, i - w + 1): i + 1].any())
 
 
-def judge(records: dict, plan: Plan, phases: Phases, cfg: EpisodeConfig, backend: str,
+def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, backend: str,
           approximate: bool = False, offset: int = 0) -> list[Outcome]:
     """Outcomes from records: ``obj_pos`` ``(B, T, 3)``, ``obj_quat`` ``(B, T, 4)``,
     ``flags`` ``(B, T, 5)`` bool (T = ``phases.nticks``; row ``i`` after step ``(i+1) tick - 1``)."""

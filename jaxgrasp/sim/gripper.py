@@ -26,8 +26,10 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from ..settings import check, setting
+from ..types import Gripper
 
-__all__ = ["HandGeometry", "gripper_mjcf", "inner_radius", "CLOSED_PROXIMAL", "CLOSED_DISTAL"]
+__all__ = ["HandConfig", "HandGeometry", "gripper_mjcf", "inner_radius", "CLOSED_PROXIMAL", "CLOSED_DISTAL"]
 
 #: closed proximal direction, degrees outward from -z (hexagon side at 60 deg from the palm).
 CLOSED_PROXIMAL = 30.0
@@ -36,15 +38,13 @@ CLOSED_DISTAL = 60.0
 
 
 @dataclasses.dataclass(frozen=True)
-class HandGeometry:
-    """Sizes of the generated hand (host floats).
+class HandConfig:
+    """Options of the generated hand (everything but its sizes, which come from the
+    :class:`jaxgrasp.Gripper`); the hand part of :class:`~jaxgrasp.sim.scene.SimConfig`.
 
     Attributes:
-      r1: closed inner radius [m], > 0.
-      r2: outer radius [m], > r1; finger thickness is ``r2 - r1``.
-      w: finger width along the axis [m], > 0.
       open_angle: open finger direction, degrees outward from -z, in (30, 90].
-      mount_length: flange-to-palm adapter length [m], >= 0.
+      mount_length: flange-to-palm adapter length [m], in [0, 0.5].
       pads: capsules per side (palm and each phalanx), >= 1.
       stiffness: tendon servo gain [N m per rad of tendon length], > 0.
       squeeze: over-closing command above 1 used when grasping, in [0, 0.5].
@@ -53,57 +53,51 @@ class HandGeometry:
       friction: pad friction coefficient, > 0.
     """
 
-    r1: float
-    r2: float
-    w: float
-    open_angle: float = 60.0
-    mount_length: float = 0.04
-    pads: int = 3
-    stiffness: float = 10.0
-    squeeze: float = 0.3
-    overclose: float = 40.0
-    distal_ratio: float = 0.6
-    friction: float = 1.0
+    open_angle: float = setting(60.0, "deg", CLOSED_PROXIMAL, 90.0, lo_open=True,
+                                help="open finger direction, outward from -z")
+    mount_length: float = setting(0.04, "m", 0.0, 0.5, help="flange-to-palm adapter length")
+    pads: int = setting(3, lo=1, kind=int, help="capsules per side (palm and each phalanx)")
+    stiffness: float = setting(10.0, "N m/rad", 0.0, None, lo_open=True, help="tendon servo gain")
+    squeeze: float = setting(0.3, "", 0.0, 0.5, help="over-closing command above 1 when grasping")
+    overclose: float = setting(40.0, "deg", 0.0, 60.0, help="distal joint range past the closed hexagon")
+    distal_ratio: float = setting(0.6, "", 0.0, None, lo_open=True, help="distal/proximal tendon coefficient")
+    friction: float = setting(1.0, "", 0.0, None, lo_open=True, help="pad friction coefficient")
 
     def __post_init__(self):
-        for k in ("r1", "r2", "w", "open_angle", "mount_length", "stiffness", "squeeze", "overclose",
-                  "distal_ratio", "friction"):
-            v = float(getattr(self, k))
-            if not math.isfinite(v):
-                raise InputError(f"HandGeometry.{k}: must be finite, got {v!r}")
-            object.__setattr__(self, k, v)
-        if self.r1 <= 0:
-            raise InputError(f"Gripper.r1: must be > 0 m, got {self.r1:g}")
-        if self.r2 <= self.r1:
-            raise InputError(f"Gripper.r2: must be > r1 = {self.r1:g} m, got {self.r2:g}")
-        if self.w <= 0:
-            raise InputError(f"Gripper.w: must be > 0 m, got {self.w:g}")
-        if not (CLOSED_PROXIMAL < self.open_angle <= 90.0):
-            raise InputError(f"HandGeometry.open_angle: must lie in (30, 90] deg, got {self.open_angle:g}")
-        if self.mount_length < 0:
-            raise InputError(f"HandGeometry.mount_length: must be >= 0 m, got {self.mount_length:g}")
-        if not (isinstance(self.pads, (int, np.integer)) and self.pads >= 1):
-            raise InputError(f"HandGeometry.pads: must be an integer >= 1, got {self.pads!r}")
-        for k in ("stiffness", "distal_ratio", "friction"):
-            if getattr(self, k) <= 0:
-                raise InputError(f"HandGeometry.{k}: must be > 0, got {getattr(self, k):g}")
-        if not (0 <= self.squeeze <= 0.5):
-            raise InputError(f"HandGeometry.squeeze: must lie in [0, 0.5], got {self.squeeze:g}")
-        if not (0 <= self.overclose <= 60):
-            raise InputError(f"HandGeometry.overclose: must lie in [0, 60] deg, got {self.overclose:g}")
+        check(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class HandGeometry(HandConfig):
+    """The generated hand: the sizes of one :class:`jaxgrasp.Gripper` (host floats, already
+    validated there: build with :meth:`from_gripper`) and the :class:`HandConfig` options.
+
+    Attributes:
+      r1: closed inner radius [m].
+      r2: outer radius [m]; finger thickness is ``r2 - r1``.
+      w: finger width along the axis [m].
+    """
+
+    r1: float = dataclasses.field(kw_only=True)
+    r2: float = dataclasses.field(kw_only=True)
+    w: float = dataclasses.field(kw_only=True)
 
     @staticmethod
-    def from_gripper(gripper, **kw) -> "HandGeometry":
-        """From a single :class:`jaxgrasp.Gripper` (shape ``()``) or an ``(r1, r2, w)`` tuple."""
-        if isinstance(gripper, (tuple, list)):
-            r1, r2, w = gripper
-        else:
+    def from_gripper(gripper, options: HandConfig | None = None, **kw) -> "HandGeometry":
+        """The hand of a single :class:`jaxgrasp.Gripper` (its values as the kernel evaluated
+        them) or of an ``(r1, r2, w)`` tuple [m] (validated as a Gripper, used as given), with
+        the options of ``options`` (a :class:`HandConfig`, e.g. a ``SimConfig``; default
+        :class:`HandConfig`), keyword arguments overriding single options."""
+        if isinstance(gripper, Gripper):
             if np.size(gripper.r1) != 1:
-                raise InputError(
-                    f"Gripper: the simulated hand needs one gripper, got shape {gripper.shape}"
-                )
-            r1, r2, w = (float(np.asarray(getattr(gripper, k)).reshape(())) for k in ("r1", "r2", "w"))
-        return HandGeometry(r1=r1, r2=r2, w=w, **kw)
+                raise InputError(f"Gripper: the simulated hand needs one gripper, got shape {gripper.shape}")
+            sizes = [float(np.asarray(getattr(gripper, k)).reshape(())) for k in ("r1", "r2", "w")]
+        else:
+            sizes = [float(np.asarray(v).reshape(())) for v in gripper]
+            Gripper(*sizes)
+        base = {} if options is None else {f.name: getattr(options, f.name) for f in dataclasses.fields(HandConfig)}
+        r1, r2, w = sizes
+        return HandGeometry(r1=r1, r2=r2, w=w, **{**base, **kw})
 
     @property
     def closed_tendon(self) -> float:

@@ -21,9 +21,10 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import InputError, SimulationError
+from ..errors import SimulationError
 from ..objects.base import ObjectModel, Primitive, TableScene
-from .gripper import HandGeometry, gripper_mjcf
+from ..settings import setting
+from .gripper import HandConfig, HandGeometry, gripper_mjcf
 from .ur5 import arm_mjcf
 
 __all__ = ["SimConfig", "SimScene", "build_scene", "proxy_object", "object_volume"]
@@ -35,52 +36,33 @@ ARM_BITS = (8, 1)
 
 
 @dataclasses.dataclass(frozen=True)
-class SimConfig:
-    """Physics settings shared by both backends.
+class SimConfig(HandConfig):
+    """Physics settings shared by both backends, and the generated hand's options (the fields
+    of :class:`~jaxgrasp.sim.gripper.HandConfig`); the ``sim`` section of a configuration.
 
     Attributes:
+      open_angle, mount_length, pads, stiffness, squeeze, overclose, distal_ratio, friction: the
+        hand's options, see :class:`~jaxgrasp.sim.gripper.HandConfig`.
       timestep: physics step [s], in (0, 0.01].
       iterations: constraint-solver iterations (Newton), >= 1.
       ls_iterations: line-search iterations, >= 1.
       base_distance: horizontal distance from the object to the UR5 base [m], in [0.2, 0.8].
-      base_xy: explicit ``(x, y)`` world position of the base [m] (overrides ``base_distance``).
+      base_xy: explicit ``(x, y)`` world position of the base [m] (overrides ``base_distance``),
+        or None.
       table_friction: table friction coefficient, > 0.
-      open_angle, mount_length, pads, grip_stiffness, squeeze: hand options
-        (:class:`HandGeometry` ``open_angle``, ``mount_length``, ``pads``, ``stiffness``,
-        ``squeeze``).
     """
 
-    timestep: float = 0.002
-    iterations: int = 8
-    ls_iterations: int = 8
-    base_distance: float = 0.45
-    base_xy: Optional[tuple] = None
-    table_friction: float = 0.8
-    open_angle: float = 60.0
-    mount_length: float = 0.04
-    pads: int = 3
-    grip_stiffness: float = 10.0
-    squeeze: float = 0.3
-
-    def __post_init__(self):
-        if not (0 < self.timestep <= 0.01):
-            raise InputError(f"SimConfig.timestep: must lie in (0, 0.01] s, got {self.timestep!r}")
-        for k in ("iterations", "ls_iterations"):
-            v = getattr(self, k)
-            if not isinstance(v, (int, np.integer)) or v < 1:
-                raise InputError(f"SimConfig.{k}: must be an integer >= 1, got {v!r}")
-        if not (0.2 <= self.base_distance <= 0.8):
-            raise InputError(f"SimConfig.base_distance: must lie in [0.2, 0.8] m, got {self.base_distance!r}")
-        if self.base_xy is not None and np.shape(self.base_xy) != (2,):
-            raise InputError(f"SimConfig.base_xy: must be (x, y) [m] or None, got {self.base_xy!r}")
-        if not self.table_friction > 0:
-            raise InputError(f"SimConfig.table_friction: must be > 0, got {self.table_friction!r}")
+    timestep: float = setting(0.002, "s", 0.0, 0.01, lo_open=True, help="physics step")
+    iterations: int = setting(8, lo=1, kind=int, help="constraint-solver iterations (Newton)")
+    ls_iterations: int = setting(8, lo=1, kind=int, help="line-search iterations")
+    base_distance: float = setting(0.45, "m", 0.2, 0.8, help="horizontal distance from the object to the UR5 base")
+    base_xy: Optional[tuple] = setting(None, "m", -10.0, 10.0, kind=list, item=float, length=2, nullable=True,
+                                       help="explicit (x, y) world position of the base (null: from base_distance)")
+    table_friction: float = setting(0.8, "", 0.0, None, lo_open=True, help="table friction coefficient")
 
     def hand(self, gripper) -> HandGeometry:
-        return HandGeometry.from_gripper(
-            gripper, open_angle=self.open_angle, mount_length=self.mount_length, pads=self.pads,
-            stiffness=self.grip_stiffness, squeeze=self.squeeze,
-        )
+        """The :class:`HandGeometry` of one gripper with these options."""
+        return HandGeometry.from_gripper(gripper, self)
 
 
 @dataclasses.dataclass(frozen=True)

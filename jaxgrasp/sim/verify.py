@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import InputError, SimulationError
 from .episode import (
-    FLAG_NAMES, EpisodeConfig, Outcome, Plan, contact_flags, contact_roles, controls, judge,
+    FLAG_NAMES, EpisodeConfig, Outcome, EpisodePlan, contact_flags, contact_roles, controls, judge,
     plan_episodes,
 )
 from .scene import SimConfig, SimScene, build_scene
@@ -111,13 +111,13 @@ class Verifier:
 
     # -- shared ---------------------------------------------------------------------------------
 
-    def initial_qpos(self, plan: Plan) -> np.ndarray:
+    def initial_qpos(self, plan: EpisodePlan) -> np.ndarray:
         """``(B, nq)`` initial positions: the model's qpos0 with the arm at the pre-grasp."""
         q = np.repeat(np.asarray(self.scene.model.qpos0)[None], plan.q0.shape[0], axis=0)
         q[:, self.scene.arm_qadr] = plan.q0
         return q
 
-    def run(self, T_world, plan: Optional[Plan] = None) -> list[Outcome]:
+    def run(self, T_world, plan: Optional[EpisodePlan] = None) -> list[Outcome]:
         """Verify grasp poses ``T_world`` ``(B, 4, 4)`` (world frame) and return ``B`` outcomes."""
         T_world = _grasp_poses(T_world)
         B = T_world.shape[0]
@@ -136,7 +136,7 @@ class Verifier:
         self.timings = {"plan_s": t1 - t0, "compile_s": 0.0, "sim_s": 0.0, "episodes": int(len(ok)),
                         "steps": int(len(ok)) * self.phases.nstep}
         if len(ok):
-            sub = Plan(*(getattr(plan, f)[ok] if getattr(plan, f).shape[:1] == (B,) and f not in ("grip", "times")
+            sub = EpisodePlan(*(getattr(plan, f)[ok] if getattr(plan, f).shape[:1] == (B,) and f not in ("grip", "times")
                          else getattr(plan, f) for f in ("ok", "q0", "q_grasp", "knots", "grip", "times", "flip")))
             qpos0 = self.initial_qpos(sub)
             ctrl = controls(sub, self.phases, self.scene.hand.close_command)
@@ -313,9 +313,9 @@ def _gripper_key(g) -> tuple:
     return tuple(round(v, 9) for v in vals)
 
 
-def _subset_plan(plan: Plan, idx: np.ndarray) -> Plan:
+def _subset_plan(plan: EpisodePlan, idx: np.ndarray) -> EpisodePlan:
     B = plan.ok.shape[0]
-    return Plan(*(getattr(plan, f)[idx] if getattr(plan, f).shape[:1] == (B,) and f not in ("grip", "times")
+    return EpisodePlan(*(getattr(plan, f)[idx] if getattr(plan, f).shape[:1] == (B,) and f not in ("grip", "times")
                   else getattr(plan, f) for f in ("ok", "q0", "q_grasp", "knots", "grip", "times", "flip")))
 
 
