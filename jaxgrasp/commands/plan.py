@@ -93,7 +93,7 @@ def record_dict(rec: dict, cfg) -> dict:
     out = {
         "source": rec["label"],
         "config_sources": [str(x) for x in cfg.sources],
-        "gripper_m": {"r1": g.r1, "r2": g.r2, "w": g.w},
+        "gripper_m": {k: float(getattr(g, k)) for k in ("r1", "r2", "w")},
         "search": {"angle_step_deg": s.angle_step_deg, "slice_step_m": s.slice_step,
                    "num_angles": int(cands.shape[2]), "num_grasp_points": int(cands.shape[1])},
         "cloud": {"points": rec["cloud"].num_points, "unseen": rec["cloud"].num_unseen},
