@@ -1,4 +1,4 @@
-"""Object library and scene descriptions (numpy only; scipy for user-mesh hulls).
+"""Object library and scene descriptions (numpy only; trimesh and scipy for user mesh files).
 
 The paper's five test objects from primitives (:mod:`.library`), meshes of primitives for the
 virtual camera (:mod:`.mesh`), users' mesh files (:mod:`.meshfile`), and scenes (:mod:`.scene`).
