@@ -7,10 +7,15 @@ one (group, angle, gripper) triple: it loads a tile of the angle's point list on
 against the frames of all ``m`` grasp points of the group in registers (an ``(m, tile)`` block),
 first the centre pass over the inner part of the list, then the collision pass over all of it,
 each for as many tiles as that list's own count needs. :func:`slices` does the same for the
-slice pass of the scoring (a program per surviving candidate). The maths is the kernel's own
-(:func:`jaxgrasp.kernel._band`, :func:`jaxgrasp.kernel._collides`,
-:func:`jaxgrasp.kernel._grasped_slices`, on the same local coordinates). On a CPU both run in
-Pallas' interpreter (tests).
+slice pass of the scoring (a program per surviving candidate). The maths is
+:mod:`jaxgrasp.geometry`'s (:func:`~jaxgrasp.geometry.band`,
+:func:`~jaxgrasp.geometry.grasped_slices`) and the point rules' masks of :mod:`jaxgrasp.rules`,
+on the same local coordinates. On a CPU both run in Pallas' interpreter (tests).
+
+Collision flags: Triton has no lowering for an OR reduction, so each tile counts the points
+that break each rule with int32 sums, several rules packed into one sum in fields wide enough
+for a tile's count (:func:`count_fields`: one sum for up to 5 rules with tiles of 32 points),
+and sets a rule's bit where its count is positive.
 
 jax and numpy only (Pallas is part of jax).
 """
@@ -23,7 +28,8 @@ import jax
 import jax.numpy as jnp
 from jax.experimental import pallas as pl
 
-from . import kernel as K
+from .geometry import band, dot3, grasped_slices
+from .plans import FUSED_WARPS
 
 FRAME_ROWS = 16
 """Rows of a frame block: ``u (3), y (3), n (3), q.u, q.y, q.n`` then padding (a power of 2)."""
@@ -40,10 +46,10 @@ def frame_rows(q, n, u, y):
     """``(..., 12)``: ``u, y, n`` (camera frame) and the offsets ``q.u, q.y, q.n`` [m] of
     candidates with grasp points ``q`` (relative to their group's origin), normals ``n``, axes
     ``u`` and closing directions ``y`` (broadcastable ``(..., 3)``), so that a point's local
-    coordinates are ``x.u - q.u`` etc. (as :func:`jaxgrasp.kernel._project`)."""
+    coordinates are ``x.u - q.u`` etc. (as :func:`jaxgrasp.geometry.project`)."""
     shape = jnp.broadcast_shapes(q.shape, n.shape, u.shape, y.shape)
     q, n, u, y = (jnp.broadcast_to(v, shape) for v in (q, n, u, y))
-    return jnp.concatenate([u, y, n, jnp.stack([K._dot3(q, u), K._dot3(q, y), K._dot3(q, n)], -1)], -1)
+    return jnp.concatenate([u, y, n, jnp.stack([dot3(q, u), dot3(q, y), dot3(q, n)], -1)], -1)
 
 
 def frames(q, n, U, Y):
@@ -60,8 +66,18 @@ def frames(q, n, U, Y):
     return jnp.moveaxis(rows, (2, 3, 4), (4, 2, 3))  # (NG, G, m, K, R) -> (NG, G, K, R, m)
 
 
+def count_fields(tile: int, num_rules: int) -> list[list[tuple[int, int]]]:
+    """How the collision pass packs the per-rule point counts of one tile into int32 sums: a
+    list of sums, each a list of ``(rule bit, shift)``; a field of ``tile.bit_length()`` bits
+    holds a count of at most ``tile``, and the fields of one sum stay below bit 31 (no carry
+    between fields, no overflow)."""
+    width = int(tile).bit_length()
+    per = max(31 // width, 1)
+    return [[(i, (i - s) * width) for i in range(s, min(s + per, num_rules))] for s in range(0, num_rules, per)]
+
+
 def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org_ref, zc_ref, hit_ref, *,
-            tile_blocks, block, unseen_in_centre, pack):
+            tile_blocks, block, unseen_in_centre, masks):
     ng, k, g = pl.program_id(0), pl.program_id(1), pl.program_id(2)
     TB = tile_blocks
     T = TB * block
@@ -79,7 +95,7 @@ def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org
         x, y, z = px_ref[off] - ox, py_ref[off] - oy, pz_ref[off] - oz
         return x[None, :], y[None, :], z[None, :], fl_ref[off][None, :]
 
-    def project(x, y, z):  # as kernel._project: (m, T) each
+    def project(x, y, z):  # as geometry.project: (m, T) each
         return (x * ux + y * uy + z * uz - qu, x * yx + y * yy + z * yz - qv, x * nx + y * ny + z * nz - qn)
 
     def centre_step(t, zc):
@@ -87,27 +103,41 @@ def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org
         ok = (f & FLAG_VALID) != 0
         if not unseen_in_centre:
             ok = ok & ((f & FLAG_SEEN) != 0)
-        band, lower = K._band(*project(x, y, z), ok, r1, w)
-        return jnp.maximum(zc, jnp.max(jnp.where(band, lower, -jnp.inf), axis=1))
+        inband, lower = band(*project(x, y, z), ok, r1, w)
+        return jnp.maximum(zc, jnp.max(jnp.where(inband, lower, -jnp.inf), axis=1))
 
     m = zc_ref.shape[0]
     zc = jax.lax.fori_loop(0, (n_in + T - 1) // T, centre_step, jnp.full((m,), -jnp.inf, dtype))
     z_c = jnp.where(zc > -jnp.inf, zc, 0.0)[:, None]
 
+    fields = count_fields(T, len(masks))
+    top = (1 << T.bit_length()) - 1  # a field's bits
+
     def collision_step(t, acc):
         x, y, z, f = load(t)
-        fingers, corridor = K._collides(*project(x, y, z), (f & FLAG_VALID) != 0, z_c, r1, r2, w, eps)
-        s = jnp.sum(fingers.astype(jnp.int32) + corridor.astype(jnp.int32) * pack, axis=1, dtype=jnp.int32)
-        return acc | (s % pack > 0).astype(jnp.int32) | (s >= pack).astype(jnp.int32) * 2
+        qx, qy, c = project(x, y, z)
+        valid = (f & FLAG_VALID) != 0
+        hits = [jnp.broadcast_to(mask(qx, qy, c, valid, z_c, r1, r2, w, eps), qx.shape).astype(jnp.int32)
+                for mask in masks]  # (m, T) each
+        for word in fields:  # one int32 sum over the tile per word of packed counts
+            packed = None
+            for i, shift in word:
+                v = hits[i] << shift if shift else hits[i]
+                packed = v if packed is None else packed + v
+            s = jnp.sum(packed, axis=1, dtype=jnp.int32)
+            for i, shift in word:
+                field = (s >> shift) & top if shift else s & top
+                acc = acc | ((field > 0).astype(jnp.int32) << i if i else (field > 0).astype(jnp.int32))
+        return acc
 
     hit = jax.lax.fori_loop(0, (n_all + T - 1) // T, collision_step, jnp.zeros((m,), jnp.int32))
     zc_ref[...] = zc
     hit_ref[...] = hit
 
 
-@functools.partial(jax.jit, static_argnames=("tile", "block", "unseen_in_centre", "pack", "num_warps", "interpret"))
-def passes(kb, counts, px, py, pz, flags, frame, grip, origin, *, tile, block, unseen_in_centre, pack,
-           num_warps=2, interpret=False):
+@functools.partial(jax.jit, static_argnames=("tile", "block", "unseen_in_centre", "masks", "num_warps", "interpret"))
+def passes(kb, counts, px, py, pz, flags, frame, grip, origin, *, tile, block, unseen_in_centre, masks,
+           num_warps=FUSED_WARPS, interpret=False):
     """First-contact heights and collision flags of all candidates.
 
     Args:
@@ -119,19 +149,19 @@ def passes(kb, counts, px, py, pz, flags, frame, grip, origin, *, tile, block, u
         ``(NP,)`` int32, ``FLAG_VALID | FLAG_SEEN`` bits.
       frame: ``(NG, G, K, FRAME_ROWS, m)`` from :func:`frames`; grip: ``(G, 4)`` ``r1, r2, w,
         eps`` [m]; origin: ``(NG, 3)`` each group's origin [m].
-      tile: points per step (a power of 2, a multiple of ``block``); pack: see
-        ``kernel._PACK`` (``tile < pack``).
+      tile: points per step (a power of 2, a multiple of ``block``); masks: the point rules'
+        masks in bit order (:func:`jaxgrasp.rules.point_rules`; static).
     Returns:
       ``zc (NG, G, K, m)``: the highest first-contact height [m] (``-inf``: no band point), and
-      ``hit (NG, G, K, m)`` int32: 1 fingers collide, 2 corridor collides (against the centre
-      ``zc``, or 0 where there is none).
+      ``hit (NG, G, K, m)`` int32 flag bits: bit ``i`` where some point breaks ``masks[i]``
+      (against the centre ``zc``, or 0 where there is none).
     """
     NG, G, K, R, m = frame.shape
     dtype = frame.dtype
     whole = pl.no_block_spec
     out_spec = pl.BlockSpec((None, None, None, m), lambda i, k, g: (i, g, k, 0))
     kernel = functools.partial(_kernel, tile_blocks=tile // block, block=block, unseen_in_centre=unseen_in_centre,
-                               pack=pack)
+                               masks=tuple(masks))
     params = None
     if not interpret:
         from jax.experimental.pallas import triton as pltr
@@ -174,11 +204,11 @@ def _slices_kernel(meta_ref, kb_ref, px_ref, py_ref, pz_ref, fl_ref, row_ref, lo
         off = (ids[:, None] * block + lane).reshape(T)
         x, y, z = px_ref[off] - ox, py_ref[off] - oy, pz_ref[off] - oz
         f = fl_ref[off]
-        qx = x * ux + y * uy + z * uz - qu  # as kernel._project
+        qx = x * ux + y * uy + z * uz - qu  # as geometry.project
         qy = x * yx + y * yy + z * yz - qv
         c = x * nx + y * ny + z * nz - qn
         ok = ((f & FLAG_VALID) != 0) & ((f & FLAG_SEEN) != 0)
-        grasped, s = K._grasped_slices(qx, qy, c, ok, z_c, r1, w, eps, ds)
+        grasped, s = grasped_slices(qx, qy, c, ok, z_c, r1, w, eps, ds)
         member = grasped[None, :] & (s[None, :] == j)  # (S, T)
         qyb = qy[None, :]
         lo = jnp.minimum(lo, jnp.min(jnp.where(member, qyb, inf), axis=1))
@@ -193,9 +223,9 @@ def _slices_kernel(meta_ref, kb_ref, px_ref, py_ref, pz_ref, fl_ref, row_ref, lo
 
 
 @functools.partial(jax.jit, static_argnames=("num_slices", "tile", "block", "ds", "num_warps", "interpret"))
-def slices(meta, kb, px, py, pz, flags, row, *, num_slices, tile, block, ds, num_warps=2, interpret=False):
+def slices(meta, kb, px, py, pz, flags, row, *, num_slices, tile, block, ds, num_warps=FUSED_WARPS, interpret=False):
     """Per-slice contact extremes of the grasped set of ``C`` candidates (ALGORITHM.md 6), one
-    program per candidate (the maths of :func:`jaxgrasp.kernel._slices_part`).
+    program per candidate (the maths of :func:`jaxgrasp.geometry.slices_part`).
 
     Args:
       meta: ``(C, 4)`` int32: the candidate's group, its angle, the points of its list to read

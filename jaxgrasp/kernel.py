@@ -1,9 +1,12 @@
 """The batched cylinder-grasp evaluator (ALGORITHM.md sections 3 to 7). jax and numpy only.
 
-Every candidate is a (gripper ``g``, grasp point ``i``, axis angle ``k``) triple. The maths is
-written for **one candidate** (:func:`_first_axis`, :func:`_centre_part`,
-:func:`_collision_part`, :func:`_slices_part`, :func:`_force_balance`) and batched with
-``jax.vmap`` (:func:`_group`, :func:`_score`); the whole evaluation is one ``jax.jit``.
+Every candidate is a (gripper ``g``, grasp point ``i``, axis angle ``k``) triple. The maths of
+one candidate lives in :mod:`jaxgrasp.geometry` (first axis, first contact, the point rules of
+:mod:`jaxgrasp.rules`, grasped set, force balance); this module batches it with ``jax.vmap``
+(:func:`_group`, :func:`_score`) or hands it to the fused Pallas kernels of
+:mod:`jaxgrasp.fused`, under the static sizes of a :class:`jaxgrasp.plans.Plan`; the whole
+evaluation is one ``jax.jit`` (:func:`evaluate_planned`, :func:`evaluate_sharded`), and
+:func:`evaluate` is the front door that chooses and caches plans.
 
 Doing exactly the same work with less:
 
@@ -12,9 +15,9 @@ Doing exactly the same work with less:
   distance ``R = sqrt((w/2)^2 + (r2 + eps)^2)`` of the normal line through ``p_i``, whatever the
   axis angle; and since the grasp point bounds the centre from below (``z_c >= -r1``), no point
   lower than ``r1 + r2 + eps`` below it along the normal matters (:func:`_reach`). The cloud is
-  sorted along a Morton curve into blocks of :data:`BLOCK` points with bounding spheres
-  (:func:`_blocks`); the grasp points are sorted the same way (inside the jit) and each group
-  of nearby grasp points gathers the blocks whose sphere can reach them.
+  sorted along a Morton curve into blocks of :data:`~jaxgrasp.plans.BLOCK` points with bounding
+  spheres (:func:`_blocks`); the grasp points are sorted the same way (inside the jit) and each
+  group of nearby grasp points gathers the blocks whose sphere can reach them.
 * **Pruning by angle, exact.** Once the first axes are known, each angle keeps only the group's
   blocks whose sphere can meet some candidate's slab at that angle (:func:`_angle_lists`):
   first contact, collisions and force balance read those.
@@ -23,16 +26,17 @@ Doing exactly the same work with less:
   those blocks come first in every list, and only the collision pass reads the rest.
 * **Tiles.** The passes walk a list a tile at a time, as many tiles as the list's own count
   needs (no work on padding).
-* **Few reductions.** First contact is one masked max; the fingers and corridor tests are one
-  int32 sum with both counts packed; no (candidate x point) array outlives a tile.
+* **Few reductions.** First contact is one masked max; all point rules are one int32 OR of
+  their flag bits; no (candidate x point) array outlives a tile.
 * **Scoring only what can win.** The grasped set and the slice pass run only on candidates
-  that passed the collision tests (or all with band points when ``Search.score_all``),
+  that no active point rule rejects (or all with band points when ``Search.score_all``),
   compacted over the whole call into batches (:func:`_score`).
 * **Fused kernels on a GPU.** There, first contact and collisions run as one Pallas (Triton)
   kernel with a program per (group, angle, gripper): each tile of the angle's list is loaded
   once and tested against all the group's grasp points in registers, for the list's own count
   (:mod:`jaxgrasp.fused`); the slice pass is a second one, a program per survivor. Same maths
-  as the XLA passes (:attr:`Plan.fused_tile`); the tests run both against the reference.
+  as the XLA passes (:attr:`~jaxgrasp.plans.Plan.fused_tile`); the tests run both against the
+  reference.
 * **Static sizes, checked.** Capacities (points per group, per angle, survivors) are static; the
   kernel reports what it needed, and :func:`evaluate` repeats a call whose plan was too small
   (nothing is ever dropped silently).
@@ -43,7 +47,6 @@ Doing exactly the same work with less:
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import functools
 import math
 from typing import NamedTuple
@@ -52,90 +55,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import fused
+from . import geometry as geo
+from . import plans
 from .errors import InputError
-from .types import Candidates, Gripper, ObjectCloud, Reason, Search, bucket_size
+from .plans import BLOCK, FUSED, GROUP, Plan, capacity_bucket, group_size, plan_sizes, round_up, slices_needed
+from .rules import Reason, active_bits, point_rules
+from .rules import table as rule_table
+from .types import Candidates, Gripper, ObjectCloud, Search, bucket_size
 
-__all__ = ["evaluate", "Plan", "plan_sizes", "evaluate_planned", "evaluate_sharded", "device_mesh", "neighbour_counts"]
-
-
-# ----------------------------------------------------------------------------- static sizes
-
-
-class Plan(NamedTuple):
-    """Static sizes of one compiled kernel (all Python ints and bools).
-
-    Attributes:
-      num_angles: K, axes per grasp point.
-      num_slices: S, slice capacity per candidate (>= ceil(w / ds) for every gripper).
-      capacity: P, gathered points per group of grasp points (>= the largest union count; a
-        multiple of ``tile``).
-      group: grasp points that share one neighbour list (spatially sorted, so they overlap).
-      groups_per_chunk: groups evaluated together per ``lax.map`` step (vmapped).
-      score_batch: candidates per step of the scoring loop (per group).
-      num_grasp_points: M after internal padding (a multiple of ``group * groups_per_chunk``).
-      tile: points per step of the passes over a group's gathered points.
-      inner_capacity: how many of those (from the start, a multiple of ``tile``) the centre,
-        first-axis and force-balance passes read: at least the largest inner count (see
-        :func:`_reach`).
-      moment_tile: points per step of the first-axis pass (its float sums depend on the order:
-        a size independent of the gripper batch keeps sweeps equal to single calls; 0: ``tile``)
-        and of the scoring pass. ``capacity``, ``inner_capacity`` and the angle capacities are
-        multiples of it too.
-      dynamic_tiles: loop over ``ceil(count / tile)`` tiles, the group's own count (no work on
-        padding; vmapped over the groups of a chunk, the loop runs to the largest of them),
-        instead of over all ``capacity / tile`` (a static, unrolled loop). Dynamic won on both:
-        a 2-core CPU, and an H200 (11.2 ms against 13.6 ms, though each step of a data-dependent
-        loop costs a host round trip there).
-      scatter_slices: per-slice contact extremes by segment min/max (O(P) per candidate) instead
-        of a dense (slices x points) masked reduction. Same results.
-      angle_capacity: points per axis angle of a group (the blocks whose sphere meets some
-        candidate's slab ``|q_x| <= w/2``, ``|q_y| <= r2 + eps`` at that angle; at most
-        ``capacity``; 0: ``capacity``).
-      angle_inner_capacity: how many of those (from the start) can hold inner points (0:
-        ``inner_capacity``).
-      score_capacity: candidates scored per call, a multiple of ``score_batch`` (static batches,
-        good on a GPU); 0: a loop over as many batches as there are survivors (good on a CPU).
-      fused_tile: points per step of the fused first-contact and collision kernel
-        (:mod:`jaxgrasp.fused`, a power of 2 dividing the angle capacities; needs a power-of-2
-        ``group``); 0: XLA passes. Same results. On a CPU the fused kernel runs in Pallas'
-        interpreter (slow: for tests).
-      fused_warps: warps per program of the fused kernel (GPU).
-    """
-
-    num_angles: int
-    num_slices: int
-    capacity: int
-    group: int
-    groups_per_chunk: int
-    score_batch: int
-    num_grasp_points: int
-    tile: int
-    inner_capacity: int = 0
-    moment_tile: int = 0
-    dynamic_tiles: bool = False
-    scatter_slices: bool = False
-    angle_capacity: int = 0
-    angle_inner_capacity: int = 0
-    score_capacity: int = 0
-    fused_tile: int = 0
-    fused_warps: int = 2
-
-    def angle_caps(self) -> tuple[int, int]:
-        """``(all, inner)`` capacities of the per-angle point lists (0: the group's)."""
-        return (self.angle_capacity or self.capacity, self.angle_inner_capacity or self.inner_capacity)
-
-    @property
-    def chunk(self) -> int:
-        """Grasp points per ``lax.map`` step."""
-        return self.group * self.groups_per_chunk
+__all__ = [
+    "evaluate", "evaluate_planned", "evaluate_sharded", "plan_for", "device_mesh", "neighbour_counts",
+    "Plan", "plan_sizes", "group_size", "capacity_bucket", "BLOCK", "GROUP", "FUSED",
+]
 
 
-def _round_up(x: int, m: int) -> int:
-    return int(-(-int(x) // m) * m)
-
-
-def _slices_needed(w: np.ndarray, ds: float) -> int:
-    return int(np.max(np.ceil(np.asarray(w, np.float64) / ds - 1e-9)))
+# ---------------------------------------------------------------------------- pruning bounds
 
 
 def _reach(g: Gripper, eps) -> jax.Array:
@@ -212,302 +147,7 @@ def _both_counts(cloud, gripper, search, idx, idx_mask, group) -> np.ndarray:
                               xyz, valid, seen, reach, group))
 
 
-GROUP = {"cpu": 32, "gpu": 32}
-"""Grasp points per shared neighbour list, by backend. Measured on the 8192-point bench cloud
-with per-angle lists (2-core CPU, ``jaxgrasp bench``: 32 against 8, 16 and 64; H200,
-``python -m jaxgrasp.benchmarks.tune``: 32 against 16)."""
-
-
-def group_size(backend: str | None = None) -> int:
-    """:data:`GROUP` of ``backend`` (default: jax's default backend)."""
-    return GROUP.get(backend or jax.default_backend(), GROUP["gpu"])
-
-
-def plan_sizes(
-    cloud: ObjectCloud,
-    gripper: Gripper,
-    search: Search,
-    num_grasp_points: int,
-    max_count: int,
-    group: int,
-    backend: str | None = None,
-    max_inner: int | None = None,
-    max_angle: tuple[int, int] | None = None,
-    max_survivors: int | None = None,
-) -> Plan:
-    """Choose the static sizes for ``num_grasp_points`` grasp points (a multiple of ``group``)
-    whose largest group neighbour count is ``max_count`` (see :func:`neighbour_counts`) and
-    largest inner count ``max_inner`` (None: all points are taken as inner); ``max_angle``: the
-    largest per-angle counts ``(all, inner)`` (None: the group's); ``max_survivors``: candidates
-    to score (None: all; used on a GPU only, where scoring runs in static batches)."""
-    backend = backend or jax.default_backend()
-    g = gripper.batched()
-    G = g.shape[0]
-    K = search.num_angles
-    need = _slices_needed(g.w, search.slice_step)
-    S = _fixed_or(search, "max_slices", need, "slices the widest gripper needs (ceil(w / slice_step))")
-    S = _round_up(max(need, 1), 8) if S is None else S
-    total = int((-(-(cloud.points.shape[0] + cloud.unseen.shape[0] + 1) // BLOCK) + 1) * BLOCK)
-    P = _fixed_or(search, "neighbour_capacity", max_count, "points of the largest neighbourhood")
-    P = capacity_bucket(max_count) if P is None else P
-    P = int(min(P, total))
-    budget = search.memory_budget_mb * 2**20
-    itemsize = np.dtype(cloud.points.dtype).itemsize
-    cpu = backend == "cpu"
-    # Tile: on a CPU, about _TILE_ELEMENTS (gripper x grasp point x angle x point) elements per
-    # pass step, so that a step's temporaries stay in cache; on a GPU the whole capacity at once
-    # (one static step; a tile of at most 2**14 keeps the packed collision counts exact).
-    if cpu:
-        T = _TILE_ELEMENTS // max(G * group * K, 1)
-        T = 1 << int(math.floor(math.log2(max(T, 32))))
-        T = int(min(T, 4096, 1 << int(math.ceil(math.log2(P)))))
-        # The first axis sums floats: a tile that does not depend on the gripper batch keeps a
-        # sweep's results bit-identical to one gripper at a time.
-        Tm = int(min(_MOMENT_TILE, 1 << int(math.ceil(math.log2(P)))))
-    else:
-        # Measured on an H100 (jaxgrasp.benchmarks.tune, 64 groups per step): tiles of 2048
-        # points beat one tile of the whole capacity (17 ms against 21 ms).
-        T = Tm = int(min(_round_up(P, 32), _GPU_TILE))
-    fused = 0 if group & (group - 1) else FUSED.get(backend, FUSED["gpu"])  # needs a power-of-2 group
-    step = max(T, Tm, fused)
-    P = _round_up(P, step)
-    P_in = P if max_inner is None else int(min(_round_up(capacity_bucket(max_inner), step), P))
-    if max_angle is None:
-        Pk, Pk_in = P, P_in
-    else:
-        Pk = int(min(_round_up(capacity_bucket(max_angle[0]), step), P))
-        Pk_in = int(min(_round_up(capacity_bucket(max_angle[1]), step), Pk, P_in))
-    # Bytes per group: gathered indices and per-angle lists, and the widest temporaries of one
-    # pass step: on a CPU four (G, m, K, T) arrays; on a GPU the passes' elementwise work is
-    # fused into their reductions, and what a step materialises is its (K, T) tile of points
-    # and at most one (G, m, K, T) mask.
-    # (fused passes: no (G, m, K, T) temporaries; the first axes' (G, m, T) mask and matrix
-    # product are the widest, with the candidates' frames, 16 numbers each)
-    per_group = P * 8 + K * P // BLOCK * 4 + (
-        4 * G * group * K * T * itemsize if cpu
-        else G * group * (Tm * 8 + K * 16 * itemsize) if fused else G * group * K * T + K * T * 16)
-    groups = num_grasp_points // group
-    # Measured on an H200 (jaxgrasp.benchmarks.tune): 128 groups of 32 per step beat 64 (and
-    # groups of 16, 64 or 128 per step).
-    gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if cpu else 256 if fused else 128)))
-    gpc = 1 << int(math.floor(math.log2(gpc)))
-    M = _round_up(num_grasp_points, group * gpc)
-    # Scoring: on a CPU a loop over batches of 16 survivors (no work on padding); on a GPU
-    # static batches of _GPU_SCORE_BATCH up to the survivor capacity (no host round trips).
-    n_cand = G * M * K
-    if cpu:
-        B, C = 16, 0
-    else:
-        want = min(n_cand if max_survivors is None else capacity_bucket(max(int(max_survivors), 1)), n_cand)
-        B = int(min(_GPU_SCORE_BATCH, 1 << int(math.ceil(math.log2(want)))))
-        C = _round_up(want, B)
-    return Plan(K, int(S), P, group, gpc, int(B), M, T, P_in, Tm, dynamic_tiles=True, scatter_slices=cpu,
-                angle_capacity=Pk, angle_inner_capacity=Pk_in, score_capacity=int(C), fused_tile=fused)
-
-
-_TILE_ELEMENTS = 1 << 18
-_MOMENT_TILE = 1024
-
-_GPU_TILE = 2048
-FUSED = {"cpu": 0, "gpu": 32}
-"""Points per step of the fused first-contact and collision kernel (:mod:`jaxgrasp.fused`) by
-backend, 0: XLA passes (:attr:`Plan.fused_tile`). On a CPU the fused kernel would run in Pallas'
-interpreter, which the tests use to check it."""
-_GPU_SCORE_BATCH = 2048
-_PACK = 1 << 15  # collision counts per tile are packed as fingers + _PACK * corridor (tile < _PACK)
-
-
-def _fixed_or(search: Search, field: str, need: int, what: str) -> int | None:
-    """The user's static cap ``Search.<field>`` if set (checked to cover ``need``), else None."""
-    value = getattr(search, field)
-    if value is not None and value < need:
-        raise InputError(f"Search.{field}: {value} is fewer than the {need} {what}; valid: >= {need} or None")
-    return value
-
-
-def capacity_bucket(n: int) -> int:
-    """Round a neighbour count up to one of 8 steps per octave (>= 32)."""
-    n = max(int(n), 32)
-    step = max(1 << (n.bit_length() - 4), 4)
-    return _round_up(n, step)
-
-
-# --------------------------------------------------------------------- one-candidate maths
-
-
-def _first_axis(moments, n):
-    """First cylinder axis ``u_0`` of one grasp point for one gripper (ALGORITHM.md 3).
-
-    Args:
-      moments: ``(13,)`` sums over the neighbourhood ``L_i`` (object points within r1 of the grasp
-        point) of ``[x x^T (9, row-major), x (3), 1]``, ``x`` in any translated frame [m].
-      n: ``(3,)`` unit normal.
-    Returns:
-      ``(3,)`` unit vector normal to ``n`` (sign fixed: ``u_0 . (1, sqrt 2, sqrt 3) >= 0``, as in
-      :data:`jaxgrasp.reference.SIGN_REFERENCE`).
-    """
-    cnt = moments[12]
-    safe = jnp.maximum(cnt, 1.0)
-    mean = moments[9:12] / safe
-    cov = moments[:9].reshape(3, 3) / safe - mean[:, None] * mean[None, :]  # population covariance
-    _, vecs = jnp.linalg.eigh(cov)
-    v = vecs[:, -1]
-    proj = v - (v @ n) * n
-    norm = jnp.linalg.norm(proj)
-    e = jax.nn.one_hot(jnp.argmin(jnp.abs(n)), 3, dtype=n.dtype)
-    fb = e - (e @ n) * n
-    fb = fb / jnp.linalg.norm(fb)
-    use_pca = (cnt >= 3) & (norm >= 1e-6)
-    u0 = jnp.where(use_pca, proj / jnp.where(use_pca, norm, 1.0), fb)
-    sign_ref = jnp.asarray([1.0, 2.0**0.5, 3.0**0.5], n.dtype) / 6.0**0.5
-    return jnp.where(u0 @ sign_ref < 0, -u0, u0)
-
-
-def _project(x, q, n, u, y):
-    """Local coordinates ``(q_x, q_y, q_z)``, ``(T,)`` each [m], of points ``x (T, 3)`` for one
-    candidate (ALGORITHM.md 3): grasp point ``q (3,)`` (``x`` and ``q`` relative to one origin),
-    normal ``n``, cylinder axis ``u`` and closing direction ``y = n x u`` (unit, ``(3,)``)."""
-
-    def dot(e):  # three multiply-adds, fused with the consumer
-        return x[:, 0] * e[0] + x[:, 1] * e[1] + x[:, 2] * e[2] - _dot3(q, e)
-
-    return dot(u), dot(y), dot(n)
-
-
-def _centre_part(x, incentre, q, n, u, y, r1, w):
-    """First-contact height of one candidate over some of its points (ALGORITHM.md 4): the
-    maximum of ``q_z - sqrt(r1^2 - q_y^2)`` over the band points among them, ``-inf`` if none.
-
-    Args:
-      x: ``(T, 3)`` points [m] (relative to the origin of ``q``); incentre: ``(T,)`` bool, real
-        points that take part in first contact; q, n, u, y: the candidate's frame (see
-        :func:`_project`); r1, w: gripper [m].
-    """
-    band, lower = _band(*_project(x, q, n, u, y), incentre, r1, w)
-    return jnp.max(jnp.where(band, lower, -jnp.inf))
-
-
-def _band(qx, qy, c, incentre, r1, w):
-    """``(band, lower)``: which points are band points (in the slab, ``|q_y| <= r1``, among
-    ``incentre``) and the height ``q_z - sqrt(r1^2 - q_y^2)`` [m] at which the inner cylinder
-    first touches each (ALGORITHM.md 4); local coordinates as :func:`_project` gives them, any
-    broadcastable shapes (shared with the fused kernels)."""
-    band = incentre & (jnp.abs(qx) <= 0.5 * w) & (jnp.abs(qy) <= r1)
-    return band, c - jnp.sqrt(jnp.maximum(r1 * r1 - qy * qy, 0.0))
-
-
-def _collides(qx, qy, c, valid, z_c, r1, r2, w, eps):
-    """``(fingers, corridor)`` masks: points in the fingers' annulus outside the shadow, and in
-    the approach corridor (ALGORITHM.md 5), for local coordinates as :func:`_project` gives
-    them and the centre height ``z_c`` [m]; any broadcastable shapes (shared with the fused
-    kernels)."""
-    slab = valid & (jnp.abs(qx) <= 0.5 * w)
-    dz = c - z_c
-    rho2 = qy * qy + dz * dz
-    aqy = jnp.abs(qy)
-    shadow = (aqy < r1) & (c < z_c)
-    fingers = slab & (rho2 > (r1 + eps) ** 2) & (rho2 <= r2 * r2) & ~shadow
-    corridor = slab & (aqy > r1) & (aqy <= r2) & (c >= z_c)
-    return fingers, corridor
-
-
-def _grasped_slices(qx, qy, c, valid, z_c, r1, w, eps, ds):
-    """``(grasped, slice)``: the grasped set (seen points among ``valid`` in the slab within
-    ``r1 + eps`` of the centre) and each point's slice index in ``[0, ceil(w / ds))``
-    (ALGORITHM.md 6); any broadcastable shapes (shared with the fused kernels)."""
-    dz = c - z_c
-    grasped = valid & (jnp.abs(qx) <= 0.5 * w) & (qy * qy + dz * dz <= (r1 + eps) ** 2)
-    s_g = jnp.ceil(w / ds - 1e-9).astype(jnp.int32)
-    return grasped, jnp.clip(jnp.floor((qx + 0.5 * w) / ds).astype(jnp.int32), 0, s_g - 1)
-
-
-def _collision_part(x, valid, q, n, u, y, z_c, r1, r2, w, eps):
-    """Collision counts of one candidate over some of its points (ALGORITHM.md 5), packed in one
-    int32 as ``fingers + _PACK * corridor`` (one reduction instead of two; exact while fewer
-    than ``_PACK`` points are passed).
-
-    Args:
-      x: ``(T, 3)`` points [m]; valid: ``(T,)`` real points (object and unseen); q, n, u, y:
-        the candidate's frame (:func:`_project`); z_c: its centre height [m]; r1, r2, w, eps:
-        gripper and tolerance [m].
-    """
-    fingers, corridor = _collides(*_project(x, q, n, u, y), valid, z_c, r1, r2, w, eps)
-    return jnp.sum(fingers.astype(jnp.int32) + corridor.astype(jnp.int32) * _PACK)
-
-
-def _slope(x, y, occ):
-    """Least-squares slope k of y = k x + b over the occupied slices."""
-    f = occ.astype(x.dtype)
-    n = jnp.sum(f)
-    sx, sy = jnp.sum(f * x), jnp.sum(f * y)
-    sxx, sxy = jnp.sum(f * x * x), jnp.sum(f * x * y)
-    den = n * sxx - sx * sx
-    return (n * sxy - sx * sy) / jnp.where(den == 0, 1.0, den)
-
-
-class _Slices(NamedTuple):
-    """Running per-slice contact extremes of one candidate: ``(S,)`` each, and the count."""
-
-    y_lo: jax.Array
-    y_hi: jax.Array
-    count: jax.Array
-
-
-def _slices_part(acc, x, valid, q, n, u, y, z_c, r1, w, eps, ds, scatter=False):
-    """Fold some points of one candidate into its per-slice extremes (ALGORITHM.md 6).
-
-    Args:
-      acc: the :class:`_Slices` so far; x: ``(T, 3)`` points [m]; valid: ``(T,)`` real object
-        points (the grasped set is seen points only); q, n, u, y: the candidate's frame
-        (:func:`_project`); z_c, r1, w, eps, ds: centre height, gripper, tolerance, slice step.
-      scatter: segment min/max (O(T), good on CPUs) or a dense (S, T) masked reduction
-        (good on GPUs). Same result.
-    """
-    S = acc.y_lo.shape[0]
-    qx, qy, c = _project(x, q, n, u, y)
-    grasped, s = _grasped_slices(qx, qy, c, valid, z_c, r1, w, eps, ds)
-    inf = jnp.asarray(jnp.inf, qy.dtype)
-    if scatter:
-        seg = jnp.where(grasped, s, S)  # non-grasped points go to a dropped segment
-        y_lo = acc.y_lo.at[seg].min(qy, mode="drop")
-        y_hi = acc.y_hi.at[seg].max(qy, mode="drop")
-    else:
-        j = jnp.arange(S, dtype=jnp.int32)
-        member = grasped[None, :] & (s[None, :] == j[:, None])  # (S, T), fused into the reduction
-        lo, hi = jax.lax.reduce(
-            (jnp.where(member, qy[None, :], inf), jnp.where(member, qy[None, :], -inf)),
-            (inf, -inf),
-            lambda a, b: (jnp.minimum(a[0], b[0]), jnp.maximum(a[1], b[1])),
-            (1,),
-        )
-        y_lo, y_hi = jnp.minimum(acc.y_lo, lo), jnp.maximum(acc.y_hi, hi)
-    return _Slices(y_lo, y_hi, acc.count + jnp.sum(grasped, dtype=jnp.int32))
-
-
-def _force_balance(acc: _Slices, w, ds):
-    """``(sigma_s [rad], scored, n_grasped, width [m])`` of one candidate from its per-slice
-    extremes: slice contacts at the slice centre's x, least-squares lines, the angle between
-    them; scored with >= 2 occupied slices (ALGORITHM.md 6, 7)."""
-    S = acc.y_lo.shape[0]
-    occ = acc.y_lo <= acc.y_hi
-    j = jnp.arange(S, dtype=jnp.int32)
-    lo = -0.5 * w + j * ds
-    x = 0.5 * (lo + jnp.minimum(lo + ds, 0.5 * w))
-    y_lo = jnp.where(occ, acc.y_lo, 0.0)
-    y_hi = jnp.where(occ, acc.y_hi, 0.0)
-    scored = jnp.sum(occ) >= 2
-    sigma = jnp.abs(jnp.arctan(_slope(x, y_lo, occ)) - jnp.arctan(_slope(x, y_hi, occ)))
-    width = jnp.where(acc.count > 0, jnp.max(acc.y_hi) - jnp.min(acc.y_lo), 0.0)
-    return jnp.where(scored, sigma, jnp.nan), scored, acc.count, width
-
-
 # ------------------------------------------------------------------------------- batching
-
-
-BLOCK = 16
-"""Points per block: the unit of pruning and gathering (see :func:`_blocks`). On the 8192-point
-bench cloud, blocks of 16 read 29 % more points than exact per-point pruning and made the
-CPU kernel 1.3x faster (8: 18 % more, 32: 43 % more, both slower)."""
 
 
 class _Blocks(NamedTuple):
@@ -554,8 +194,8 @@ def _sphere_bounds(centre, radius, p, n, reach, live):
     """:func:`_relevant_blocks` for spheres ``centre (B, 3)``, ``radius (B,)`` (same frame as
     ``p``), and the offsets ``d = centre - p``, ``(m, B, 3)``."""
     d = centre[None] - p[:, None]  # (m, B, 3)
-    c = _dot3(d, n[:, None])
-    t = jnp.sqrt(jnp.maximum(_dot3(d, d) - c * c, 0.0))
+    c = geo.dot3(d, n[:, None])
+    t = jnp.sqrt(jnp.maximum(geo.dot3(d, d) - c * c, 0.0))
     r = radius[None, :] + 1e-5
     near = (t - r <= jnp.sqrt(reach[0])) & (c + r >= -reach[1]) & live[:, None]
     inner = (t - r <= jnp.sqrt(reach[2])) & (c + r >= -reach[3]) & live[:, None]
@@ -580,13 +220,6 @@ def _gather(blk: _Blocks, p, n, reach, capacity, live):
     return idx, jnp.sum(keep, dtype=jnp.int32) * BLOCK, n_in * BLOCK
 
 
-def _dot3(x, e):
-    """``x . e`` over the last axis (length 3) as three multiply-adds: exact float arithmetic on
-    every backend (a matrix unit may round float32 products to fewer bits), fused with the
-    consumer."""
-    return x[..., 0] * e[..., 0] + x[..., 1] * e[..., 1] + x[..., 2] * e[..., 2]
-
-
 def _angle_lists(blk: _Blocks, nb, o, q, n, u0, v0, cos, sin, g, reach, eps, plan, live):
     """Per-angle point lists of one group of grasp points.
 
@@ -609,8 +242,8 @@ def _angle_lists(blk: _Blocks, nb, o, q, n, u0, v0, cos, sin, g, reach, eps, pla
     cap = plan.angle_caps()[0] // BLOCK
     rad = blk.radius[nb] + 1e-5  # (B,); -inf for an empty block: never kept
     near, inner, d = _sphere_bounds(blk.centre[nb] - o, blk.radius[nb], q, n, reach, live)  # (m, B)
-    a = _dot3(d[None], u0[:, :, None])  # (G, m, B) tangent coordinates of the block centres
-    b = _dot3(d[None], v0[:, :, None])
+    a = geo.dot3(d[None], u0[:, :, None])  # (G, m, B) tangent coordinates of the block centres
+    b = geo.dot3(d[None], v0[:, :, None])
     col = lambda v: v[:, None, None]  # (G,) -> (G, 1, 1)
     half, r2e, r1e = col(0.5 * g.w) + rad, col(g.r2 + eps) + rad, col(g.r1 + eps) + rad
     ck, sk = cos[:, None], sin[:, None]
@@ -632,12 +265,6 @@ def _angle_lists(blk: _Blocks, nb, o, q, n, u0, v0, cos, sin, g, reach, eps, pla
     empty = blk.radius.shape[0] - 1
     kb = jnp.full((K, cap), empty, jnp.int32).at[kk, pos].set(jnp.broadcast_to(nb, pos.shape), mode="drop")
     return kb, (n_in + run[:, -1] // 65536) * BLOCK, n_in * BLOCK
-
-
-def _axes(u0, v0, cos, sin):
-    """Cylinder axis ``u_k = cos u0 + sin v0`` and closing direction ``y_k = n x u_k = cos v0 -
-    sin u0`` (ALGORITHM.md 3) for tangent bases ``u0, v0 = n x u0`` and angles, broadcast."""
-    return cos * u0 + sin * v0, cos * v0 - sin * u0
 
 
 def _loop(n, body, init, dynamic):
@@ -665,13 +292,13 @@ class _Prep(NamedTuple):
 
 
 class _GroupOut(NamedTuple):
-    """What one group of ``m`` grasp points gives: ``(G, m, K)`` flags and heights, ``(G, m, 3)``
+    """What one group of ``m`` grasp points gives: ``(G, m, K)`` band mask, heights [m] and
+    int32 flag bits of the point rules (:func:`jaxgrasp.rules.point_rules`), ``(G, m, 3)``
     tangent bases, the per-angle inner lists for scoring, the origin, and the need."""
 
     has_band: jax.Array
     z_c: jax.Array
-    fingers: jax.Array
-    corridor: jax.Array
+    flags: jax.Array
     u0: jax.Array
     v0: jax.Array
     lists: jax.Array  # (K, angle_inner_capacity / BLOCK)
@@ -704,13 +331,13 @@ def _prepare(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan) ->
         x = blk.xyz[ids].reshape(Tm, 3) - o
         ok = (blk.valid[ids] & blk.seen[ids]).reshape(Tm)
         d = x[None] - q[:, None]
-        near = ok[None, None, :] & (_dot3(d, d)[None] <= r1sq)  # (G, m, T)
+        near = ok[None, None, :] & (geo.dot3(d, d)[None] <= r1sq)  # (G, m, T)
         feats = jnp.concatenate([(x[:, :, None] * x[:, None, :]).reshape(-1, 9), x, jnp.ones_like(x[:, :1])], 1)
         prod = jnp.matmul(near.reshape(G * m, -1).astype(dtype), feats, precision=jax.lax.Precision.HIGHEST)
         return acc + prod.reshape(G, m, 13)
 
     moments = _loop(mtiles, moments_step, jnp.zeros((G, m, 13), dtype), dyn)
-    u0 = jax.vmap(jax.vmap(_first_axis, (0, 0)), (0, None))(moments, n)  # (G, m, 3)
+    u0 = jax.vmap(jax.vmap(geo.first_axis, (0, 0)), (0, None))(moments, n)  # (G, m, 3)
     v0 = jnp.cross(n[None], u0)
     eps = jnp.asarray(search.eps, dtype)
     kb, kcount, kcount_in = _angle_lists(blk, nb, o, q, n, u0, v0, cos, sin, g, reach, eps, plan, row_mask)
@@ -726,7 +353,7 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     G, m, K = g.shape[0], rows.shape[0], cos.shape[0]
     dtype = q.dtype
     dyn = plan.dynamic_tiles
-    U, Y = _axes(pr.u0[:, :, None], pr.v0[:, :, None], cos[:, None], sin[:, None])  # (G, m, K, 3)
+    U, Y = geo.axes(pr.u0[:, :, None], pr.v0[:, :, None], cos[:, None], sin[:, None])  # (G, m, K, 3)
     eps = jnp.asarray(search.eps, dtype)
     Pk, Pk_in = plan.angle_caps()
     T = plan.tile
@@ -742,7 +369,7 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
         return blk.xyz[ids].reshape(K, T, 3) - o, blk.valid[ids].reshape(K, T), blk.seen[ids].reshape(K, T)
 
     # One candidate, vmapped over K (angle), m (grasp point), G (gripper): (G, m, K).
-    centre = jax.vmap(_centre_part, (0, 0, None, None, 0, 0, None, None))
+    centre = jax.vmap(geo.centre_part, (0, 0, None, None, 0, 0, None, None))
     centre = jax.vmap(centre, (None, None, 0, 0, 0, 0, None, None))
     centre = jax.vmap(centre, (None, None, None, None, 0, 0, 0, 0))
 
@@ -755,19 +382,18 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     has_band = (zc > -jnp.inf) & row_mask[None, :, None]
     z_c = jnp.where(has_band, zc, 0.0)
 
-    coll = jax.vmap(_collision_part, (0, 0, None, None, 0, 0, 0, None, None, None, None))
+    masks = tuple(r.mask for r in point_rules(plan.rules))
+    coll = jax.vmap(functools.partial(geo.collision_part, masks), (0, 0, None, None, 0, 0, 0, None, None, None, None))
     coll = jax.vmap(coll, (None, None, 0, 0, 0, 0, 0, None, None, None, None))
     coll = jax.vmap(coll, (None, None, None, None, 0, 0, 0, 0, 0, 0, None))
 
     def collision_step(t, acc):
         x, valid, _ = tile(t)
-        packed = coll(x, valid, q, n, U, Y, z_c, g.r1, g.r2, g.w, eps)
-        return acc[0] | (packed % _PACK > 0), acc[1] | (packed >= _PACK)
+        return acc | coll(x, valid, q, n, U, Y, z_c, g.r1, g.r2, g.w, eps)
 
-    false = jnp.zeros((G, m, K), bool)
-    fingers, corridor = _loop(ntiles, collision_step, (false, false), dyn)
+    flags = _loop(ntiles, collision_step, jnp.zeros((G, m, K), jnp.int32), dyn)
     live = row_mask[None, :, None]
-    return _GroupOut(has_band, z_c, fingers & live, corridor & live, pr.u0, pr.v0, kb[:, : Pk_in // BLOCK],
+    return _GroupOut(has_band, z_c, jnp.where(live, flags, 0), pr.u0, pr.v0, kb[:, : Pk_in // BLOCK],
                      pr.kcount_in, o, pr.need)
 
 
@@ -776,8 +402,6 @@ def _fused_groups(rows, rmask, *, cloud, blk, g, cos, sin, reach, search, plan) 
     groups at a time: their first halves (vmapped), then first contact and collisions of all
     the chunk's candidates in one fused Pallas kernel (:mod:`jaxgrasp.fused`). Leading axis of
     the result: NG = NC * groups_per_chunk."""
-    from . import fused
-
     one = functools.partial(_prepare, cloud=cloud, blk=blk, g=g, cos=cos, sin=sin, reach=reach, search=search,
                             plan=plan)
     dtype = cloud.points.dtype
@@ -785,14 +409,15 @@ def _fused_groups(rows, rmask, *, cloud, blk, g, cos, sin, reach, search, plan) 
     px, py, pz, flags = _flat_points(blk)
     eps = jnp.asarray(search.eps, dtype)
     grip = jnp.stack([g.r1, g.r2, g.w, jnp.broadcast_to(eps, g.r1.shape)], -1).astype(dtype)
+    masks = tuple(r.mask for r in point_rules(plan.rules))
 
     def chunk(a):
         pr = jax.vmap(one)(*a)  # (groups_per_chunk, ...)
-        U, Y = _axes(pr.u0[:, :, :, None], pr.v0[:, :, :, None], cos[:, None], sin[:, None])  # (gpc, G, m, K, 3)
+        U, Y = geo.axes(pr.u0[:, :, :, None], pr.v0[:, :, :, None], cos[:, None], sin[:, None])  # (gpc, G, m, K, 3)
         counts = jnp.stack([jnp.minimum(pr.kcount, Pk), jnp.minimum(pr.kcount_in, Pk_in)], -1).astype(jnp.int32)
         zc, hit = fused.passes(pr.kb, counts, px, py, pz, flags, fused.frames(pr.q, pr.n, U, Y), grip, pr.o,
                                tile=plan.fused_tile, block=BLOCK, unseen_in_centre=bool(search.unseen_in_centre),
-                               pack=_PACK, num_warps=plan.fused_warps, interpret=fused.interpret())
+                               masks=masks, num_warps=plan.fused_warps, interpret=fused.interpret())
         return pr, jnp.swapaxes(zc, 2, 3), jnp.swapaxes(hit, 2, 3)  # (gpc, G, m, K)
 
     pr, zc, hit = jax.lax.map(chunk, (rows, rmask))
@@ -800,8 +425,8 @@ def _fused_groups(rows, rmask, *, cloud, blk, g, cos, sin, reach, search, plan) 
     pr, zc, hit = _Prep(*(flat(x) for x in pr)), flat(zc), flat(hit)
     live = rmask.reshape(-1, 1, plan.group, 1)  # (NG, 1, m, 1)
     has_band = (zc > -jnp.inf) & live
-    return _GroupOut(has_band, jnp.where(has_band, zc, 0.0), ((hit & 1) > 0) & live, ((hit & 2) > 0) & live,
-                     pr.u0, pr.v0, pr.kb[:, :, : Pk_in // BLOCK], pr.kcount_in, pr.o, pr.need)
+    return _GroupOut(has_band, jnp.where(has_band, zc, 0.0), jnp.where(live, hit, 0), pr.u0, pr.v0,
+                     pr.kb[:, :, : Pk_in // BLOCK], pr.kcount_in, pr.o, pr.need)
 
 
 def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, eps, search, plan):
@@ -827,11 +452,11 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
     flat = to_score.reshape(-1)
     count = jnp.sum(flat, dtype=jnp.int32)
     static = plan.score_capacity > 0
-    order = jnp.nonzero(flat, size=plan.score_capacity if static else _round_up(Tc, B), fill_value=Tc)[0]
+    order = jnp.nonzero(flat, size=plan.score_capacity if static else round_up(Tc, B), fill_value=Tc)[0]
     z_flat = z_c.reshape(-1)
-    part = jax.vmap(functools.partial(_slices_part, scatter=plan.scatter_slices),
+    part = jax.vmap(functools.partial(geo.slices_part, scatter=plan.scatter_slices),
                     (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, None, None))
-    finish = jax.vmap(_force_balance, (0, 0, None))
+    finish = jax.vmap(geo.force_balance, (0, 0, None))
     inf = jnp.asarray(jnp.inf, dtype)
 
     def batch(sel):  # (B,) flat candidate indices (Tc: none) -> their scores
@@ -840,7 +465,7 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
         gi, rem = jnp.divmod(rem, m * K)
         mi, ki = jnp.divmod(rem, K)
         a, b = u0[gr, gi, mi], v0[gr, gi, mi]
-        u, y = _axes(a, b, cos[ki][:, None], sin[ki][:, None])
+        u, y = geo.axes(a, b, cos[ki][:, None], sin[ki][:, None])
         qq, nn, oo = q[gr, mi], nrm[gr, mi], o[gr]
         own = lists[gr, ki]  # (B, Pk_in / BLOCK)
         r1, w = g.r1[gi], g.w[gi]
@@ -856,7 +481,7 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
             v = (blk.valid[ids] & blk.seen[ids]).reshape(B, T)
             return part(acc, x, v, qq, nn, u, y, z_flat[safe], r1, w, eps, ds)
 
-        acc0 = _Slices(jnp.full((B, S), inf), jnp.full((B, S), -inf), jnp.zeros((B,), jnp.int32))
+        acc0 = geo.Slices(jnp.full((B, S), inf), jnp.full((B, S), -inf), jnp.zeros((B,), jnp.int32))
         return finish(_loop(nt, step, acc0, plan.dynamic_tiles), w, ds)
 
     nan = jnp.full((Tc,), jnp.nan, dtype)
@@ -883,8 +508,6 @@ def _fused_score(sel, Tc, z_flat, u0, v0, cos, sin, o, q, nrm, lists, counts, bl
     """:func:`_score`'s batches as one fused Pallas kernel, a program per candidate
     (:func:`jaxgrasp.fused.slices`), then the force balance. ``sel (C,)``: flat candidate
     indices (``Tc``: none). Returns sigma, scored, n_grasped, width ``(C,)``."""
-    from . import fused
-
     G, m = u0.shape[1], u0.shape[2]
     K = cos.shape[0]
     dtype = z_flat.dtype
@@ -892,7 +515,7 @@ def _fused_score(sel, Tc, z_flat, u0, v0, cos, sin, o, q, nrm, lists, counts, bl
     gr, rem = jnp.divmod(safe, G * m * K)
     gi, rem = jnp.divmod(rem, m * K)
     mi, ki = jnp.divmod(rem, K)
-    u, y = _axes(u0[gr, gi, mi], v0[gr, gi, mi], cos[ki][:, None], sin[ki][:, None])
+    u, y = geo.axes(u0[gr, gi, mi], v0[gr, gi, mi], cos[ki][:, None], sin[ki][:, None])
     qq, nn, oo = q[gr, mi], nrm[gr, mi], o[gr]
     r1, w = g.r1[gi], g.w[gi]
     rest = jnp.stack([z_flat[safe], r1, w, jnp.broadcast_to(eps, r1.shape)], -1)
@@ -906,14 +529,12 @@ def _fused_score(sel, Tc, z_flat, u0, v0, cos, sin, o, q, nrm, lists, counts, bl
     lo, hi, cnt = fused.slices(meta, lists, px, py, pz, flags, row.astype(dtype),
                                num_slices=plan.num_slices, tile=plan.fused_tile, block=BLOCK, ds=ds,
                                num_warps=plan.fused_warps, interpret=fused.interpret())
-    return jax.vmap(_force_balance, (0, 0, None))(_Slices(lo, hi, cnt), w, jnp.asarray(ds, dtype))
+    return jax.vmap(geo.force_balance, (0, 0, None))(geo.Slices(lo, hi, cnt), w, jnp.asarray(ds, dtype))
 
 
 def _flat_points(blk: _Blocks):
     """The blocks' points as flat ``(NB * BLOCK,)`` coordinate arrays and int32 flags
     (:data:`jaxgrasp.fused.FLAG_VALID`, :data:`jaxgrasp.fused.FLAG_SEEN`), for the fused kernels."""
-    from . import fused
-
     flat = blk.xyz.reshape(-1, 3)
     flags = blk.valid.astype(jnp.int32) * fused.FLAG_VALID + blk.seen.astype(jnp.int32) * fused.FLAG_SEEN
     return flat[:, 0], flat[:, 1], flat[:, 2], flags.reshape(-1)
@@ -980,33 +601,29 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
         out = jax.lax.map(lambda a: jax.vmap(one_group)(*a), (rows, rmask))
         out = _GroupOut(*(x.reshape((-1,) + x.shape[2:]) for x in out))  # (NG, ...)
     rows = rows.reshape(-1, plan.group)
-    rejected = out.fingers | (out.corridor & search.corridor)
+    # Point rules reject where active (Search.corridor for the corridor); their flags are kept.
+    rejected = (out.flags & active_bits(plan.rules, search)) != 0
     to_score = out.has_band & (search.score_all | ~rejected)
     q = cloud.points[rows] - out.o[:, None]
     sigma, scored, n_grasped, width, survivors = _score(
         to_score, out.z_c, out.u0, out.v0, cos, sin, out.o, q, cloud.normals[rows], out.lists, out.counts,
         blk, g, eps, search, plan)
-    reason = jnp.select(
-        [~rmask.reshape(-1, 1, plan.group, 1), ~out.has_band, out.fingers, out.corridor & search.corridor, ~scored],
-        [Reason.PADDING, Reason.NO_BAND_POINTS, Reason.FINGERS_COLLIDE, Reason.CORRIDOR_COLLIDES,
-         Reason.TOO_FEW_SLICES],
-        Reason.OK,
-    ).astype(jnp.int32)
+    reason = _reasons(plan.rules, search, live=rmask.reshape(-1, 1, plan.group, 1), has_band=out.has_band,
+                      flags=out.flags, scored=scored)
 
     def merge(x):  # (NG, G, m, ...) -> (G, M, ...)
         x = jnp.moveaxis(x, 1, 0)
         return x.reshape((x.shape[0], -1) + x.shape[3:])
 
     reason, sigma, u0, v0, n_grasped, width = (merge(x) for x in (reason, sigma, out.u0, out.v0, n_grasped, width))
-    has_band, z_c, fingers, corridor = (merge(x) for x in (out.has_band, out.z_c, out.fingers, out.corridor))
+    has_band, z_c, flags = (merge(x) for x in (out.has_band, out.z_c, out.flags))
     normal = cloud.normals[idx]
-    axis = _axes(u0[:, :, None], v0[:, :, None], cos[:, None], sin[:, None])[0]
+    axis = geo.axes(u0[:, :, None], v0[:, :, None], cos[:, None], sin[:, None])[0]
     z_c = jnp.where(has_band, z_c, jnp.nan)
     centre = cloud.points[idx][None, :, None, :] + z_c[..., None] * normal[None, :, None, :]
     cands = Candidates(
         reason=reason,
-        collide_fingers=fingers & has_band,
-        collide_corridor=corridor & has_band,
+        flags=jnp.where(has_band, flags, 0),
         z_c=z_c,
         centre=centre,
         axis=axis,
@@ -1020,6 +637,28 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     )
     need = jnp.concatenate([jnp.max(out.need, axis=0), survivors[None]])
     return cands, need
+
+
+def _reasons(rows, search: Search, *, live, has_band, flags, scored):
+    """``Candidates.reason`` (int32): the code of the first rule of ``rows`` (a rule table, in
+    precedence order) that each candidate fails, OK where none. Stages: ``live`` (False:
+    padding), ``has_band``, ``scored``; point rules: their bit of ``flags``, where active
+    under ``search``. Broadcastable arrays."""
+    bits = {r.name: 1 << i for i, r in enumerate(point_rules(rows))}
+    stage = {Reason.PADDING: lambda: ~live, Reason.NO_BAND_POINTS: lambda: ~has_band,
+             Reason.TOO_FEW_SLICES: lambda: ~scored}
+    conds, codes = [], []
+    for r in rows:
+        if r.code == Reason.OK:
+            continue
+        if r.is_point_rule:
+            if not r.active(search):
+                continue
+            conds.append((flags & bits[r.name]) != 0)
+        else:
+            conds.append(stage[r.code]())
+        codes.append(int(r.code))
+    return jnp.select(conds, codes, int(Reason.OK)).astype(jnp.int32)
 
 
 @functools.partial(jax.jit, static_argnames=("search", "plan"))
@@ -1051,23 +690,14 @@ def _in_groups(cloud: ObjectCloud, idx, idx_mask, body):
     order = _morton_order(cloud.points[idx], live)
     cands, need = body(idx[order], idx_mask[order])
     inverse = jnp.zeros_like(order).at[order].set(jnp.arange(order.shape[0], dtype=order.dtype))
-    fields = {f.name: getattr(cands, f.name) for f in dataclasses.fields(cands)}
-    for k in _GMK:
-        fields[k] = fields[k][:, inverse]
-    fields["normal"] = fields["normal"][inverse]
-    fields["point_index"] = fields["point_index"][inverse]
-    return Candidates(**fields), need
+    return cands.take("m", inverse), need
 
 
 def _candidate_specs(axis: str):
+    """Partition specs of :class:`Candidates` with the grasp-point axis split over ``axis``."""
     from jax.sharding import PartitionSpec as P
 
-    gmk = P(None, axis)
-    return Candidates(
-        reason=gmk, collide_fingers=gmk, collide_corridor=gmk, z_c=gmk, centre=gmk, axis=gmk,
-        normal=P(axis), n_grasped=gmk, width=gmk, sigma=gmk, point_index=P(axis), angles=P(),
-        gripper=_spec_gripper(P()),
-    )
+    return Candidates.from_axes(lambda axes: P(*(axis if a == "m" else None for a in axes)), _spec_gripper)
 
 
 def _spec_gripper(spec):
@@ -1191,12 +821,12 @@ def evaluate(
     g = gripper.batched()
     idx, idx_mask, real_m = _grasp_indices(cloud, indices)
     mesh = device_mesh(devices)
-    if mesh.devices.size > 1 and jax.default_backend() == "cpu" and g.shape[0] > _CPU_SHARD_MAX_G:
-        mesh = device_mesh(1)  # see _CPU_SHARD_MAX_G
+    if mesh.devices.size > 1 and jax.default_backend() == "cpu" and g.shape[0] > plans.CPU_SHARD_MAX_G:
+        mesh = device_mesh(1)  # see plans.CPU_SHARD_MAX_G
     D = mesh.devices.size
     M0 = idx.shape[0]
     group = group_size()
-    key_m = _round_up(M0, group)
+    key_m = round_up(M0, group)
     plan = _known_plan(cloud, g, search, key_m)
     fresh = plan is None
     if fresh:  # first call for these shapes: size the capacities from the counts
@@ -1241,25 +871,19 @@ def _fits(plan: Plan, need) -> bool:
             and (plan.score_capacity == 0 or need[4] <= plan.score_capacity))
 
 
-_CPU_SHARD_MAX_G = 16
-"""Largest gripper batch sharded over XLA-CPU host devices. With 64 grippers, a call sharded
-over 2 host devices of this 2-core machine deadlocked in an all-reduce rendezvous (jax 0.10.2;
-8 and 16 grippers ran); larger batches run on one device (identical results, and one device
-already uses every core)."""
-
 _PLANS: dict = {}
-_HEADROOM = 1.25  # capacities chosen for a cloud shape: 25 % above the need
+"""Plans chosen by :func:`evaluate`, by :func:`_plan_key` (shapes, search, rule table, backend)."""
 
 
 def _plan_key(cloud, g, search, num_grasp_points):
     return (cloud.points.shape, cloud.unseen.shape, str(cloud.points.dtype), g.shape, search, num_grasp_points,
-            jax.default_backend())
+            jax.default_backend(), rule_table())
 
 
 def _known_plan(cloud, g, search, num_grasp_points) -> Plan | None:
     """The plan used before for these shapes, if its slices cover the gripper batch ``g``."""
     old = _PLANS.get(_plan_key(cloud, g, search, num_grasp_points))
-    if old is not None and old.num_slices >= _slices_needed(g.w, search.slice_step):
+    if old is not None and old.num_slices >= slices_needed(g.w, search.slice_step):
         return old
     return None
 
@@ -1272,13 +896,13 @@ def _reuse_or_plan(cloud, g, search, num_grasp_points, need, tighten=False) -> P
     remembered for next time. ``tighten``: size the per-angle lists and the survivors from the
     need even where the old plan covers them. Larger sizes give identical results."""
     key = _plan_key(cloud, g, search, num_grasp_points)
-    need_s = _slices_needed(g.w, search.slice_step)
+    need_s = slices_needed(g.w, search.slice_step)
     old = _PLANS.get(key)
     full = len(need) == 5
     if old is not None and not tighten and old.num_slices >= need_s and (
             _fits(old, need) if full else (old.capacity >= need[0] and old.inner_capacity >= need[1])):
         return old
-    head = lambda x: int(math.ceil(x * _HEADROOM))
+    head = lambda x: int(math.ceil(x * plans.HEADROOM))
     want = need[0] if search.neighbour_capacity is not None else head(need[0])
     want_in = head(need[1])
     angle = (head(need[2]), head(need[3])) if full else None
@@ -1300,7 +924,7 @@ def _reuse_or_plan(cloud, g, search, num_grasp_points, need, tighten=False) -> P
 
 
 def _pad_to(idx: np.ndarray, mask: np.ndarray, multiple: int):
-    extra = _round_up(idx.shape[0], multiple) - idx.shape[0]
+    extra = round_up(idx.shape[0], multiple) - idx.shape[0]
     if extra:
         idx = np.concatenate([idx, np.zeros(extra, idx.dtype)])
         mask = np.concatenate([mask, np.zeros(extra, bool)])
@@ -1310,12 +934,29 @@ def _pad_to(idx: np.ndarray, mask: np.ndarray, multiple: int):
 @functools.partial(jax.jit, static_argnames=("n",))
 def _head(c: Candidates, n: int) -> Candidates:
     """Candidates of the first ``n`` grasp points (drops the padding of the M axis)."""
-    fields = {f.name: getattr(c, f.name) for f in dataclasses.fields(c)}
-    for k in _GMK:
-        fields[k] = fields[k][:, :n]
-    fields["normal"] = fields["normal"][:n]
-    fields["point_index"] = fields["point_index"][:n]
-    return Candidates(**fields)
+    return c.take("m", slice(0, n))
 
 
-_GMK = ("reason", "collide_fingers", "collide_corridor", "z_c", "centre", "axis", "n_grasped", "width", "sigma")
+def plan_for(cloud: ObjectCloud, gripper: Gripper, search: Search = Search(), indices=None, *,
+             group: int | None = None) -> Plan:
+    """The plan :func:`evaluate` settles on for these grasp points, with groups of ``group``
+    (default :func:`~jaxgrasp.plans.group_size`): sized from the neighbour counts, then (per-angle
+    lists, survivors) from what a first call needed, with :data:`~jaxgrasp.plans.HEADROOM`.
+
+    Args: as :func:`evaluate` (``indices (M,)`` into ``cloud.points``, None: every point).
+    Returns: a :class:`~jaxgrasp.plans.Plan` for ``M`` grasp points (``num_grasp_points`` rounded
+    up to its chunk); change its steps with :func:`jaxgrasp.plans.override` and run it with
+    :func:`evaluate_planned` (``benchmarks/tune.py`` does).
+    """
+    g = gripper.batched()
+    group = group or group_size()
+    idx, mask, real = _grasp_indices(cloud, indices)
+    n = idx.shape[0] if real is None else real
+    idx, mask = idx[:n], mask[:n]
+    cnt = _both_counts(cloud, g, search, idx, mask, group).max(axis=0)
+    first = plan_sizes(cloud, g, search, round_up(n, group), int(cnt[0]), group, max_inner=int(cnt[1]))
+    ii, mm = _pad_to(idx, mask, first.chunk)
+    need = [int(x) for x in np.asarray(evaluate_planned(cloud, g, ii, mm, search, first)[1])]
+    head = lambda x: int(math.ceil(x * plans.HEADROOM))
+    return plan_sizes(cloud, g, search, round_up(n, group), head(need[0]), group, max_inner=head(need[1]),
+                      max_angle=(head(need[2]), head(need[3])), max_survivors=head(need[4]))

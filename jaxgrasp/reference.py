@@ -11,14 +11,19 @@ Conventions fixed here (the kernel follows them):
   (``numpy.linalg.eigh``), projected on the plane normal to ``n_i`` and normalised; otherwise, or
   when the projection is shorter than 1e-6, the world axis ``e_j`` least aligned with ``n_i``
   (``j = argmin |n_i . e_j|``, ties to the lowest ``j``) projected and normalised. Sign: flipped
-  so that the component of largest magnitude (ties to the lowest index) is >= 0.
+  so that ``u0 . SIGN_REFERENCE >= 0`` (:data:`SIGN_REFERENCE`, a fixed unit vector with
+  irrational ratios).
 * Slices: ``S = ceil(w / ds - 1e-9)``; slice of a point ``clip(floor((q_x + w/2) / ds), 0, S-1)``;
   each slice is represented by its centre ``x`` (clipped to the slab), not by its points' ``x``.
+* Rejection: the rules of :mod:`jaxgrasp.rules` in their precedence order (the kernel reads the
+  same table). The built-in point rules are evaluated here by their own formulas
+  (ALGORITHM.md 5, with ``rho`` rather than ``rho^2``); a registered point rule by its mask on
+  the float64 local coordinates of every point of P and U (no pruning).
 * ``sigma``, ``n_grasped`` and ``width`` (the force-balance pass over the grasped set) are
-  reported for candidates with band points that do not collide (fingers, or corridor when
-  ``Search.corridor``), and for every candidate with band points when ``Search.score_all``;
-  otherwise nan, -1 and nan. ``z_c``, centre, axis and the flags are reported for every
-  candidate with band points.
+  reported for candidates with band points that no active point rule rejects (fingers, the
+  corridor when ``Search.corridor``, registered rules), and for every candidate with band
+  points when ``Search.score_all``; otherwise nan, -1 and nan. ``z_c``, centre, axis and the
+  flags are reported for every candidate with band points.
 * The centre is the maximum over all band points (:func:`centre_all_points`), the exact first
   contact of the cloud; :func:`centre_hull` is the paper's convex-hull evaluation: over the hull
   of the band points it is equal to it exactly; over the hull of the whole slab (vertices and
@@ -33,8 +38,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from . import rules
 from .errors import InputError
-from .types import Candidates, Gripper, ObjectCloud, Reason, Search
+from .rules import Reason
+from .types import Candidates, Gripper, ObjectCloud, Search
 
 __all__ = [
     "first_axis",
@@ -335,7 +342,7 @@ def slice_fit(gx, gy, w: float, ds: float) -> tuple[float, int]:
 
 def _empty_result(reason: int, z_c: float, centre, axis) -> dict:
     return dict(
-        reason=int(reason), collide_fingers=False, collide_corridor=False, z_c=z_c,
+        reason=int(reason), flags=0, collide_fingers=False, collide_corridor=False, z_c=z_c,
         centre=centre, axis=axis, n_grasped=-1, width=math.nan, sigma=math.nan,
     )
 
@@ -357,10 +364,12 @@ def evaluate_candidate(points, normals, unseen, i, k, r1, r2, w, search=None, *,
         :func:`centre_hull` over the band points' hull (the same value; slower).
 
     Returns:
-      dict with ``reason`` (int :class:`Reason`), ``collide_fingers``, ``collide_corridor``
-      (bool), ``z_c`` [m] (nan without band points), ``centre`` ``(3,)`` [m] and ``axis`` ``(3,)``
-      (camera frame), ``n_grasped`` (int), ``width`` [m] (0 if empty) and ``sigma`` [rad] (-1,
-      nan and nan where not scored; see the module's conventions).
+      dict with ``reason`` (int reason code: :class:`Reason` or a registered rule's),
+      ``flags`` (int: bit ``i`` for point rule ``i`` of :func:`jaxgrasp.rules.point_rules`),
+      ``collide_fingers``, ``collide_corridor`` (bool: the first two bits), ``z_c`` [m] (nan
+      without band points), ``centre`` ``(3,)`` [m] and ``axis`` ``(3,)`` (camera frame),
+      ``n_grasped`` (int), ``width`` [m] (0 if empty) and ``sigma`` [rad] (-1, nan and nan where
+      not scored; see the module's conventions).
     """
     search = _check_search(search)
     P = _points_array("points", points)
@@ -413,6 +422,12 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points") -> dict:
     fingers = bool(np.any((rho > r1 + eps) & (rho <= r2) & ~shadow))
     ay = np.abs(y)
     corridor = bool(np.any((ay > r1) & (ay <= r2) & (z >= z_c)))
+    hit = {"fingers_collide": fingers, "corridor_collides": corridor}
+    every = np.concatenate([qp, qu])
+    for rule in rules.point_rules():
+        if rule.name not in hit:  # a registered rule: its mask on every point, unpruned
+            mask = rule.mask(every[:, 0], every[:, 1], every[:, 2], np.ones(len(every), bool), z_c, r1, r2, w, eps)
+            hit[rule.name] = bool(np.any(mask))
 
     # section 6: grasped set (P only) and force balance
     rho_p = np.sqrt(sp[:, 1] ** 2 + (sp[:, 2] - z_c) ** 2)
@@ -421,18 +436,20 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points") -> dict:
     width = float(g[:, 1].max() - g[:, 1].min()) if n_grasped else 0.0
     sigma, occupied = slice_fit(g[:, 0], g[:, 1], w, search.slice_step)
 
-    if fingers:
-        reason = Reason.FINGERS_COLLIDE
-    elif search.corridor and corridor:
-        reason = Reason.CORRIDOR_COLLIDES
-    elif occupied < 2:
-        reason = Reason.TOO_FEW_SLICES
-    else:
-        reason = Reason.OK
-    if reason in (Reason.FINGERS_COLLIDE, Reason.CORRIDOR_COLLIDES) and not search.score_all:
+    # the rules in precedence order (padding and band points are settled above)
+    reason, rejected = Reason.OK, False
+    for rule in rules.table():
+        if rule.is_point_rule and hit[rule.name] and rule.active(search):
+            reason, rejected = rule.code, True
+            break
+        if rule.code == Reason.TOO_FEW_SLICES and occupied < 2:
+            reason = rule.code
+            break
+    if rejected and not search.score_all:
         sigma, n_grasped, width = math.nan, -1, math.nan
+    flags = sum(1 << i for i, rule in enumerate(rules.point_rules()) if hit[rule.name])
     return dict(
-        reason=int(reason), collide_fingers=fingers, collide_corridor=corridor, z_c=float(z_c),
+        reason=int(reason), flags=flags, collide_fingers=fingers, collide_corridor=corridor, z_c=float(z_c),
         centre=centre, axis=axis, n_grasped=n_grasped, width=width, sigma=float(sigma),
     )
 
@@ -503,8 +520,7 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
     G, M, K = len(grippers), idx.size, search.num_angles
     out = dict(
         reason=np.zeros((G, M, K), np.int32),
-        collide_fingers=np.zeros((G, M, K), bool),
-        collide_corridor=np.zeros((G, M, K), bool),
+        flags=np.zeros((G, M, K), np.int32),
         z_c=np.zeros((G, M, K)),
         centre=np.zeros((G, M, K, 3)),
         axis=np.zeros((G, M, K, 3)),

@@ -1,17 +1,17 @@
-"""Choosing grasps from :class:`~jaxgrasp.types.Candidates` (jax and numpy only).
+"""Choosing grasps from :class:`~jaxgrasp.types.Candidates` (numpy, on the host).
 
 The best grasp is the feasible (reason OK) candidate with the smallest ``sigma_s``; ties go to
-the lowest flattened ``(g, m, k)`` index, so results are deterministic (ALGORITHM.md 6).
+the lowest flattened ``(g, m, k)`` index, so results are deterministic (ALGORITHM.md 6). Poses
+are built in float64 from the candidates' axis, normal and centre (camera frame, metres).
 """
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from .errors import InputError
-from .types import Candidates, Grasp, Reason
+from .rules import Reason
+from .types import Candidates, Grasp
 
 __all__ = ["best", "top_k", "best_per_gripper", "to_grasp", "ranking"]
 
@@ -66,9 +66,12 @@ def top_k(c: Candidates, k: int) -> list[Grasp]:
 
 
 def best_per_gripper(c: Candidates) -> list[Grasp | None]:
-    """For each gripper ``g`` of a sweep, its best feasible grasp (None where it has none)."""
-    out: list[Grasp | None] = []
-    for g in range(c.shape[0]):
-        grasp = best(c[g])
-        out.append(None if grasp is None else dataclasses.replace(grasp, index=(g,) + grasp.index[1:]))
-    return out
+    """For each gripper ``g`` of a sweep (``G`` of them), its best feasible grasp (None where it
+    has none): the rule of :func:`best` within each gripper, ``index`` into the whole ``c``."""
+    G = c.shape[0]
+    reason = np.asarray(c.reason).reshape(G, -1)
+    sigma = np.asarray(c.sigma, dtype=np.float64).reshape(G, -1)
+    key = np.where((reason == Reason.OK) & np.isfinite(sigma), sigma, np.inf)
+    first = np.argmin(key, axis=1)  # the smallest sigma, ties to the lowest (m, k)
+    per = key.shape[1]
+    return [to_grasp(c, g * per + int(j)) if np.isfinite(key[g, j]) else None for g, j in enumerate(first)]

@@ -24,6 +24,10 @@ pandas DataFrame where pandas is installed and saves to CSV and NPZ atomically. 
 ``verify=True`` the best grasp of every sweep point goes to physics in one batch and the table
 gains ``success`` (1.0 / 0.0, NaN where not verified) and ``verify_reason``.
 
+Rejection counts (``n_<reason>`` columns) follow the rule table (:mod:`jaxgrasp.rules`): a
+registered rule gets its own column. :class:`count_compiles` counts the kernel's compilations
+by the jitted functions' cache sizes.
+
 This module imports jax and numpy only (physics and pandas lazily, when asked for).
 """
 
@@ -33,25 +37,33 @@ import csv
 import dataclasses
 import io
 import math
-import sys
 import time
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
+import jax
 import numpy as np
 
+from . import kernel, rules
 from .errors import InputError, SimulationError
 from .files import atomic_write, load_npz, save_npz_atomic
-from .types import Candidates, Grasp, Gripper, ObjectCloud, Reason, Search
+from .rules import Reason
+from .select import best_per_gripper
+from .types import Candidates, Gripper, ObjectCloud, Search
 
 __all__ = [
     "sweep", "sweep_config", "SweepResult", "IncrementGroup", "plan_increments", "gripper_list",
     "subsample_angles", "table_to_csv", "table_to_npz", "load_table", "to_pandas", "concat_tables",
-    "ProgressPrinter", "COLUMNS", "count_compiles", "sim_verifier",
+    "COLUMNS", "columns", "count_compiles", "sim_verifier",
 ]
 
-_REASONS = [r for r in Reason if r not in (Reason.OK, Reason.PADDING)]
 
-#: Columns of a sweep table: name -> unit and meaning. Vector columns have a trailing axis.
+def _rejections() -> list:
+    """The rule table's rejection rows (not OK, not padding), by code."""
+    return [r for r in rules.by_code() if r.code not in (Reason.OK, Reason.PADDING)]
+
+
+#: Columns of a sweep table with the built-in rules: name -> unit and meaning. Vector columns
+#: have a trailing axis. :func:`columns` adds the registered rules' counts.
 COLUMNS = {
     "object": "label of the cloud (str)",
     "gripper": "index of the gripper in the sweep's G axis",
@@ -59,7 +71,7 @@ COLUMNS = {
     "angle_step_deg": "axis increment [deg]", "num_angles": "K axes per grasp point",
     "num_grasp_points": "M grasp points searched", "candidates": "real candidates (M x K)",
     "n_ok": "feasible (collision-free, scored) candidates",
-    **{f"n_{r.name.lower()}": f"candidates rejected: {r.name.lower()}" for r in _REASONS},
+    **{f"n_{r.name}": f"candidates rejected: {r.name}" for r in _rejections()},
     "feasible_fraction": "n_ok / candidates",
     "best_sigma": "best sigma_s [rad] (NaN: no feasible candidate)",
     "best_sigma_deg": "best sigma_s [deg]",
@@ -77,6 +89,18 @@ COLUMNS = {
     "success": "verified in physics: 1.0 success, 0.0 failure, NaN not verified",
     "verify_reason": "physics outcome reason (str; '' if not verified)",
 }
+
+
+def columns() -> dict[str, str]:
+    """:data:`COLUMNS` with an ``n_<name>`` column for every rejection rule of the current table
+    (registered rules after the built-in ones)."""
+    out: dict[str, str] = {}
+    for k, v in COLUMNS.items():
+        if k == "feasible_fraction":
+            for r in _rejections():
+                out.setdefault(f"n_{r.name}", f"candidates rejected: {r.name}")
+        out[k] = v
+    return out
 
 
 # ------------------------------------------------------------------------------ increments
@@ -140,19 +164,9 @@ def plan_increments(steps_deg: Sequence[float], strategy: str = "auto") -> list[
     return sorted(out, key=lambda g: min(order[s] for s, _ in g.members))
 
 
-_K_FIELDS = ("reason", "collide_fingers", "collide_corridor", "z_c", "centre", "axis",
-             "n_grasped", "width", "sigma")
-
-
 def subsample_angles(cands: Candidates, stride: int) -> Candidates:
     """The candidates of every ``stride``-th axis angle: ``(G, M, ceil(K / stride))``."""
-    if stride == 1:
-        return cands
-    fields = {f.name: getattr(cands, f.name) for f in dataclasses.fields(cands)}
-    for k in _K_FIELDS:
-        fields[k] = fields[k][:, :, ::stride]
-    fields["angles"] = fields["angles"][::stride]
-    return Candidates(**fields)
+    return cands if stride == 1 else cands.take("k", slice(None, None, stride))
 
 
 # ------------------------------------------------------------------------------ grippers
@@ -180,126 +194,44 @@ def gripper_list(grippers) -> Gripper:
     return Gripper(r1, r2, w)
 
 
-# ------------------------------------------------------------------------------ selection
-
-
-def _best_per_gripper(cands: Candidates) -> list[Grasp | None]:
-    try:
-        from .select import best_per_gripper
-    except ImportError:  # selection module not present: same rule, in numpy
-        return _best_per_gripper_np(cands)
-    return list(best_per_gripper(cands))
-
-
-def _best_per_gripper_np(cands: Candidates) -> list[Grasp | None]:
-    """Smallest sigma_s among OK candidates per gripper; ties to the lowest (m, k)."""
-    reason = np.asarray(cands.reason)
-    sigma = np.where(reason == Reason.OK, np.asarray(cands.sigma, np.float64), np.inf)
-    G, M, K = reason.shape
-    flat = sigma.reshape(G, -1)
-    best = np.argmin(flat, axis=1)
-    pose = None
-    out: list[Grasp | None] = []
-    for g in range(G):
-        j = int(best[g])
-        if not np.isfinite(flat[g, j]):
-            out.append(None)
-            continue
-        m, k = divmod(j, K)
-        if pose is None:
-            pose = np.asarray(cands.pose)
-        gr = cands.gripper
-        out.append(Grasp(
-            pose=pose[g, m, k].astype(np.float64), sigma=float(flat[g, j]),
-            z_c=float(np.asarray(cands.z_c)[g, m, k]), width=float(np.asarray(cands.width)[g, m, k]),
-            n_grasped=int(np.asarray(cands.n_grasped)[g, m, k]),
-            gripper=tuple(float(np.asarray(getattr(gr, f))[g]) for f in ("r1", "r2", "w")),
-            index=(g, m, k), point_index=int(np.asarray(cands.point_index)[m]),
-            angle=float(np.asarray(cands.angles)[k]),
-        ))
-    return out
-
-
-# ------------------------------------------------------------------------------ progress
-
-
-class ProgressPrinter:
-    """A tiny progress bar on a stream (stdlib only): ``progress(done, total, message)``.
-
-    On a terminal it redraws one line; otherwise (logs, notebooks) it prints a line per update.
-    """
-
-    def __init__(self, label: str = "", stream=None, width: int = 24, enabled: bool = True):
-        self.label, self.stream, self.width, self.enabled = label, stream or sys.stderr, width, enabled
-        self.t0 = time.perf_counter()
-        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
-
-    def __call__(self, done: int, total: int, message: str = "") -> None:
-        if not self.enabled:
-            return
-        total = max(int(total), 1)
-        frac = min(max(done / total, 0.0), 1.0)
-        fill = int(round(frac * self.width))
-        bar = "#" * fill + "." * (self.width - fill)
-        el = time.perf_counter() - self.t0
-        line = f"{self.label} [{bar}] {done}/{total} {message} ({el:.1f} s)".strip()
-        if self._tty:
-            self.stream.write("\r" + line.ljust(100) + ("\n" if done >= total else ""))
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
+# ------------------------------------------------------------------------------ compiles
 
 
 class count_compiles:
-    """Context manager counting XLA compilations of jitted functions named ``name`` (default the
-    kernel's ``evaluate_planned``), from jax's compile log::
+    """Context manager counting compilations of the kernel's jitted functions (by default
+    :func:`jaxgrasp.kernel.evaluate_planned` and :func:`~jaxgrasp.kernel.evaluate_sharded`) from
+    the growth of their caches (``f._cache_size()``)::
 
         with count_compiles() as n:
             sweep(cloud, grippers, [10, 30])
         assert n.count == 1          # 64 grippers, two increments, one compile
 
+    Args:
+      *functions: jitted functions to watch instead of the kernel's.
     Attributes:
-      count: compilations seen so far; ``names`` every jitted name compiled, in order.
+      count: compilations so far (inside the block) or in the block (after it).
     """
 
-    def __init__(self, name: str = "evaluate_planned"):
-        self.name, self.count, self.names = name, 0, []
-        # the kernel compiles as evaluate_planned on one device, evaluate_sharded on several
-        names = (name, "evaluate_sharded") if name == "evaluate_planned" else (name,)
-        self.targets = {f for n in names for f in (n, f"jit({n})")}
+    def __init__(self, *functions):
+        self.functions = functions or (kernel.evaluate_planned, kernel.evaluate_sharded)
+        self._start: int | None = None
+        self._end: int | None = None
+
+    def _size(self) -> int:
+        return sum(f._cache_size() for f in self.functions)
+
+    @property
+    def count(self) -> int:
+        if self._start is None:
+            return 0
+        return (self._size() if self._end is None else self._end) - self._start
 
     def __enter__(self):
-        import logging
-
-        import jax
-
-        outer = self
-
-        class _Handler(logging.Handler):
-            def emit(self, record):
-                msg = record.getMessage()
-                if msg.startswith("Finished XLA compilation of "):
-                    fn = msg[len("Finished XLA compilation of "):].split(" in ")[0]
-                    outer.names.append(fn)
-                    if fn in outer.targets:
-                        outer.count += 1
-
-        self._logger = logging.getLogger("jax")
-        self._handler = _Handler(level=logging.DEBUG)
-        self._level = self._logger.level
-        self._propagate = self._logger.propagate
-        self._logger.addHandler(self._handler)
-        self._logger.setLevel(logging.DEBUG)
-        self._logger.propagate = False  # keep jax's compile log off the user's console
-        self._ctx = jax.log_compiles(True)
-        self._ctx.__enter__()
+        self._start, self._end = self._size(), None
         return self
 
     def __exit__(self, *exc):
-        self._ctx.__exit__(*exc)
-        self._logger.removeHandler(self._handler)
-        self._logger.setLevel(self._level)
-        self._logger.propagate = self._propagate
+        self._end = self._size()
         return False
 
 
@@ -355,8 +287,6 @@ class SweepResult:
 def _time_call(fn):
     t0 = time.perf_counter()
     out = fn()
-    import jax
-
     jax.block_until_ready(out)
     return out, time.perf_counter() - t0
 
@@ -397,8 +327,7 @@ def sweep(
       label: the ``object`` column.
       keep_candidates: keep each evaluation's :class:`Candidates` in the result (memory:
         about 60 bytes per candidate).
-      progress: ``progress(done, total, message)`` after each evaluation (see
-        :class:`ProgressPrinter`).
+      progress: ``progress(done, total, message)`` after each evaluation (e.g. a progress bar).
 
     Returns:
       :class:`SweepResult`.
@@ -407,8 +336,7 @@ def sweep(
         raise InputError(f"cloud: expected an ObjectCloud, got {type(cloud).__name__}")
     if not isinstance(search, Search):
         raise InputError(f"search: expected a Search, got {type(search).__name__}")
-    from .kernel import evaluate
-
+    evaluate = kernel.evaluate
     g_all = gripper_list(grippers)
     G = g_all.shape[0]
     groups = plan_increments(angle_steps_deg, strategy)
@@ -438,8 +366,9 @@ def sweep(
                 progress(done, total, f"da={grp.base_deg:g} deg, grippers {lo}-{hi - 1} ({dt:.2f} s)")
         per_group.append((grp, parts, t_group))
         if kept is not None:
-            kept[grp.base_deg] = parts[0] if len(parts) == 1 else _concat_candidates(parts)
+            kept[grp.base_deg] = parts[0] if len(parts) == 1 else Candidates.concatenate(parts, "g")
 
+    codes = [int(r.code) for r in rules.by_code()]
     rows: dict[float, tuple] = {}
     for grp, parts, t_group in per_group:
         n_rows = len(grp.members) * G
@@ -449,8 +378,8 @@ def sweep(
                 sub = subsample_angles(cands, stride)
                 r = np.asarray(sub.reason)
                 shape = r.shape
-                counts.append({int(code): (r == int(code)).sum(axis=(1, 2)) for code in Reason})
-                for gr in _best_per_gripper(sub):  # gripper index: into the whole sweep
+                counts.append({code: (r == code).sum(axis=(1, 2)) for code in codes})
+                for gr in best_per_gripper(sub):  # gripper index: into the whole sweep
                     if gr is not None and lo:
                         gr = dataclasses.replace(gr, index=(gr.index[0] + lo,) + tuple(gr.index[1:]))
                     best.append(gr)
@@ -472,21 +401,6 @@ def sweep(
     return result
 
 
-def _concat_candidates(parts: list) -> Candidates:
-    import jax.numpy as jnp
-
-    fields = {}
-    for f in dataclasses.fields(parts[0]):
-        v = [getattr(p, f.name) for p in parts]
-        if f.name in _K_FIELDS:
-            fields[f.name] = jnp.concatenate(v, 0)
-        elif f.name == "gripper":
-            fields[f.name] = Gripper(*(jnp.concatenate([getattr(g, k) for g in v]) for k in ("r1", "r2", "w")))
-        else:
-            fields[f.name] = v[0]
-    return Candidates(**fields)
-
-
 def _decimal(x) -> np.ndarray:
     x = np.asarray(x)
     return x.astype(str).astype(np.float64) if x.dtype == np.float32 else x.astype(np.float64)
@@ -496,12 +410,12 @@ def _build_table(g_all: Gripper, order, rows, label):
     G = g_all.shape[0]
     # shortest decimals of the evaluated (float32) values: 0.05, not 0.0500000007
     r1, r2, w = (_decimal(getattr(g_all, k)) for k in ("r1", "r2", "w"))
-    cols: dict[str, list] = {k: [] for k in COLUMNS}
+    cols: dict[str, list] = {k: [] for k in columns()}
     grasps: list = []
     for step in order:
         merged, best, shape, t_group, t_row = rows[step]
         _, M, K = shape
-        n_real = sum(merged[int(r)] for r in Reason if r != Reason.PADDING)
+        n_real = sum(merged[c] for c in merged if c != Reason.PADDING)
         for g in range(G):
             gr = best[g]
             grasps.append(gr)
@@ -513,8 +427,8 @@ def _build_table(g_all: Gripper, order, rows, label):
             cols["num_grasp_points"].append(int(n_real[g]) // max(K, 1))
             cols["candidates"].append(int(n_real[g]))
             cols["n_ok"].append(int(merged[int(Reason.OK)][g]))
-            for r in _REASONS:
-                cols[f"n_{r.name.lower()}"].append(int(merged[int(r)][g]))
+            for r in _rejections():
+                cols[f"n_{r.name}"].append(int(merged[int(r.code)][g]))
             cols["feasible_fraction"].append(merged[int(Reason.OK)][g] / max(int(n_real[g]), 1))
             nan3 = np.full(3, np.nan)
             if gr is None:

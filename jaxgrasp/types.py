@@ -17,7 +17,6 @@ values from leaves without running the checks (so tracing works).
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
 from typing import Any, Sequence
 
@@ -25,7 +24,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import rules
 from .errors import InputError
+from .rules import Reason
 from .settings import ARRAY, check, degrees, fail, setting, specs
 from .settings import value as settings_value
 
@@ -119,22 +120,6 @@ def bucket_size(n: int, minimum: int = 64) -> int:
 
 
 # --------------------------------------------------------------------------------------------
-
-
-class Reason(enum.IntEnum):
-    """Why a candidate was rejected (or ``OK``). Precedence is the numeric order: the first
-    test a candidate fails names it."""
-
-    OK = 0
-    NO_BAND_POINTS = 1  #: no slab point within r1 of the axis in y: nothing to grasp
-    FINGERS_COLLIDE = 2  #: an object or unseen point lies in the fingers' region C_gripper
-    CORRIDOR_COLLIDES = 3  #: a point lies in the approach corridor (only with Search.corridor)
-    TOO_FEW_SLICES = 4  #: fewer than two occupied slices on a side: no force-balance score
-    PADDING = 5  #: not a real candidate: the grasp point is padding of the grasp-point axis
-
-    @classmethod
-    def names(cls) -> list[str]:
-        return [r.name.lower() for r in cls]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -434,20 +419,31 @@ class ObjectCloud:
 _pytree_dataclass(ObjectCloud, ["points", "normals", "mask", "unseen", "unseen_mask", "camera"])
 
 
+def _axes_field(axes: str, trailing: str = ""):
+    """A :class:`Candidates` field with leading axes ``axes`` (letters of ``g``, ``m``, ``k``:
+    gripper, grasp point, axis angle) and ``trailing`` other axes (documentation)."""
+    return dataclasses.field(metadata={"axes": axes, "trailing": trailing})
+
+
 @dataclasses.dataclass(frozen=True)
 class Candidates:
     """Every evaluated candidate; leading axes ``(G, M, K)`` = (gripper, grasp point, axis angle).
 
     Attributes:
-      reason: ``(G, M, K)`` int32 :class:`Reason` code (0 = OK: feasible and scored).
-      collide_fingers: ``(G, M, K)`` bool: some point of P or U lies in C_gripper.
-      collide_corridor: ``(G, M, K)`` bool: some point lies in the approach corridor (computed
-        even when ``Search.corridor`` is off, so both can be compared).
+      reason: ``(G, M, K)`` int32 reason code (:class:`Reason`, or a registered rule's code,
+        :mod:`jaxgrasp.rules`; 0 = OK: feasible and scored).
+      flags: ``(G, M, K)`` int32 bits of the point rules (:func:`jaxgrasp.rules.point_rules`):
+        bit ``i`` is set where some point of P or U breaks rule ``i`` (0 ``fingers_collide``,
+        1 ``corridor_collides``, then registered rules), whether or not that rule rejects under
+        the search (the corridor is flagged even when ``Search.corridor`` is off, so both can be
+        compared); 0 without band points. See :meth:`flag`, :attr:`collide_fingers`,
+        :attr:`collide_corridor`.
       z_c: ``(G, M, K)`` centre height along the normal from the grasp point [m] (nan: no band
         points).
       centre: ``(G, M, K, 3)`` grasp centre ``c = p_i + z_c n_i`` [m], camera frame.
       axis: ``(G, M, K, 3)`` unit cylinder axis ``x = u_k``, camera frame.
-      normal: ``(M, 3)`` unit normal ``z = n_i`` of each grasp point (approach is ``-z``).
+      normal: ``(M, 3)`` unit normal ``z = n_i`` of each grasp point (approach is ``-z``),
+        camera frame.
       n_grasped: ``(G, M, K)`` int32 number of object points with ``rho <= r1 + eps`` in the slab
         (-1 where not scored).
       width: ``(G, M, K)`` grasped width [m]: max - min ``q_y`` of the grasped set (0 if empty,
@@ -455,26 +451,29 @@ class Candidates:
       sigma: ``(G, M, K)`` force-balance angle ``sigma_s`` [rad] (nan where not scored).
       point_index: ``(M,)`` int32 index of each grasp point into ``ObjectCloud.points``.
       angles: ``(K,)`` axis angles [rad].
-      gripper: the :class:`Gripper` evaluated, shape ``(G,)``.
+      gripper: the :class:`Gripper` evaluated, shape ``(G,)`` [m].
 
-    Scored candidates are those with band points that do not collide (fingers, or the corridor
-    when ``Search.corridor``), or every candidate with band points when ``Search.score_all``:
-    the grasped set is only formed for them.
+    Each field declares its leading axes (``dataclasses.fields(Candidates)[i].metadata["axes"]``);
+    :meth:`take` and :meth:`concatenate` slice and join every field along one of them.
+
+    Scored candidates are those with band points that no active point rule rejects
+    (``fingers_collide``, ``corridor_collides`` when ``Search.corridor``, registered rules), or
+    every candidate with band points when ``Search.score_all``: the grasped set is only formed
+    for them.
     """
 
-    reason: jax.Array
-    collide_fingers: jax.Array
-    collide_corridor: jax.Array
-    z_c: jax.Array
-    centre: jax.Array
-    axis: jax.Array
-    normal: jax.Array
-    n_grasped: jax.Array
-    width: jax.Array
-    sigma: jax.Array
-    point_index: jax.Array
-    angles: jax.Array
-    gripper: Gripper
+    reason: jax.Array = _axes_field("gmk")
+    flags: jax.Array = _axes_field("gmk")
+    z_c: jax.Array = _axes_field("gmk")
+    centre: jax.Array = _axes_field("gmk", "3")
+    axis: jax.Array = _axes_field("gmk", "3")
+    normal: jax.Array = _axes_field("m", "3")
+    n_grasped: jax.Array = _axes_field("gmk")
+    width: jax.Array = _axes_field("gmk")
+    sigma: jax.Array = _axes_field("gmk")
+    point_index: jax.Array = _axes_field("m")
+    angles: jax.Array = _axes_field("k")
+    gripper: Gripper = _axes_field("g")
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -491,39 +490,85 @@ class Candidates:
         """``(G, M, K)`` bool: collision-free and scored (reason OK)."""
         return self.reason == Reason.OK
 
+    def flag(self, name: str):
+        """``(G, M, K)`` bool: where some point breaks point rule ``name`` (:attr:`flags`)."""
+        return (self.flags & (1 << rules.bit(name))) != 0
+
+    @property
+    def collide_fingers(self):
+        """``(G, M, K)`` bool: some point of P or U lies in C_gripper (``flag("fingers_collide")``)."""
+        return self.flag("fingers_collide")
+
+    @property
+    def collide_corridor(self):
+        """``(G, M, K)`` bool: some point lies in the approach corridor (computed even when
+        ``Search.corridor`` is off; ``flag("corridor_collides")``)."""
+        return self.flag("corridor_collides")
+
     @property
     def pose(self) -> jax.Array:
-        """``(G, M, K, 4, 4)`` grasp poses in the camera frame: rotation columns ``x`` (axis),
-        ``y = z x x`` (closing direction), ``z`` (normal; approach ``-z``), origin the centre."""
+        """``(G, M, K, 4, 4)`` grasp poses in the camera frame [m]: rotation columns ``x``
+        (axis), ``y = z x x`` (closing direction), ``z`` (normal; approach ``-z``), origin the
+        centre."""
         z = jnp.broadcast_to(self.normal[None, :, None, :], self.axis.shape)
-        return _pose(self.axis, z, self.centre)
+        return pose_matrix(self.axis, z, self.centre)
 
     def counts(self) -> dict[str, int]:
-        """Number of real candidates per reason name (padding excluded)."""
+        """Number of real candidates per reason name (padding excluded), every rule of the table
+        (:mod:`jaxgrasp.rules`), by code."""
         r = np.asarray(self.reason).ravel()
-        out = {name.lower(): int(np.count_nonzero(r == int(code))) for name, code in Reason.__members__.items()}
-        out.pop("padding")
-        return out
+        return {row.name: int(np.count_nonzero(r == row.code)) for row in rules.by_code()
+                if row.code != Reason.PADDING}
+
+    def take(self, axis: str, index) -> "Candidates":
+        """Every field indexed by ``index`` (a slice, an integer array, ...) along ``axis``
+        (``"g"``, ``"m"`` or ``"k"``); fields without that axis are kept. Works on jax and numpy
+        leaves, inside ``jit`` too."""
+
+        def one(value, axes):
+            if axis not in axes:
+                return value
+            key = (slice(None),) * axes.index(axis) + (index,)
+            return jax.tree.map(lambda x: x[key], value)
+
+        return dataclasses.replace(self, **{f.name: one(getattr(self, f.name), f.metadata["axes"])
+                                            for f in dataclasses.fields(self)})
+
+    @staticmethod
+    def concatenate(parts: Sequence["Candidates"], axis: str = "g") -> "Candidates":
+        """Candidates of ``parts`` joined along ``axis`` (``"g"``: a gripper batch evaluated in
+        parts); fields without that axis are the first part's."""
+
+        def one(name, axes):
+            values = [getattr(p, name) for p in parts]
+            if axis not in axes:
+                return values[0]
+            pos = axes.index(axis)
+            return jax.tree.map(lambda *xs: jnp.concatenate(xs, pos), *values)
+
+        return dataclasses.replace(parts[0], **{f.name: one(f.name, f.metadata["axes"])
+                                                for f in dataclasses.fields(Candidates)})
+
+    @staticmethod
+    def from_axes(fn, gripper_fn=None) -> "Candidates":
+        """A :class:`Candidates` whose fields are ``fn(axes)`` (e.g. sharding specs from each
+        field's leading axes); the ``gripper`` field ``gripper_fn(fn("g"))`` where given."""
+        out = {f.name: fn(f.metadata["axes"]) for f in dataclasses.fields(Candidates)}
+        if gripper_fn is not None:
+            out["gripper"] = gripper_fn(out["gripper"])
+        return Candidates(**out)
 
     def __getitem__(self, g) -> "Candidates":
         """The candidates of gripper(s) ``g`` (an int keeps a length-1 gripper axis)."""
-        sl = slice(g, g + 1) if isinstance(g, (int, np.integer)) else g
-        return dataclasses.replace(
-            self,
-            **{k: getattr(self, k)[sl] for k in _GMK_FIELDS},
-            gripper=self.gripper[sl],
-        )
+        return self.take("g", slice(g, g + 1) if isinstance(g, (int, np.integer)) else g)
 
-
-_GMK_FIELDS = (
-    "reason", "collide_fingers", "collide_corridor", "z_c", "centre", "axis", "n_grasped",
-    "width", "sigma",
-)
 
 _pytree_dataclass(Candidates, [f.name for f in dataclasses.fields(Candidates)])
 
 
-def _pose(x, z, origin):
+def pose_matrix(x, z, origin):
+    """``(..., 4, 4)`` rigid transforms with rotation columns ``x``, ``y = z x x``, ``z`` (unit,
+    ``(..., 3)``) and translation ``origin (..., 3)`` [m] (jax arrays)."""
     y = jnp.cross(z, x)
     rot = jnp.stack([x, y, z], axis=-1)
     top = jnp.concatenate([rot, origin[..., :, None]], axis=-1)

@@ -9,16 +9,21 @@ camera frame [m]; angles on axes are degrees.
 The gripper is drawn as the region the kernel tests (ALGORITHM.md section 5): in the grasp's local
 YOZ plane, the annulus ``r1 < rho <= r2`` about the centre minus the shadow
 ``{|y| < r1, z < 0}``, a "C" open along the approach, extruded over ``|x| <= w/2``.
+
+Reasons, their names, order and colours come from the rule table (:mod:`jaxgrasp.rules`), so a
+registered rule shows up in every figure.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from .types import Candidates, Grasp, ObjectCloud, Reason
+from . import rules
+from .rules import Reason
+from .types import Candidates, Grasp, ObjectCloud
 
 __all__ = [
     "REASON_COLOURS", "point_reasons", "gripper_outline", "gripper_wall_quads", "cloud_figure",
@@ -26,16 +31,26 @@ __all__ = [
     "plotly_figure", "save_png",
 ]
 
-#: Colour of each reason (matplotlib colour names; also used by plotly).
-REASON_COLOURS = {
-    Reason.OK: "#2ca02c",
-    Reason.NO_BAND_POINTS: "#9e9e9e",
-    Reason.FINGERS_COLLIDE: "#d62728",
-    Reason.CORRIDOR_COLLIDES: "#ff7f0e",
-    Reason.TOO_FEW_SLICES: "#9467bd",
-    Reason.PADDING: "#ffffff",
-}
-_REAL_REASONS = [r for r in Reason if r != Reason.PADDING]
+class _Colours(Mapping):
+    """``{reason code: colour}`` of the rule table, read when looked up (registered rules too)."""
+
+    def __getitem__(self, code) -> str:
+        return rules.colours()[int(code)]
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(sorted(rules.colours()))
+
+    def __len__(self) -> int:
+        return len(rules.colours())
+
+
+#: Colour of each reason code (matplotlib colour strings; also used by plotly), from the table.
+REASON_COLOURS: Mapping[int, str] = _Colours()
+
+
+def _real_reasons() -> list:
+    """The table's rows except padding, by code (legend and bar order)."""
+    return [r for r in rules.by_code() if r.code != Reason.PADDING]
 
 
 def _np(x) -> np.ndarray:
@@ -43,15 +58,16 @@ def _np(x) -> np.ndarray:
 
 
 def point_reasons(cands: Candidates, g: int = 0) -> np.ndarray:
-    """``(M,)`` one reason per grasp point of gripper ``g``: OK if any of its K axes is OK,
-    else the furthest test any axis reached (the largest code: e.g. TOO_FEW_SLICES means some axis
-    was collision-free). Padding rows stay PADDING."""
+    """``(M,)`` int32 one reason code per grasp point of gripper ``g``: OK if any of its K axes
+    is OK, else the furthest test any axis reached (the latest in the table's precedence: e.g.
+    TOO_FEW_SLICES means some axis passed every collision rule). Padding rows stay PADDING."""
     r = _np(cands.reason)[g]  # (M, K)
-    ok = np.any(r == Reason.OK, axis=1)
-    real = np.where(r == Reason.PADDING, -1, r)
-    furthest = real.max(axis=1)
-    out = np.where(ok, int(Reason.OK), furthest)
-    return np.where(furthest < 0, int(Reason.PADDING), out).astype(np.int32)
+    order = [row.code for row in rules.table() if row.code != Reason.PADDING]  # precedence, OK last
+    rank = np.full(max(rules.colours()) + 1, -1)
+    rank[order] = np.arange(len(order))
+    furthest = rank[r].max(axis=1)
+    codes = np.asarray(order + [int(Reason.PADDING)])
+    return codes[np.where(furthest < 0, len(order), furthest)].astype(np.int32)
 
 
 def _stride(n: int, cap: int | None) -> np.ndarray:
@@ -134,13 +150,13 @@ def draw_cloud(ax, cloud: ObjectCloud, cands: Candidates | None = None, g: int =
     if cands is not None:
         reasons = point_reasons(cands, g)
         gp = _np(cloud.points)[_np(cands.point_index)]
-        for r in _REAL_REASONS:
-            idx = np.flatnonzero(reasons == r)
+        for r in _real_reasons():
+            idx = np.flatnonzero(reasons == r.code)
             if idx.size == 0:
                 continue
             idx = idx[_stride(idx.size, max_points)]
-            ax.scatter(*gp[idx].T, s=6.0, c=REASON_COLOURS[r], depthshade=False,
-                       label=f"{r.name.lower()} ({int(np.sum(reasons == r))})")
+            ax.scatter(*gp[idx].T, s=6.0, c=r.colour, depthshade=False,
+                       label=f"{r.name} ({int(np.sum(reasons == r.code))})")
     if legend:
         ax.legend(loc="upper left", fontsize=7, markerscale=2, frameon=False)
     ax.set_xlabel("x [m]")
@@ -206,14 +222,14 @@ def _counts_from(source, g: int | None) -> dict[str, int]:
         return (source[g] if g is not None else source).counts()
     if isinstance(source, Mapping):
         out = {}
-        for r in _REAL_REASONS:
-            name = r.name.lower()
+        for r in _real_reasons():
+            name = r.name
             for key in (name, f"n_{name}"):
                 if key in source:
                     v = np.asarray(source[key])
                     out[name] = int(v.sum()) if v.ndim else int(v)
         if not out:
-            raise ValueError(f"reason counts: expected keys like {_REAL_REASONS[0].name.lower()!r} or 'n_ok'")
+            raise ValueError(f"reason counts: expected keys like {_real_reasons()[0].name!r} or 'n_ok'")
         return out
     raise TypeError(f"reason counts: expected Candidates or a mapping, got {type(source).__name__}")
 
@@ -232,9 +248,10 @@ def reason_bar_figure(source, g: int | None = None, title: str | None = None, ax
         ax = fig.add_subplot()
     else:
         fig = ax.figure
-    names = [r.name.lower() for r in _REAL_REASONS if r.name.lower() in counts]
+    rows = [r for r in _real_reasons() if r.name in counts]
+    names = [r.name for r in rows]
     vals = [counts[n] for n in names]
-    colours = [REASON_COLOURS[Reason[n.upper()]] for n in names]
+    colours = [r.colour for r in rows]
     bars = ax.barh(names, vals, color=colours, log=log)
     total = max(sum(vals), 1)
     for b, v in zip(bars, vals):
@@ -366,13 +383,13 @@ def plotly_figure(cloud: ObjectCloud, cands: Candidates | None = None, grasp: Gr
     if cands is not None:
         reasons = point_reasons(cands, g)
         gp = _np(cloud.points)[_np(cands.point_index)]
-        for r in _REAL_REASONS:
-            idx = np.flatnonzero(reasons == r)
+        for r in _real_reasons():
+            idx = np.flatnonzero(reasons == r.code)
             if idx.size:
                 q = gp[idx[_stride(idx.size, max_points)]]
                 data.append(go.Scatter3d(x=q[:, 0], y=q[:, 1], z=q[:, 2], mode="markers",
-                                         name=f"{r.name.lower()} ({idx.size})",
-                                         marker=dict(size=2.5, color=REASON_COLOURS[r])))
+                                         name=f"{r.name} ({idx.size})",
+                                         marker=dict(size=2.5, color=r.colour)))
     if grasp is not None:
         pose, r1, r2, w = _grasp_parts(grasp)
         quads = gripper_wall_quads(pose, r1, r2, w)

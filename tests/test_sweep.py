@@ -14,8 +14,7 @@ from jaxgrasp import synthetic
 from jaxgrasp.errors import InputError, SimulationError
 from jaxgrasp.kernel import evaluate
 from jaxgrasp.sweep import (
-    ProgressPrinter, concat_tables, count_compiles, gripper_list, load_table, plan_increments,
-    subsample_angles, sweep,
+    concat_tables, count_compiles, gripper_list, load_table, plan_increments, subsample_angles, sweep,
 )
 from jaxgrasp.types import Gripper, Reason, Search
 
@@ -208,17 +207,6 @@ def test_verify_without_a_scene_says_what_is_needed(swept, cloud):
     r2 = SweepResult(dict(res.table), list(res.grasps), res.groups)
     with pytest.raises(SimulationError, match="sim_verifier"):
         _verify_rows(r2, cloud, None, None)
-
-
-def test_progress_printer_lines():
-    import io
-
-    buf = io.StringIO()
-    p = ProgressPrinter("sweep", stream=buf, width=10)
-    p(1, 4, "a")
-    p(4, 4, "b")
-    lines = buf.getvalue().splitlines()
-    assert lines[0].startswith("sweep [##........] 1/4 a") and lines[1].startswith("sweep [##########] 4/4 b")
 
 
 def test_bad_arguments(cloud):

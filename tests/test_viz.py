@@ -44,8 +44,8 @@ def cands(cloud):
     centre = np.asarray(cloud.points)[idx][None, :, None, :] + 0.01 * normal[None, :, None, :] + np.zeros((G, M, K, 3))
     sigma = np.where(reason == 0, 0.01, np.nan)
     return Candidates(
-        reason=jnp.asarray(reason), collide_fingers=jnp.asarray(reason == 2),
-        collide_corridor=jnp.asarray(reason == 3), z_c=jnp.full((G, M, K), 0.01),
+        reason=jnp.asarray(reason), flags=jnp.asarray((reason == 2) * 1 + (reason == 3) * 2, jnp.int32),
+        z_c=jnp.full((G, M, K), 0.01),
         centre=jnp.asarray(centre), axis=jnp.asarray(axis), normal=jnp.asarray(normal),
         n_grasped=jnp.full((G, M, K), 5, jnp.int32), width=jnp.full((G, M, K), 0.05),
         sigma=jnp.asarray(sigma), point_index=jnp.asarray(idx), angles=jnp.asarray(ang),

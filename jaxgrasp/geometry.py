@@ -1,0 +1,213 @@
+"""The mathematics of one candidate (ALGORITHM.md sections 3 to 7), in jax only.
+
+A candidate is a grasp point ``q`` with unit normal ``n``, a cylinder axis ``u`` normal to it
+and the closing direction ``y = n x u``: a point ``x`` has local coordinates ``(q_x, q_y, q_z)
+= ((x - q).u, (x - q).y, (x - q).n)`` [m] (:func:`project`). Everything here works on those, for
+one candidate, on arrays of any broadcastable shape, so that the kernel's XLA passes
+(:mod:`jaxgrasp.kernel`, vmapped) and the fused Pallas kernels (:mod:`jaxgrasp.fused`, on
+``(grasp points, tile)`` blocks) share one formula for each step:
+
+* the first axis from neighbourhood moments (:func:`first_axis`) and the axes of every angle
+  (:func:`axes`);
+* first contact: band points and the height at which the inner cylinder touches each
+  (:func:`band`, :func:`centre_part`);
+* the point rules of :mod:`jaxgrasp.rules` as one int32 of flag bits (:func:`point_bits`,
+  :func:`collision_part`);
+* the grasped set and its slices (:func:`grasped_slices`, :func:`slices_part`) and the force
+  balance (:func:`force_balance`).
+
+Lengths are metres, angles radians; "camera frame" is the cloud's frame (any translated copy of
+it: the kernel works relative to each group's origin).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+
+__all__ = [
+    "first_axis", "axes", "dot3", "project", "band", "centre_part", "point_bits", "collision_part",
+    "grasped_slices", "Slices", "slices_part", "slope", "force_balance",
+]
+
+
+def dot3(x, e):
+    """``x . e`` over the last axis (length 3) as three multiply-adds: exact float arithmetic on
+    every backend (a matrix unit may round float32 products to fewer bits), fused with the
+    consumer. Any broadcastable ``(..., 3)`` shapes."""
+    return x[..., 0] * e[..., 0] + x[..., 1] * e[..., 1] + x[..., 2] * e[..., 2]
+
+
+def first_axis(moments, n):
+    """First cylinder axis ``u_0`` of one grasp point for one gripper (ALGORITHM.md 3).
+
+    Args:
+      moments: ``(13,)`` sums over the neighbourhood ``L_i`` (object points within r1 of the grasp
+        point) of ``[x x^T (9, row-major), x (3), 1]``, ``x`` in any translated frame [m].
+      n: ``(3,)`` unit normal (camera frame).
+    Returns:
+      ``(3,)`` unit vector normal to ``n`` (sign fixed: ``u_0 . (1, sqrt 2, sqrt 3) >= 0``, as in
+      :data:`jaxgrasp.reference.SIGN_REFERENCE`).
+    """
+    cnt = moments[12]
+    safe = jnp.maximum(cnt, 1.0)
+    mean = moments[9:12] / safe
+    cov = moments[:9].reshape(3, 3) / safe - mean[:, None] * mean[None, :]  # population covariance
+    _, vecs = jnp.linalg.eigh(cov)
+    v = vecs[:, -1]
+    proj = v - (v @ n) * n
+    norm = jnp.linalg.norm(proj)
+    e = jax.nn.one_hot(jnp.argmin(jnp.abs(n)), 3, dtype=n.dtype)
+    fb = e - (e @ n) * n
+    fb = fb / jnp.linalg.norm(fb)
+    use_pca = (cnt >= 3) & (norm >= 1e-6)
+    u0 = jnp.where(use_pca, proj / jnp.where(use_pca, norm, 1.0), fb)
+    sign_ref = jnp.asarray([1.0, 2.0**0.5, 3.0**0.5], n.dtype) / 6.0**0.5
+    return jnp.where(u0 @ sign_ref < 0, -u0, u0)
+
+
+def axes(u0, v0, cos, sin):
+    """Cylinder axis ``u_k = cos u0 + sin v0`` and closing direction ``y_k = n x u_k = cos v0 -
+    sin u0`` (ALGORITHM.md 3, unit vectors, camera frame) for tangent bases ``u0, v0 = n x u0``
+    and the angles' ``cos, sin``, all broadcast."""
+    return cos * u0 + sin * v0, cos * v0 - sin * u0
+
+
+def project(x, q, n, u, y):
+    """Local coordinates ``(q_x, q_y, q_z)``, ``(T,)`` each [m], of points ``x (T, 3)`` for one
+    candidate (ALGORITHM.md 3): grasp point ``q (3,)`` (``x`` and ``q`` relative to one origin),
+    normal ``n``, cylinder axis ``u`` and closing direction ``y = n x u`` (unit, ``(3,)``)."""
+
+    def dot(e):  # three multiply-adds, fused with the consumer
+        return x[:, 0] * e[0] + x[:, 1] * e[1] + x[:, 2] * e[2] - dot3(q, e)
+
+    return dot(u), dot(y), dot(n)
+
+
+def band(qx, qy, c, incentre, r1, w):
+    """``(band, lower)``: which points are band points (in the slab, ``|q_y| <= r1``, among
+    ``incentre``) and the height ``q_z - sqrt(r1^2 - q_y^2)`` [m] at which the inner cylinder
+    first touches each (ALGORITHM.md 4); local coordinates ``qx, qy, c = q_z`` [m] as
+    :func:`project` gives them, gripper ``r1, w`` [m], any broadcastable shapes."""
+    band = incentre & (jnp.abs(qx) <= 0.5 * w) & (jnp.abs(qy) <= r1)
+    return band, c - jnp.sqrt(jnp.maximum(r1 * r1 - qy * qy, 0.0))
+
+
+def centre_part(x, incentre, q, n, u, y, r1, w):
+    """First-contact height [m] of one candidate over some of its points (ALGORITHM.md 4): the
+    maximum of ``q_z - sqrt(r1^2 - q_y^2)`` over the band points among them, ``-inf`` if none.
+
+    Args:
+      x: ``(T, 3)`` points [m] (relative to the origin of ``q``); incentre: ``(T,)`` bool, real
+        points that take part in first contact; q, n, u, y: the candidate's frame (see
+        :func:`project`); r1, w: gripper [m].
+    """
+    inband, lower = band(*project(x, q, n, u, y), incentre, r1, w)
+    return jnp.max(jnp.where(inband, lower, -jnp.inf))
+
+
+def point_bits(masks: Sequence, qx, qy, c, valid, z_c, r1, r2, w, eps):
+    """``int32`` flag bits per point: bit ``i`` set where ``masks[i]`` (a point rule's mask,
+    :data:`jaxgrasp.rules.Mask`) flags the point. Arguments as the masks take them
+    (broadcastable; lengths [m])."""
+    bits = None
+    for i, mask in enumerate(masks):
+        b = mask(qx, qy, c, valid, z_c, r1, r2, w, eps).astype(jnp.int32)
+        b = b if i == 0 else b << i
+        bits = b if bits is None else bits | b
+    return jnp.zeros(jnp.shape(qx), jnp.int32) if bits is None else bits
+
+
+def collision_part(masks: Sequence, x, valid, q, n, u, y, z_c, r1, r2, w, eps):
+    """Flag bits (int32) of one candidate over some of its points (ALGORITHM.md 5): the OR over
+    the points of :func:`point_bits` (one reduction for every rule).
+
+    Args:
+      masks: the point rules' masks in bit order (:func:`jaxgrasp.rules.point_rules`);
+      x: ``(T, 3)`` points [m]; valid: ``(T,)`` real points (object and unseen); q, n, u, y:
+        the candidate's frame (:func:`project`); z_c: its centre height [m]; r1, r2, w, eps:
+        gripper and tolerance [m].
+    """
+    bits = point_bits(masks, *project(x, q, n, u, y), valid, z_c, r1, r2, w, eps)
+    return jax.lax.reduce(bits, jnp.int32(0), jax.lax.bitwise_or, (0,))
+
+
+def grasped_slices(qx, qy, c, valid, z_c, r1, w, eps, ds):
+    """``(grasped, slice)``: the grasped set (seen points among ``valid`` in the slab within
+    ``r1 + eps`` of the centre) and each point's slice index in ``[0, ceil(w / ds))``
+    (ALGORITHM.md 6); local coordinates and lengths [m], any broadcastable shapes."""
+    dz = c - z_c
+    grasped = valid & (jnp.abs(qx) <= 0.5 * w) & (qy * qy + dz * dz <= (r1 + eps) ** 2)
+    s_g = jnp.ceil(w / ds - 1e-9).astype(jnp.int32)
+    return grasped, jnp.clip(jnp.floor((qx + 0.5 * w) / ds).astype(jnp.int32), 0, s_g - 1)
+
+
+class Slices(NamedTuple):
+    """Running per-slice contact extremes of one candidate: the smallest and largest ``q_y``
+    [m] of the grasped points in each slice, ``(S,)`` each (``+inf``/``-inf`` where none), and
+    the count of grasped points (int32)."""
+
+    y_lo: jax.Array
+    y_hi: jax.Array
+    count: jax.Array
+
+
+def slices_part(acc: Slices, x, valid, q, n, u, y, z_c, r1, w, eps, ds, scatter=False) -> Slices:
+    """Fold some points of one candidate into its per-slice extremes (ALGORITHM.md 6).
+
+    Args:
+      acc: the :class:`Slices` so far; x: ``(T, 3)`` points [m]; valid: ``(T,)`` real object
+        points (the grasped set is seen points only); q, n, u, y: the candidate's frame
+        (:func:`project`); z_c, r1, w, eps, ds: centre height, gripper, tolerance, slice step [m].
+      scatter: segment min/max (O(T), good on CPUs) or a dense (S, T) masked reduction
+        (good on GPUs). Same result.
+    """
+    S = acc.y_lo.shape[0]
+    qx, qy, c = project(x, q, n, u, y)
+    grasped, s = grasped_slices(qx, qy, c, valid, z_c, r1, w, eps, ds)
+    inf = jnp.asarray(jnp.inf, qy.dtype)
+    if scatter:
+        seg = jnp.where(grasped, s, S)  # non-grasped points go to a dropped segment
+        y_lo = acc.y_lo.at[seg].min(qy, mode="drop")
+        y_hi = acc.y_hi.at[seg].max(qy, mode="drop")
+    else:
+        j = jnp.arange(S, dtype=jnp.int32)
+        member = grasped[None, :] & (s[None, :] == j[:, None])  # (S, T), fused into the reduction
+        lo, hi = jax.lax.reduce(
+            (jnp.where(member, qy[None, :], inf), jnp.where(member, qy[None, :], -inf)),
+            (inf, -inf),
+            lambda a, b: (jnp.minimum(a[0], b[0]), jnp.maximum(a[1], b[1])),
+            (1,),
+        )
+        y_lo, y_hi = jnp.minimum(acc.y_lo, lo), jnp.maximum(acc.y_hi, hi)
+    return Slices(y_lo, y_hi, acc.count + jnp.sum(grasped, dtype=jnp.int32))
+
+
+def slope(x, y, occ):
+    """Least-squares slope ``k`` of ``y = k x + b`` over the occupied slices ``occ`` (bool),
+    ``x, y (S,)``."""
+    f = occ.astype(x.dtype)
+    n = jnp.sum(f)
+    sx, sy = jnp.sum(f * x), jnp.sum(f * y)
+    sxx, sxy = jnp.sum(f * x * x), jnp.sum(f * x * y)
+    den = n * sxx - sx * sx
+    return (n * sxy - sx * sy) / jnp.where(den == 0, 1.0, den)
+
+
+def force_balance(acc: Slices, w, ds):
+    """``(sigma_s [rad], scored, n_grasped, width [m])`` of one candidate from its per-slice
+    extremes: slice contacts at the slice centre's x, least-squares lines, the angle between
+    them; scored with >= 2 occupied slices (ALGORITHM.md 6, 7). ``w, ds`` [m]."""
+    S = acc.y_lo.shape[0]
+    occ = acc.y_lo <= acc.y_hi
+    j = jnp.arange(S, dtype=jnp.int32)
+    lo = -0.5 * w + j * ds
+    x = 0.5 * (lo + jnp.minimum(lo + ds, 0.5 * w))
+    y_lo = jnp.where(occ, acc.y_lo, 0.0)
+    y_hi = jnp.where(occ, acc.y_hi, 0.0)
+    scored = jnp.sum(occ) >= 2
+    sigma = jnp.abs(jnp.arctan(slope(x, y_lo, occ)) - jnp.arctan(slope(x, y_hi, occ)))
+    width = jnp.where(acc.count > 0, jnp.max(acc.y_hi) - jnp.min(acc.y_lo), 0.0)
+    return jnp.where(scored, sigma, jnp.nan), scored, acc.count, width
