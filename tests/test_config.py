@@ -10,7 +10,7 @@ import pytest
 
 from jaxgrasp import config as C
 from jaxgrasp import synthetic
-from jaxgrasp.errors import ConfigError
+from jaxgrasp.errors import ConfigError, InputError
 from jaxgrasp.types import Gripper, Reason, Search
 
 PRESETS = C.list_presets()
@@ -237,3 +237,299 @@ def test_num_normals_subsample_is_even_and_deterministic(tiny):
     assert a.tolist() == b.tolist() and len(set(a.tolist())) == 10
     assert np.asarray(cloud.mask)[a].all()
     assert grasp_indices(cloud, C.section("search").num_normals) is None
+
+
+# ---------------------------------------------------------------------------- every field, end to end
+
+from jaxgrasp import settings as S  # noqa: E402
+
+
+def _candidates(spec, default):
+    """Valid-looking values of a setting other than ``default`` (the first that the section
+    accepts is used)."""
+    kind = spec.kind
+    if kind is bool:
+        return [not default]
+    if kind is str:
+        return [c for c in spec.choices if c != default] if spec.choices else [f"{default}_x"]
+    if kind == S.DIRECTIONS:
+        return [[[0.0, 0.0, 1.0]], []]
+    if kind is list:
+        if default is None:
+            return [[0.125, -0.25]]
+        return [[round(default[0] * 0.9, 6)], [round(v * 0.9, 6) for v in default]]
+    lo, hi = spec.lo, spec.hi
+    base = [] if default is None else [default * 1.25, default * 0.8, default + 0.01, default - 0.01, default + 1]
+    base += [x for x in (lo, hi) if x is not None] + ([(lo + hi) / 2] if lo is not None and hi is not None else [])
+    base += [7, 0.007]
+    out = []
+    for v in base:
+        v = int(round(v)) if kind is int else float(v)
+        try:
+            S.value("x", v, spec)
+        except Exception:
+            continue
+        if v != default and v not in out:
+            out.append(v)
+    return out
+
+
+def _changed_section(name: str) -> dict:
+    """Every YAML field of section ``name`` set to a valid value other than its default (nested
+    settings field by field), all at once."""
+    sec = C._BY_NAME[name]
+    base = C.section(name)
+    plain = S.to_plain(base)
+
+    def fill(cls, current: dict, prefix: str, accept) -> dict:
+        values: dict = {}
+        pending = list(S.yaml_names(cls).items())
+        for _ in range(2):  # a second pass for fields constrained by the others (sweep.layout)
+            left = []
+            for key, attr in pending:
+                spec = S.specs(cls)[attr]
+                if isinstance(spec.kind, type) and dataclasses.is_dataclass(spec.kind):
+                    values[key] = fill(spec.kind, current[key], f"{prefix}{key}.",
+                                       lambda v, k=key: accept({**values, k: v}))
+                    continue
+                for cand in _candidates(spec.yaml_view(), current[key]):
+                    if accept({**values, key: cand}):
+                        values[key] = cand
+                        break
+                else:
+                    left.append((key, attr))
+            pending = left
+        assert not pending, f"{name}: no valid non-default value found for {prefix}{pending}"
+        return values
+
+    def accept(values) -> bool:
+        try:
+            sec.build(values)
+            return True
+        except ConfigError:
+            return False
+
+    return fill(sec.cls, plain, "", accept)
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+@pytest.fixture(scope="module")
+def changed(tmp_path_factory):
+    """A preset setting every field of every section to a non-default value, and its Config."""
+    import yaml
+
+    data = {name: _changed_section(name) for name in C.SECTIONS}
+    path = tmp_path_factory.mktemp("cfg") / "every_field.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return data, C.load_config(path)
+
+
+def test_every_yaml_field_of_every_section_round_trips(changed):
+    data, cfg = changed
+    defaults = C.Config().to_dict()
+    n = 0
+    for name in C.SECTIONS:
+        got, want, dflt = _flat(cfg.to_dict()[name]), _flat(data[name]), _flat(defaults[name])
+        assert set(want) == set(dflt), f"{name}: every field is set"
+        for key, value in want.items():
+            assert value != dflt[key], f"{name}.{key}: the test value equals the default"
+            norm = (lambda v: [list(x) if isinstance(x, (list, tuple)) else x for x in v]
+                    if isinstance(v, (list, tuple)) else v)
+            assert norm(got[key]) == pytest.approx(norm(value)) if isinstance(value, float) else norm(got[key]) == norm(value), \
+                f"{name}.{key}: set {value!r}, loaded {got[key]!r}"
+            n += 1
+    assert n >= 90
+    # the objects the subsystems use carry them
+    g = cfg.gripper_value()
+    assert g is cfg.gripper and g.values() == (data["gripper"]["r1"], data["gripper"]["r2"], data["gripper"]["w"])
+    s = cfg.search_value()
+    assert s.angle_step == pytest.approx(math.radians(data["search"]["angle_step_deg"]))
+    assert s.num_normals == data["search"]["num_normals"] and s.eps == data["search"]["eps"]
+    intr, view, noise = cfg.camera.native()
+    cam = data["camera"]
+    assert (intr.width, intr.height, intr.fx, intr.fy, intr.cx, intr.cy) == tuple(
+        cam[k] for k in ("width", "height", "fx", "fy", "cx", "cy"))
+    assert dataclasses.asdict(view) == {k: cam[k] for k in dataclasses.asdict(view)}
+    assert dataclasses.asdict(noise) == cam["noise"]
+    ep = cfg.verify.episode()
+    assert {k: v for k, v in dataclasses.asdict(ep).items() if k != "tugs"} == {
+        k: data["verify"][k] for k in dataclasses.asdict(ep) if k != "tugs"}
+    assert [list(t) for t in ep.tugs] == data["verify"]["tugs"]
+    hand = cfg.sim.hand(g)
+    for k in ("open_angle", "mount_length", "pads", "stiffness", "squeeze", "overclose", "distal_ratio", "friction"):
+        assert getattr(hand, k) == data["sim"][k], k
+    assert (hand.r1, hand.r2, hand.w) == tuple(float(np.float32(data["gripper"][k])) for k in ("r1", "r2", "w"))
+    assert cfg.sweep.arrays()[0].tolist() == data["sweep"]["r1"]
+
+
+def test_perception_receives_the_preset_settings(monkeypatch):
+    """The camera, preprocess and unseen sections reach the calls of perception."""
+    import jaxgrasp.objects as objects
+    import jaxgrasp.perception as perception
+    from jaxgrasp.sources import load_object_cloud
+
+    cfg = C.load_config(overrides=[
+        "camera.distance=0.55", "camera.width=200", "camera.cx=90.5", "camera.noise.sigma_b=0.002",
+        "camera.noise.seed=4", "preprocess.d_max=1.2", "preprocess.cluster_eps=0.012",
+        "unseen.min_boundary_points=5", "unseen.step=0.003", "unseen.enabled=false",
+    ])
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def make_scene(obj, view, intr):
+        seen["view"], seen["intr"] = view, intr
+        return "scene"
+
+    def cloud_from_scene(scene, noise, pre, unseen):
+        seen.update(noise=noise, pre=pre, unseen=unseen)
+        raise Stop
+
+    monkeypatch.setattr(objects, "make_scene", make_scene)
+    monkeypatch.setattr(perception, "cloud_from_scene", cloud_from_scene)
+    with pytest.raises(Stop):
+        load_object_cloud("object:spray_bottle", cfg)
+    assert seen["view"].distance == 0.55 and seen["intr"].width == 200 and seen["intr"].cx == 90.5
+    assert seen["noise"].sigma_b == 0.002 and seen["noise"].seed == 4 and seen["noise"] is cfg.camera.noise
+    assert seen["pre"] is cfg.preprocess and seen["pre"].d_max == 1.2 and seen["pre"].cluster_eps == 0.012
+    assert seen["unseen"] is cfg.unseen and seen["unseen"].min_boundary_points == 5
+    assert seen["unseen"].step == 0.003 and seen["unseen"].enabled is False
+
+
+_VERIFY_SET = ["verify.backend=mjx", "verify.top_k=3", "verify.threads=2", "verify.settle=0.05",
+               "verify.contact_window=0.04", "verify.tugs=[[0, 1, 0]]", "verify.lift_height=0.12",
+               "sim.pads=2", "sim.stiffness=12.5", "sim.timestep=0.001"]
+
+
+def _check_verify_settings(episode, backend, nthread, config):
+    assert backend == "mjx" and nthread == 2
+    assert episode == C.load_config(overrides=_VERIFY_SET).verify.episode()
+    assert (episode.settle, episode.contact_window, episode.tugs, episode.lift_height) == (
+        0.05, 0.04, ((0.0, 1.0, 0.0),), 0.12)
+    assert episode.approach_time == 0.5  # the others keep their defaults
+    assert (config.pads, config.stiffness, config.timestep) == (2, 12.5, 0.001)
+
+
+class _Outcome:
+    success, reason_name, lift, flipped = True, "ok", 0.1, False
+
+    def to_dict(self):
+        return {"success": True}
+
+
+def test_demo_verify_uses_the_verify_and_sim_sections(monkeypatch, tmp_path, capsys):
+    import jaxgrasp.sim as sim
+    from jaxgrasp.cli import main
+
+    got = {}
+
+    def verify(grasps, scene, **kw):
+        got.update(kw, n=len(grasps))
+        return [_Outcome() for _ in grasps]
+
+    monkeypatch.setattr(sim, "verify", verify)
+    args = ["demo", "--verify", "--normals", "128", "--out", str(tmp_path)]
+    for s in _VERIFY_SET:
+        args += ["--set", s]
+    assert main(args) == 0
+    assert got["n"] == 3  # verify.top_k
+    _check_verify_settings(got["episode"], got["backend"], got["nthread"], got["config"])
+    assert "on the MJX backend" in capsys.readouterr().out
+
+
+def test_verify_command_uses_the_verify_and_sim_sections(monkeypatch, tmp_path):
+    import jaxgrasp.sim as sim
+    from jaxgrasp.cli import main
+
+    got = {}
+
+    def build_scene(scene=None, gripper=None, config=None, **kw):
+        got["config"] = config
+        return type("Scene", (), {"approximate": False})()
+
+    class Verifier:
+        def __init__(self, scene, episode, backend, batch, nthread):
+            got.update(episode=episode, backend=backend, nthread=nthread, batch=batch)
+            self.timings = {"plan_s": 0.0, "compile_s": 0.0, "sim_s": 0.0, "episodes": batch}
+            self.phases = type("Phases", (), {"nstep": 1})()
+
+        def run(self, T):
+            return [_Outcome() for _ in T]
+
+    monkeypatch.setattr(sim, "build_scene", build_scene)
+    monkeypatch.setattr(sim, "Verifier", Verifier)
+    args = ["verify", "object:spray_bottle", "--normals", "128", "--no-png", "--out", str(tmp_path / "v")]
+    for s in _VERIFY_SET:
+        args += ["--set", s]
+    assert main(args) == 0
+    assert got["batch"] == 3  # verify.top_k
+    _check_verify_settings(got["episode"], got["backend"], got["nthread"], got["config"])
+
+
+def test_numbers_in_yaml_and_overrides_parse_as_numbers(tmp_path):
+    cfg = C.load_config(overrides=["search.eps=1e-6", "search.memory_budget_mb=1E+2", "search.slice_step=2.5e-3"])
+    assert cfg.search.eps == 1e-6 and isinstance(cfg.search.eps, float)
+    assert cfg.search.memory_budget_mb == 100.0 and cfg.search.slice_step == 0.0025
+    p = _write(tmp_path, "search:\n  eps: 1e-6\n  slice_step: 3e-3\nverify:\n  settle: 5e-2\n")
+    cfg = C.load_config(p)
+    assert (cfg.search.eps, cfg.search.slice_step, cfg.verify.settle) == (1e-6, 0.003, 0.05)
+    assert C.parse_override("search.eps=1e-6") == ("search", "eps", 1e-6)
+    assert C.parse_override("gripper.name=1e3x") == ("gripper", "name", "1e3x")  # not a number: a string
+
+
+@pytest.mark.parametrize("text, field, rng", [
+    ("verify:\n  contact_window: 0\n", "verify.contact_window", "(0, 1] s"),
+    ("verify:\n  waypoints: 0\n", "verify.waypoints", "[1, 100]"),
+    ("sim:\n  open_angle: 10\n", "sim.open_angle", "(30, 90] deg"),
+    ("sim:\n  base_xy: [1]\n", "sim.base_xy", "a list of 2 numbers in [-10, 10] m"),
+    ("unseen:\n  min_boundary_points: 0\n", "unseen.min_boundary_points", "[1, inf)"),
+    ("camera:\n  noise:\n    sigma_a: -1\n", "camera.noise.sigma_a", "[0, 0.05] m"),
+    ("camera:\n  noise:\n    dropout_start_deg: 89.5\n", "camera.noise.dropout_end_deg", "[dropout_start_deg=89.5, 90]"),
+    ("camera:\n  noise:\n    sigmab: 0.1\n", "camera.noise.sigmab", "valid fields of 'camera.noise': sigma_a"),
+])
+def test_sections_declared_elsewhere_report_through_the_one_validator(tmp_path, text, field, rng):
+    p = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as e:
+        C.load_config(p)
+    msg = str(e.value)
+    assert str(p) in msg and field in msg and rng in msg, msg
+    # the same check, outside a configuration, names the class
+    from jaxgrasp.sim import EpisodeConfig
+
+    with pytest.raises(InputError, match=r"EpisodeConfig\.contact_window: must be a number in \(0, 1\] s"):
+        EpisodeConfig(contact_window=0)
+
+
+def test_settings_load_without_open3d_or_mujoco():
+    import subprocess
+    import sys
+
+    code = ("import sys; sys.modules['open3d'] = None; sys.modules['mujoco'] = None\n"
+            "from jaxgrasp.config import load_config\n"
+            "cfg = load_config('camera/kinect_v1', 'verify/tug')\n"
+            "print(cfg.camera.noise.sigma_b, cfg.sim.pads, cfg.unseen.voxel_size)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["0.0015", "3", "0.004"]
+
+
+def test_help_lists_every_field_from_the_declarations(capsys):
+    from jaxgrasp.cli import main
+
+    assert main(["config", "--fields"]) == 0
+    text = capsys.readouterr().out
+    for name in C.SECTIONS:
+        for key in C.field_info(name):
+            assert f"{name}.{key} = " in text
+    assert "verify.contact_window = 0.06: a number in (0, 1] s" in text
+    assert "search.angle_step_deg = 10.0: a number in (0, 180] deg" in text
