@@ -1,4 +1,4 @@
-"""The ``jaxgrasp`` command: ``demo``, ``plan``, ``sweep``, ``verify``, ``bench``.
+"""The ``jaxgrasp`` command: ``demo``, ``plan``, ``sweep``, ``verify``, ``bench``, ``config``.
 
 Sub-commands live in :mod:`jaxgrasp.commands` (one module each) and are discovered here.
 """

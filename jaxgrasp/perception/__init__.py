@@ -2,10 +2,10 @@
 
 The only package of jaxgrasp that imports open3d, and only when a function needs it: the
 settings (:class:`PreprocessConfig`, :class:`UnseenConfig`, :class:`CameraNoise`,
-:class:`CameraConfig`) load without open3d, and the readers and the pipeline on first use. Modules: :mod:`.io` (PLY,
-PCD, NPZ/NPY, depth images), :mod:`.preprocess` (ALGORITHM.md section 1), :mod:`.unseen`
-(section 2), :mod:`.camera` (virtual depth camera), :mod:`.pipeline` (all of it, with per-step
-counts).
+:class:`CameraConfig`) load without open3d, the readers and the pipeline on first use.
+Modules: :mod:`.io` (PLY, PCD, NPZ/NPY, depth images), :mod:`.preprocess` (ALGORITHM.md
+section 1), :mod:`.unseen` (section 2), :mod:`.camera` (virtual depth camera), :mod:`.pipeline`
+(all of it, with per-step counts).
 """
 
 from __future__ import annotations
