@@ -37,7 +37,8 @@ from .errors import ConfigError, InputError
 
 __all__ = [
     "Spec", "Alias", "setting", "specs", "check", "value", "fail", "qualified", "describe",
-    "labelled", "build", "to_plain", "field_help", "degrees", "ARRAY", "DIRECTIONS", "MISSING",
+    "labelled", "build", "to_plain", "yaml_names", "field_help", "degrees", "ARRAY", "DIRECTIONS",
+    "MISSING",
 ]
 
 MISSING = dataclasses.MISSING
