@@ -1,4 +1,4 @@
-"""Physics verification (issue 4): UR5 kinematics, the generated hand, episodes on CPU and MJX.
+"""Physics verification: UR5 kinematics, the generated hand, episodes on CPU and MJX.
 
 Fast tests: kinematics and model structure. ``slow`` tests: physics (C MuJoCo; one tiny MJX batch
 compiled once per session).
@@ -311,7 +311,7 @@ def test_verify_benchmark_cpu_smoke():
 
 
 # ---------------------------------------------------------------------------------------------
-# many grippers in one physics batch (issue 5: a sweep's best grasps verified together)
+# many grippers in one physics batch (a sweep's best grasps verified together)
 
 
 @pytest.mark.slow

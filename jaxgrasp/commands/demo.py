@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from ..files import save_json_atomic
     from ..kernel import evaluate
     from ..select import best, top_k
-    from ..sources import grasp_indices
+    from ..sources import grasp_indices, load_object_cloud
 
     if args.top_k is not None and args.top_k < 1:
         raise InputError(f"--top-k: must be >= 1, got {args.top_k}")
@@ -65,16 +65,9 @@ def run(args: argparse.Namespace) -> int:
     backend = args.backend or vc.backend
     out = Path(args.out)
     t0 = time.perf_counter()
-    scene = res = None
-    if args.synthetic:
-        from ..synthetic import default_scene
-
-        cloud, _ = default_scene()
-        label = "synthetic_bottle"
-    else:
-        from .plan import perceive_source
-
-        res, cloud, label, scene = perceive_source(f"object:{args.object}", cfg)
+    got = load_object_cloud(None if args.synthetic else f"object:{args.object}", cfg)
+    cloud, res, scene = got.cloud, got.perception, got.scene
+    label = "synthetic_bottle" if args.synthetic else got.label
     t1 = time.perf_counter()
     gripper, search = cfg.gripper_value(), cfg.search_value()
     n = check_normals(args.normals)

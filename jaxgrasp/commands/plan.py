@@ -46,15 +46,6 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def perceive_source(source: str, cfg):
-    """``(PerceptionResult or None, ObjectCloud, label, scene or None)`` of ``source``
-    (:func:`jaxgrasp.sources.load_object_cloud`)."""
-    from ..sources import load_object_cloud
-
-    got = load_object_cloud(source, cfg)
-    return got.perception, got.cloud, got.label, got.scene
-
-
 def plan(source: str, cfg, num_normals: int | None = None) -> dict:
     """Run the whole path on ``source`` with configuration ``cfg``; returns a record with the
     perception result, the candidates, the best grasp and timings (seconds)."""
@@ -93,7 +84,7 @@ def record_dict(rec: dict, cfg) -> dict:
     out = {
         "source": rec["label"],
         "config_sources": [str(x) for x in cfg.sources],
-        "gripper_m": {k: float(getattr(g, k)) for k in ("r1", "r2", "w")},
+        "gripper_m": dict(zip(("r1", "r2", "w"), g.values())),
         "search": {"angle_step_deg": s.angle_step_deg, "slice_step_m": s.slice_step,
                    "num_angles": int(cands.shape[2]), "num_grasp_points": int(cands.shape[1])},
         "cloud": {"points": rec["cloud"].num_points, "unseen": rec["cloud"].num_unseen},

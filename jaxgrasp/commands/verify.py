@@ -16,6 +16,7 @@ import argparse
 from pathlib import Path
 
 from ..config import override_help
+from . import add_normals_argument
 
 UNITS = "Units: lengths in metres (table in mm), angles in degrees."
 
@@ -35,7 +36,7 @@ def register(subparsers) -> None:
                    help="preset(s) merged over configs/default.yaml, e.g. grippers/lacquey_fetch")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help=override_help("verify.lift_height=0.15"))
-    p.add_argument("--normals", type=int, metavar="N", help="grasp points searched (default: search.num_normals)")
+    add_normals_argument(p)
     p.add_argument("--top-k", type=int, metavar="K", help="grasps verified (default: verify.top_k)")
     p.add_argument("--backend", choices=("cpu", "mjx"), help="physics backend (default: verify.backend)")
     p.add_argument("--out", default=None, metavar="PREFIX",
