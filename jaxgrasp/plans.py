@@ -49,12 +49,13 @@ with per-angle lists (2-core CPU, ``jaxgrasp bench``: 32 against 8, 16 and 64; H
 
 FUSED = {"cpu": 0, "gpu": 32}
 """Points per step of the fused first-contact and collision kernel (:mod:`jaxgrasp.fused`) by
-backend, 0: XLA passes (:attr:`Plan.fused_tile`). GPU: ``python -m jaxgrasp.benchmarks.tune
---fused 16,32,64 --warps 1,2,4,8`` on the 8192-point bench cloud: tiles of 32 points with 2
-warps took 6.36 ms on an H100 against 6.59, 7.53 (32 with 4, 8 warps), 13.3, 7.25, 8.52 ms (64
-with 2, 4, 8), and won on an H200 against 16/1, 16/2, 32/1 (6.40, 6.15, 14.7 ms; 5.92 ms); the
-XLA passes took 10.26 ms in the same H100 run. On a CPU the fused kernel would run in Pallas'
-interpreter, which the tests use to check it."""
+backend, 0: XLA passes (:attr:`Plan.fused_tile`). GPU, measured with ``python -m
+jaxgrasp.benchmarks.tune --fused 0,16,32,64 --warps 1,2,4,8`` on the 8192-point bench cloud
+(the planned call alone): tiles of 32 points with 2 warps took 6.36 ms on an H100 against 6.59
+and 7.53 ms (32 points, 4 and 8 warps) and 13.3, 7.25 and 8.52 ms (64 points, 2, 4 and 8
+warps); on an H200 5.92 ms against 6.40, 6.15 and 14.7 ms (16/1, 16/2, 32/1). The XLA passes
+took 10.26 ms in an H100 run where the fused default took 6.08 ms. On a CPU the fused kernel
+would run in Pallas' interpreter, which the tests use to check it."""
 
 FUSED_WARPS = 2
 """Warps per program of the fused kernels (:attr:`Plan.fused_warps`); measured with the tile
@@ -62,18 +63,18 @@ of :data:`FUSED` (see there: 32 points and 2 warps won on an H100 and an H200)."
 
 TILE_ELEMENTS = 1 << 18
 """CPU pass tiles: about this many (gripper x grasp point x angle x point) elements per step of
-the first-contact and collision passes, so that a step's temporaries stay in cache (a tile of
-256 points for one gripper, groups of 32 and 18 angles). Measured on the 2-core CPU
-(``python -m jaxgrasp.benchmarks.tune --cloud bottle8192.npz --groups 32 --gpcs 1 --batches 16
---scatter 1 --tiles 128,256,512,1024``): see the README's Benchmarks section."""
+the first-contact and collision passes, so that a step's temporaries stay in cache: a tile of
+256 points for one gripper, groups of 32 and 18 angles. Measured on the 2-core CPU, one XLA
+device (``python -m jaxgrasp.benchmarks.tune --cloud bottle8192.npz --groups 32 --gpcs 1
+--batches 16 --scatter 1 --tiles 128,256,512,1024``, medians of 5, a shared and noisy machine):
+tiles of 128, 256, 512, 1024 points took 2.45, 1.68, 1.70, 1.83-2.18 s."""
 
 MOMENT_TILE = 1024
 """CPU tile of the first-axis (moment) pass and of the scoring pass [points]. Its float sums
 depend on the order of the points, so it must not depend on the gripper batch (a sweep's
-results then equal single-gripper calls bit for bit, ``tests/test_sweep.py``). Not measured
-against other sizes: it only bounds a step's ``(G, m, T)`` mask and ``(B, T)`` tiles (a few
-MiB), and any multiple of :data:`BLOCK` gives the same candidates up to float rounding of the
-moments."""
+results then equal single-gripper calls bit for bit, ``tests/test_sweep.py``). Measured as
+:data:`TILE_ELEMENTS` (``--moment-tiles 512,2048``): 512, 1024, 2048 points took 1.72, 1.68,
+1.77 s, within the machine's noise (same reason codes)."""
 
 GPU_TILE = 2048
 """GPU pass tile [points] (XLA passes; the fused kernels use :data:`FUSED`). Measured on an
@@ -90,8 +91,8 @@ call over the whole survivor capacity, and the batch only rounds that capacity u
 
 CPU_SCORE_BATCH = 16
 """CPU scoring: candidates per step of the loop over the survivors (no work on padding beyond
-one batch). Measured on the 2-core CPU with ``python -m jaxgrasp.benchmarks.tune --batches``:
-see the README's Benchmarks section."""
+one batch). Measured as :data:`TILE_ELEMENTS` (``--batches 8,16,64``): batches of 8, 16, 64
+took 1.65, 1.68, 2.04 s (8 and 16 within the machine's noise)."""
 
 HEADROOM = 1.25
 """Capacities chosen for a cloud shape are this much above the need of the call that chose
@@ -273,10 +274,11 @@ def plan_sizes(
         4 * G * group * K * T * itemsize if cpu
         else G * group * (Tm * 8 + K * 16 * itemsize) if fused else G * group * K * T + K * T * 16)
     groups = num_grasp_points // group
-    # Groups per chunk: one on a CPU (vmapped groups gain nothing there); on a GPU, measured on
-    # an H200 (jaxgrasp.benchmarks.tune): 128 groups of 32 per step beat 64 (and groups of 16,
-    # 64 or 128 per step) with XLA passes; the fused passes ran at 256 in the H100 runs of
-    # FUSED (6.9-7.1 ms against 10.7 ms for the XLA passes at 128).
+    # Groups per chunk: one on a CPU (a vmapped chunk of groups multiplies each pass step's
+    # elements, which TILE_ELEMENTS sizes for one group); on a GPU with XLA passes, measured on an H200 (jaxgrasp.benchmarks.tune): 128 groups of 32 per
+    # step beat 64 (and groups of 16, 64 or 128 per step); the fused passes use 256, the count
+    # they were introduced and measured with (H100, tiles of 64: 6.9-7.1 ms against 10.7 ms for
+    # the XLA passes at 128), not compared with other counts. Both within the memory budget.
     gpc = int(max(1, min(groups, budget // max(per_group, 1), 1 if cpu else 256 if fused else 128)))
     gpc = 1 << int(math.floor(math.log2(gpc)))
     M = round_up(num_grasp_points, group * gpc)
