@@ -5,11 +5,13 @@ away again when unregistered."""
 
 from __future__ import annotations
 
+import contextlib
+
 import jax
 import numpy as np
 import pytest
 
-from jaxgrasp import kernel, reference, rules, synthetic, viz
+from jaxgrasp import fused, kernel, reference, rules, synthetic, viz
 from jaxgrasp.errors import InputError
 from jaxgrasp.rules import Reason
 from jaxgrasp.sweep import count_compiles, sweep
@@ -90,6 +92,41 @@ def test_registered_rule_in_kernel_reference_and_counts(deep, passes):
     for counts in (kc.counts(), rc.counts()):
         assert counts["deep_inside"] == int((kr == deep.code).sum())
         assert sum(counts.values()) == kr.size
+
+
+def _within(k):
+    def mask(qx, qy, c, valid, z_c, r1, r2, w, eps):
+        dz = c - z_c
+        return valid & (abs(qx) <= 0.5 * w) & (qy * qy + dz * dz < (k * r1) ** 2)
+
+    return mask
+
+
+def test_count_fields_pack_without_overlap():
+    assert fused.count_fields(32, 2) == [[(0, 0), (1, 6)]]  # the built-in rules: one sum
+    words = fused.count_fields(64, 9)
+    assert [len(w) for w in words] == [4, 4, 1] and [i for w in words for i, _ in w] == list(range(9))
+    for w in words:  # fields of 7 bits hold a count of 64; the top one stays below bit 31
+        assert all(b - a == 7 for (_, a), (_, b) in zip(w, w[1:])) and w[-1][1] + 7 <= 31
+
+
+def test_many_rules_in_several_packed_sums(passes):
+    """Six point rules: the fused kernel (tiles of 64 points) packs their counts into two sums;
+    flags equal the reference's bit for bit."""
+    with contextlib.ExitStack() as stack:
+        for i, k in enumerate((0.2, 0.3, 0.4, 0.5)):
+            stack.enter_context(rules.registered(f"within_{i}", _within(k), colour=COLOUR))
+        assert len(rules.point_rules()) == 6
+        with jax.enable_x64(True):
+            cloud, idx = _cloud()
+            g = Gripper(**GRIPPERS)
+            s = Search.from_degrees(30.0, corridor=False)
+            kc = kernel.evaluate(cloud, g, s, indices=idx)
+            rc = reference.evaluate(cloud, g, s, indices=idx)
+        np.testing.assert_array_equal(np.asarray(kc.reason), rc.reason)
+        np.testing.assert_array_equal(np.asarray(kc.flags), rc.flags)
+        seen = np.bitwise_or.reduce(np.asarray(kc.flags).ravel())
+        assert seen >> 2 == 0b1111  # every registered rule fired somewhere
 
 
 def test_registration_recompiles_and_unregistration_restores():
