@@ -1,5 +1,5 @@
 """``jaxgrasp bench``: kernel vs reference (default), or ``--table1``, ``--sweep``, ``--verify``,
-``--devices`` (see each mode's module in :mod:`jaxgrasp.benchmarks`)."""
+``--devices``, ``--quality`` (see each mode's module in :mod:`jaxgrasp.benchmarks`)."""
 
 from __future__ import annotations
 
@@ -10,13 +10,15 @@ _MODES = {  # flag -> module of jaxgrasp.benchmarks
     "sweep": "sweep",
     "verify": "verify",
     "devices": "devices",
+    "quality": "quality",
+    "quick": "quality",
 }
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "bench",
-        help="benchmarks: kernel vs reference (default), --table1, --sweep, --verify, --devices",
+        help="benchmarks: kernel vs reference (default), --table1, --sweep, --verify, --devices, --quality",
         description="Benchmarks print the device, the sizes, compile and steady-state time apart, "
         "and a ratio against a reference measured in the same run. Lengths in metres, angles in degrees.",
     )
@@ -25,10 +27,10 @@ def register(sub) -> None:
     p.add_argument("--verify", action="store_true", help="physics verification throughput (episodes/s)")
     p.add_argument("--devices", metavar="WHICH", help="'all': candidates/s per device count (sharded)")
     p.add_argument("--preset", action="append", default=[], metavar="NAME",
-                   help="--table1: preset(s) merged over configs/default.yaml")
+                   help="--table1, --quality: preset(s) merged over configs/default.yaml")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="--table1: dotted override, e.g. --set unseen.voxel_size=0.006 (metres)")
-    for mode in ["kernel", *_MODES.values()]:
+                   help="--table1, --quality: dotted override, e.g. --set unseen.voxel_size=0.006 (metres)")
+    for mode in dict.fromkeys(["kernel", *_MODES.values()]):
         module = importlib.import_module(f"jaxgrasp.benchmarks.{mode}")
         if hasattr(module, "add_arguments"):
             group = p.add_argument_group(f"{mode} benchmark")

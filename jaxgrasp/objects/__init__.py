@@ -1,10 +1,12 @@
 """Object library and scene descriptions (numpy only; trimesh and scipy for user mesh files).
 
-The paper's five test objects from primitives (:mod:`.library`), meshes of primitives for the
+The paper's five test objects from primitives (:mod:`.library`), the household development set
+(:mod:`.household`; :func:`get_object` and ``object:NAME`` know both), meshes of primitives for the
 virtual camera (:mod:`.mesh`), users' mesh files (:mod:`.meshfile`), and scenes (:mod:`.scene`).
 """
 
 from .base import PRIMITIVE_KINDS, Intrinsics, ObjectModel, Primitive, TableScene
+from .household import HOUSEHOLD, development_names, development_set, household_names
 from .library import OBJECTS, get_object, object_names
 from .mesh import object_mesh, primitive_mesh, scene_meshes, table_mesh
 from .meshfile import object_from_mesh, read_mesh, write_mesh
@@ -13,6 +15,7 @@ from .scene import ViewConfig, look_at, make_scene
 __all__ = [
     "PRIMITIVE_KINDS", "Intrinsics", "ObjectModel", "Primitive", "TableScene",
     "OBJECTS", "get_object", "object_names",
+    "HOUSEHOLD", "development_names", "development_set", "household_names",
     "object_mesh", "primitive_mesh", "scene_meshes", "table_mesh",
     "object_from_mesh", "read_mesh", "write_mesh",
     "ViewConfig", "look_at", "make_scene",

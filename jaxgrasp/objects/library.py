@@ -16,7 +16,8 @@ toy_gun             0.214 x 0.128 x 0.03                   0.25 kg   lying on it
 water_bottle        0.066 x 0.066 x 0.232                  0.52 kg   standing
 ==================  =====================================  ========  ==================
 
-Use :func:`get_object` (by name) or :data:`OBJECTS` (name -> factory).
+Use :func:`get_object` (by name; it also knows the household objects of :mod:`.household`) or
+:data:`OBJECTS` (name -> factory of the five).
 """
 
 from __future__ import annotations
@@ -129,8 +130,12 @@ def object_names() -> list[str]:
 
 
 def get_object(name: str) -> ObjectModel:
-    """The library object ``name`` (see :data:`OBJECTS`), a fresh :class:`ObjectModel`."""
+    """The object ``name``, a fresh :class:`ObjectModel`: one of the paper's five (:data:`OBJECTS`)
+    or of the household development set (:data:`jaxgrasp.objects.household.HOUSEHOLD`)."""
+    from .household import development_set  # household builds on this module
+
     key = str(name).strip().lower().replace("-", "_").replace(" ", "_")
-    if key not in OBJECTS:
-        raise InputError(f"object name: unknown object {name!r}; valid: {', '.join(OBJECTS)}")
-    return OBJECTS[key]()
+    known = development_set()
+    if key not in known:
+        raise InputError(f"object name: unknown object {name!r}; valid: {', '.join(known)}")
+    return known[key]()

@@ -1,0 +1,583 @@
+"""``jaxgrasp bench --quality``: grasp success on the development object set, the way the field measures it.
+
+For every object of :func:`jaxgrasp.objects.development_names` (or ``--objects``) and ``--views``
+seeded camera views of it, the whole path a user runs:
+
+1. **render** the object on the table with the virtual depth camera, with the sensor model on
+   (:data:`NOISE`: ``sigma(z) = 0.5 mm + 2.8 mm/m^2 z^2``, i.e. 1.5 mm at 0.6 m, returns
+   dropping out from 75 deg incidence, all gone at 88 deg; its own noise seed per view);
+2. **perception** (voxel, distance filter, RANSAC table, clustering, normals, unseen part), the
+   configuration's ``preprocess`` and ``unseen`` sections;
+3. **kernel** on ``--normals`` grasp points (evenly strided) x every axis angle, the
+   configuration's gripper and search, then **selection** (feasible candidates ranked by sigma_s);
+4. **physics on the true object**: the library :class:`~jaxgrasp.objects.base.ObjectModel` in its
+   true pose (not the cloud's proxy), the configuration's ``verify`` episode and ``sim`` hand, for
+   the top-1, the top-5, ``RANDOM`` random feasible candidates (seeded, drawn without
+   replacement) and the ``WORST`` feasible ones of largest sigma_s.
+
+Views: the robot stands at ``sim.base_distance`` from the object in the direction of the
+configuration's camera azimuth (``camera.azimuth_deg``, -60 deg by default: the convention of
+``jaxgrasp verify``); view ``j`` of ``V`` has its azimuth drawn uniformly in the ``j``-th of ``V``
+equal strata of +-``AZIMUTH_SPAN`` deg around that direction, elevation in ``ELEVATION`` deg and
+distance in ``DISTANCE`` m, all from a generator seeded by ``--seed`` and the object's name. The
+object stands at its canonical pose (yaw 0), so every view of one object shares one physics
+scene, and all its episodes run in ONE :func:`jaxgrasp.sim.verify_many` call (one
+``mujoco.rollout`` on the CPU backend, one MJX batch on ``mjx``); scenes of different objects
+differ in topology, so that is one physics call per object.
+
+Failures are never dropped: a view whose perception (or kernel) raises is a case with its stage
+and error message; a view with no feasible candidate is ``no_grasp``. Both count as top-1
+failures in the totals (which also give the rate over planned cases).
+
+The kernel compiles once per cloud-size bucket (clouds are padded to :func:`jaxgrasp.types.
+bucket_size`, grasp points to a multiple of the kernel's group): every later cloud of the same
+bucket reuses the compiled program, the number of compiles is reported, and the compiling calls'
+time is split into compile and steady state (each compiling call is repeated once).
+
+Printed: the device, sizes, one row per object (top-1 outcome per view, top-5, random-feasible and
+worst rates), the totals with the outcome reasons per selection, and the time of perception,
+kernel (compile and steady apart) and physics (IK planning, compile, simulation). Written: JSON
+(``--json``, atomically) with every case and episode, and a PNG (``--png``): objects x views
+coloured by the top-1 outcome.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import statistics
+import time
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["NOISE", "RANDOM", "WORST", "TOP", "QUICK_OBJECTS", "add_arguments", "make_views", "measure",
+           "run", "totals", "figure"]
+
+#: The camera's sensor model in this benchmark (overrides of the ``camera.noise`` section).
+NOISE = ["camera.noise.sigma_a=0.0005", "camera.noise.sigma_b=0.0028",
+         "camera.noise.dropout_start_deg=75.0", "camera.noise.dropout_end_deg=88.0"]
+TOP = 5  #: top-k verified
+RANDOM = 10  #: random feasible candidates verified per case
+WORST = 5  #: largest-sigma feasible candidates verified per case
+AZIMUTH_SPAN = 60.0  #: [deg] views' azimuths within +- this of the robot's direction
+ELEVATION = (25.0, 65.0)  #: [deg] range of the views' elevations
+DISTANCE = (0.55, 0.70)  #: [m] range of the camera distances to the object's box centre
+DEFAULT_NORMALS = None  #: grasp points per case: None is every point (the planner's default)
+QUICK_OBJECTS = ["water_bottle", "soup_can", "cracker_box"]  #: ``--quick``: 3 objects x 1 view
+QUICK_NORMALS = 48
+
+#: Top-1 outcomes that are not physics reasons (the case never reached physics).
+NO_GRASP = "no_grasp"
+PERCEPTION_FAILED = "perception_failed"
+KERNEL_FAILED = "kernel_failed"
+PHYSICS_FAILED = "physics_failed"
+CASE_FAILURES = (PERCEPTION_FAILED, KERNEL_FAILED, NO_GRASP, PHYSICS_FAILED)
+
+
+def add_arguments(p) -> None:
+    """Options of the quality benchmark (``--normals``, ``--json``, ``--preset``, ``--set`` are
+    shared with the other modes of ``jaxgrasp bench``)."""
+    p.add_argument("--quality", action="store_true",
+                   help="grasp success on the development set: render -> perception -> kernel -> "
+                        "physics on the true object (top-1, top-5, random feasible, worst)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"--quality on {len(QUICK_OBJECTS)} objects x 1 view, {QUICK_NORMALS} grasp points")
+    p.add_argument("--objects", metavar="NAMES",
+                   help="comma-separated object names (default: the development set)")
+    p.add_argument("--views", type=int, default=None, metavar="N", help="camera views per object (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the views and random picks (default 0)")
+    p.add_argument("--add-view", dest="add_views", action="append", default=[], metavar="NAME@D,EL,AZ",
+                   help="an extra view of object NAME: distance [m], elevation and azimuth [deg] (repeatable)")
+    p.add_argument("--png", metavar="PATH", help="--quality: write the objects x views figure (PNG)")
+
+
+# ----------------------------------------------------------------------------------- views
+
+
+def make_views(name: str, count: int, seed: int, camera) -> list[dict]:
+    """The ``count`` seeded views of object ``name``: dicts of ``distance`` [m],
+    ``elevation_deg``, ``azimuth_deg``, ``noise_seed`` (see the module docstring); ``camera`` is
+    the configuration's ``camera`` section (its azimuth is the robot's direction)."""
+    rng = np.random.default_rng([int(seed), zlib.crc32(name.encode())])
+    out = []
+    for j in range(count):
+        lo = -AZIMUTH_SPAN + 2 * AZIMUTH_SPAN * j / count
+        hi = -AZIMUTH_SPAN + 2 * AZIMUTH_SPAN * (j + 1) / count
+        out.append({
+            "distance": float(rng.uniform(*DISTANCE)),
+            "elevation_deg": float(rng.uniform(*ELEVATION)),
+            "azimuth_deg": float(camera.azimuth_deg + rng.uniform(lo, hi)),
+            "noise_seed": int(rng.integers(0, 2**31 - 1)),
+        })
+    return out
+
+
+def _parse_add_view(text: str) -> tuple[str, dict]:
+    from ..errors import InputError
+
+    try:
+        name, rest = text.split("@", 1)
+        d, el, az = (float(v) for v in rest.split(","))
+    except ValueError:
+        raise InputError(f"--add-view: expected NAME@DISTANCE,ELEVATION,AZIMUTH, got {text!r}") from None
+    return name.strip(), {"distance": d, "elevation_deg": el, "azimuth_deg": az, "noise_seed": 0, "added": True}
+
+
+# ----------------------------------------------------------------------------------- one case
+
+
+def _repad(cloud, unseen_minimum: int = 256):
+    """``cloud`` with its unseen part padded to a power of two (at least ``unseen_minimum``):
+    coarser buckets than :func:`~jaxgrasp.types.bucket_size` for the axis that varies most
+    between objects, so fewer kernel compiles; padding rows are masked (results unchanged)."""
+    import jax.numpy as jnp
+
+    from ..types import ObjectCloud
+
+    U = int(cloud.unseen.shape[0])
+    want = max(unseen_minimum, 1 << max(0, (U - 1).bit_length()))
+    if want == U:
+        return cloud
+    extra = want - U
+    return ObjectCloud(cloud.points, cloud.normals, cloud.mask,
+                       jnp.concatenate([cloud.unseen, jnp.zeros((extra, 3), cloud.unseen.dtype)]),
+                       jnp.concatenate([cloud.unseen_mask, jnp.zeros((extra,), bool)]), cloud.camera)
+
+
+def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict) -> dict:
+    """Render, perceive, evaluate and select on one view; returns the case record (without
+    outcomes) and, under ``_grasps``, the world poses to simulate by selection."""
+    import jax
+
+    from ..errors import JaxgraspError
+    from ..kernel import evaluate
+    from ..objects import make_scene
+    from ..perception import cloud_from_scene
+    from ..select import ranking, to_grasp
+    from ..sources import grasp_indices
+    from ..sweep import count_compiles
+
+    intr, base_view, noise = cfg.camera.native()
+    v = dataclasses.replace(base_view, distance=view["distance"], elevation_deg=view["elevation_deg"],
+                            azimuth_deg=view["azimuth_deg"], object_yaw_deg=0.0)
+    noise = dataclasses.replace(noise, seed=view["noise_seed"])
+    case = {"object": obj.name, "view": dict(view), "status": "ok", "error": None, "stage": None}
+    t0 = time.perf_counter()
+    try:
+        scene = make_scene(obj, v, intr)
+        res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen)
+    except (JaxgraspError, ValueError, RuntimeError) as exc:
+        timing["perception_s"] += time.perf_counter() - t0
+        case.update(status=PERCEPTION_FAILED, stage="perception", error=f"{type(exc).__name__}: {exc}")
+        return case
+    timing["perception_s"] += time.perf_counter() - t0
+    cloud = _repad(res.cloud)
+    case["points"], case["unseen"] = cloud.num_points, cloud.num_unseen
+    case["padded"] = [int(cloud.points.shape[0]), int(cloud.unseen.shape[0])]
+    gripper, search = cfg.gripper_value(), cfg.search_value()
+    try:
+        idx = grasp_indices(cloud, normals)
+
+        def call():
+            c = evaluate(cloud, gripper, search, idx)
+            jax.block_until_ready(c.reason)
+            return c
+
+        t1 = time.perf_counter()
+        with count_compiles() as n:
+            cands = call()
+        first = time.perf_counter() - t1
+        if n.count:
+            t2 = time.perf_counter()
+            cands = call()
+            steady = time.perf_counter() - t2
+            timing["kernel_compiles"] += n.count
+            timing["kernel_compile_s"] += max(0.0, first - steady)
+            timing["kernel_steady_s"].append(steady)
+        else:
+            timing["kernel_steady_s"].append(first)
+    except (JaxgraspError, ValueError, RuntimeError) as exc:
+        case.update(status=KERNEL_FAILED, stage="kernel", error=f"{type(exc).__name__}: {exc}")
+        return case
+    G, M, K = cands.shape
+    order = ranking(cands)
+    counts = cands.counts()
+    case.update(grasp_points=int(M), angles=int(K), candidates=int(G * M * K), feasible=int(order.size),
+                reasons_kernel={k: int(v) for k, v in counts.items()})
+    if not order.size:
+        case.update(status=NO_GRASP, stage="selection", error="no feasible candidate")
+        return case
+    picks = {
+        "top": [int(i) for i in order[:TOP]],
+        "random": [int(i) for i in rng.choice(order, size=min(RANDOM, order.size), replace=False)],
+        "worst": [int(i) for i in order[::-1][:WORST]],
+    }
+    rank = {int(f): r for r, f in enumerate(order)}
+    uniq = list(dict.fromkeys(i for sel in picks.values() for i in sel))
+    grasps = {i: to_grasp(cands, i) for i in uniq}
+    case["candidates_verified"] = {
+        str(i): {"rank": rank[i], "sigma_deg": float(np.degrees(grasps[i].sigma)), "width_m": float(grasps[i].width),
+                 "n_grasped": int(grasps[i].n_grasped)} for i in uniq}
+    case["picks"] = picks
+    case["_poses"] = {i: scene.camera_to_world(grasps[i].pose) for i in uniq}
+    case["_scene"] = scene
+    return case
+
+
+# ----------------------------------------------------------------------------------- physics
+
+
+def _simulate_object(cases: list[dict], cfg, backend: str, timing: dict) -> None:
+    """All episodes of one object's cases in one :func:`jaxgrasp.sim.verify_many` call; fills
+    each case's ``episodes`` (flat candidate index -> outcome dict) in place."""
+    from ..errors import JaxgraspError
+    from ..sim import verify_many
+
+    todo = [c for c in cases if "_poses" in c]
+    if not todo:
+        return
+    keys, poses = [], []
+    for ci, c in enumerate(todo):
+        for i, T in c["_poses"].items():
+            keys.append((ci, i))
+            poses.append(T)
+    g = cfg.gripper_value()
+    gripper = (float(np.asarray(g.r1).reshape(-1)[0]), float(np.asarray(g.r2).reshape(-1)[0]),
+               float(np.asarray(g.w).reshape(-1)[0]))
+    robot = math.radians(cfg.camera.azimuth_deg)
+    scene = todo[0]["_scene"]
+    xy = np.asarray(scene.object_pose)[:2, 3] + cfg.sim.base_distance * np.array([math.cos(robot), math.sin(robot)])
+    sim_cfg = dataclasses.replace(cfg.sim, base_xy=(float(xy[0]), float(xy[1])))
+    opts = cfg.verify.options()
+    if backend:
+        opts["backend"] = backend
+    stats: dict = {}
+    try:
+        outs = verify_many(np.stack(poses), scene, gripper, config=sim_cfg, frame="world", timings=stats, **opts)
+    except (JaxgraspError, ValueError, RuntimeError) as exc:
+        for c in todo:
+            c.update(status=PHYSICS_FAILED, stage="physics", error=f"{type(exc).__name__}: {exc}")
+        return
+    finally:
+        for k in ("plan_s", "compile_s", "sim_s"):
+            timing[f"physics_{k}"] += float(stats.get(k, 0.0))
+        timing["physics_calls"] += int(stats.get("physics_calls", 0))
+        timing["episodes_simulated"] += int(stats.get("episodes", 0))
+        timing["steps_simulated"] += int(stats.get("steps", 0))
+        if stats.get("fallback"):
+            timing["fallbacks"].append(stats["fallback"])
+    for (ci, i), o in zip(keys, outs):
+        d = o.to_dict()
+        d.pop("q_grasp_rad", None)
+        d.pop("index", None)
+        todo[ci].setdefault("episodes", {})[str(i)] = d
+
+
+def _finish_case(case: dict) -> dict:
+    """Drop the working fields; add each selection's outcomes and rates."""
+    case.pop("_poses", None)
+    case.pop("_scene", None)
+    eps = case.get("episodes")
+    if case["status"] != "ok" or not eps:
+        case["top1"] = case["status"]
+        return case
+    for sel, idx in case["picks"].items():
+        outs = [eps[str(i)] for i in idx]
+        case[sel] = {"n": len(outs), "success": sum(o["success"] for o in outs),
+                     "rate": sum(o["success"] for o in outs) / len(outs),
+                     "reasons": [o["reason"] for o in outs]}
+    first = eps[str(case["picks"]["top"][0])]
+    case["top1"] = first["reason"]
+    case["top1_success"] = bool(first["success"])
+    return case
+
+
+# ----------------------------------------------------------------------------------- totals
+
+
+def totals(cases: list[dict]) -> dict:
+    """Totals over the case records (see :func:`measure`): counts, rates in [0, 1] and the
+    outcome reasons of each selection."""
+    from ..sim import OutcomeReason
+
+    names = OutcomeReason.names()
+    planned = [c for c in cases if c["status"] == "ok"]
+    top1_ok = sum(bool(c.get("top1_success")) for c in planned)
+    out = {
+        "cases": len(cases),
+        "cases_planned": len(planned),
+        "case_failures": {k: sum(c["status"] == k for c in cases) for k in CASE_FAILURES},
+        "top1": {"success": top1_ok, "n": len(cases), "rate": top1_ok / len(cases) if cases else float("nan"),
+                 "rate_planned": top1_ok / len(planned) if planned else float("nan"),
+                 "reasons": _count([c["top1"] for c in cases], names)},
+    }
+    for sel in ("top", "random", "worst"):
+        reasons = [r for c in planned for r in c[sel]["reasons"]]
+        ok = sum(c[sel]["success"] for c in planned)
+        out[sel] = {"success": ok, "n": len(reasons), "rate": ok / len(reasons) if reasons else float("nan"),
+                    "reasons": _count(reasons, names)}
+    return out
+
+
+def _count(values, names) -> dict:
+    """``{name: count}`` in the order of ``names`` (then any other value), zero counts kept for
+    ``names``."""
+    c = {n: 0 for n in names}
+    for v in values:
+        c[v] = c.get(v, 0) + 1
+    return c
+
+
+# ----------------------------------------------------------------------------------- figure
+
+
+def figure(cases: list[dict], path, title: str = "") -> Path:
+    """Objects x views, each cell coloured by its top-1 outcome (PNG at ``path``)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    from ..files import atomic_write
+    from ..sim import OutcomeReason
+
+    objects = list(dict.fromkeys(c["object"] for c in cases))
+    V = max(sum(c["object"] == o for c in cases) for o in objects)
+    labels = OutcomeReason.names() + list(CASE_FAILURES)
+    ok_name = OutcomeReason.OK.name.lower()
+    cmap = plt.get_cmap("tab20")
+    colours = {}
+    k = 0
+    for name in labels:
+        if name == ok_name:
+            colours[name] = (0.17, 0.63, 0.17, 1.0)
+        elif name in CASE_FAILURES:
+            colours[name] = {PERCEPTION_FAILED: (0.15, 0.15, 0.15, 1.0), KERNEL_FAILED: (0.4, 0.4, 0.4, 1.0),
+                             NO_GRASP: (0.85, 0.85, 0.85, 1.0), PHYSICS_FAILED: (0.55, 0.0, 0.55, 1.0)}[name]
+        else:
+            c = cmap(k % 20)
+            if abs(c[0] - 0.17) + abs(c[1] - 0.63) + abs(c[2] - 0.17) < 0.2:  # tab20's greens
+                k += 2
+                c = cmap(k % 20)
+            colours[name] = c
+            k += 1
+    img = np.ones((len(objects), V, 4))
+    fig, ax = plt.subplots(figsize=(2.2 + 1.1 * V, 0.8 + 0.24 * len(objects)))
+    for r, o in enumerate(objects):
+        row = [c for c in cases if c["object"] == o]
+        for j, c in enumerate(row):
+            img[r, j] = colours.get(c["top1"], (1.0, 0.0, 1.0, 1.0))
+            if c["status"] == "ok":
+                ax.text(j, r, f"{c['top']['success']}/{c['top']['n']}", ha="center", va="center", fontsize=6,
+                        color="white")
+    ax.imshow(img, aspect="auto", interpolation="nearest")
+    ax.set_yticks(range(len(objects)), objects, fontsize=7)
+    ax.set_xticks(range(V), [f"view {j + 1}" for j in range(V)], fontsize=7)
+    ax.set_xticks(np.arange(-0.5, V, 1), minor=True)
+    ax.set_yticks(np.arange(-0.5, len(objects), 1), minor=True)
+    ax.grid(which="minor", color="white", linewidth=1)
+    ax.tick_params(which="minor", length=0)
+    used = list(dict.fromkeys(c["top1"] for c in cases))
+    ax.legend(handles=[Patch(color=colours.get(n, (1, 0, 1, 1)), label=n) for n in labels if n in used],
+              loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, title="top-1 outcome", title_fontsize=7)
+    ax.set_title(title or "top-1 outcome per object and view (text: top-5 successes)", fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"), suffix=".png")
+    plt.close(fig)
+    return path
+
+
+# ----------------------------------------------------------------------------------- the run
+
+
+def _device(backend: str, nthread=None) -> str:
+    import os
+
+    import jax
+
+    d = jax.devices()[0]
+    kernel = f"{d.platform} {getattr(d, 'device_kind', '')} ({jax.device_count()} device(s), jax {jax.__version__})"
+    if backend == "mjx":
+        return f"kernel and physics: {kernel}, MJX"
+    return f"kernel: {kernel}; physics: cpu ({nthread or os.cpu_count()} threads, C MuJoCo rollout)"
+
+
+def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT_NORMALS, seed: int = 0,
+            backend: str | None = None, added: dict | None = None, progress=None) -> dict:
+    """Run the benchmark; returns the JSON-ready result (``cases``, ``per_object``, ``totals``,
+    ``timings``, ``sizes``). ``added``: object name -> extra view dicts (:func:`make_views`
+    keys)."""
+    from ..objects import get_object
+
+    backend = backend or cfg.verify.backend
+    timing = {"perception_s": 0.0, "kernel_compiles": 0, "kernel_compile_s": 0.0, "kernel_steady_s": [],
+              "physics_plan_s": 0.0, "physics_compile_s": 0.0, "physics_sim_s": 0.0, "physics_calls": 0,
+              "episodes_simulated": 0, "steps_simulated": 0, "fallbacks": []}
+    cases: list[dict] = []
+    t_start = time.perf_counter()
+    for n_obj, name in enumerate(names):
+        obj = get_object(name)
+        rng = np.random.default_rng([int(seed), zlib.crc32(name.encode()), 1])
+        vlist = make_views(name, views, seed, cfg.camera) + list((added or {}).get(name, []))
+        mine = []
+        for j, view in enumerate(vlist):
+            case = _plan_case(obj, view, cfg, normals, rng, timing)
+            case["view_index"] = j
+            mine.append(case)
+        t0 = time.perf_counter()
+        _simulate_object(mine, cfg, backend, timing)
+        timing.setdefault("physics_wall_s", 0.0)
+        timing["physics_wall_s"] += time.perf_counter() - t0
+        for c in mine:
+            cases.append(_finish_case(c))
+        if progress:
+            progress(n_obj + 1, len(names), name)
+    steady = timing.pop("kernel_steady_s")
+    timing["kernel_steady_total_s"] = float(sum(steady))
+    timing["kernel_steady_median_s"] = float(statistics.median(steady)) if steady else float("nan")
+    timing["kernel_calls"] = len(steady)
+    timing["total_s"] = time.perf_counter() - t_start
+    per_object = {}
+    for name in dict.fromkeys(c["object"] for c in cases):
+        per_object[name] = totals([c for c in cases if c["object"] == name])
+    return {"cases": cases, "per_object": per_object, "totals": totals(cases), "timings": timing,
+            "backend": backend}
+
+
+def _rate(t: dict) -> str:
+    return "-" if not t["n"] else f"{t['success']}/{t['n']}"
+
+
+_SHORT = {"ok": "OK", "perception_failed": "PERC-FAIL", "kernel_failed": "KERN-FAIL", "no_grasp": "no-grasp",
+          "physics_failed": "PHYS-FAIL"}
+
+
+def _print_table(r: dict, views: int) -> None:
+    V = max(sum(c["object"] == o for c in r["cases"]) for o in r["per_object"])
+    w = 12
+    head = (f"{'object':<20} " + " ".join(f"{'view %d' % (j + 1):<{w}}" for j in range(V))
+            + f" | {'top-5':>6} {'random':>7} {'worst':>6} | {'points':>6} {'feasible':>8}")
+    print(head)
+    print("-" * len(head))
+    for name, t in r["per_object"].items():
+        row = [c for c in r["cases"] if c["object"] == name]
+        cells = [_SHORT.get(c["top1"], c["top1"])[:w] for c in row] + [""] * (V - len(row))
+        pts = [c["points"] for c in row if "points" in c]
+        feas = [c["feasible"] for c in row if "feasible" in c]
+        print(f"{name:<20} " + " ".join(f"{x:<{w}}" for x in cells)
+              + f" | {_rate(t['top']):>6} {_rate(t['random']):>7} {_rate(t['worst']):>6} | "
+              f"{int(np.mean(pts)) if pts else '-':>6} {int(np.mean(feas)) if feas else '-':>8}")
+    for c in r["cases"]:
+        if c["status"] != "ok":
+            v = c["view"]
+            print(f"  {c['object']} view {c['view_index'] + 1} (d {v['distance']:.2f} m, el {v['elevation_deg']:.0f}, "
+                  f"az {v['azimuth_deg']:.0f} deg): {c['status']} at {c['stage']}: {c['error']}")
+
+
+def _print_totals(r: dict) -> None:
+    t = r["totals"]
+
+    def pct(x):
+        return "n/a" if not np.isfinite(x) else f"{100 * x:.1f} %"
+
+    def reasons(d):
+        return ", ".join(f"{k} {v}" for k, v in d.items() if v)
+
+    print(f"totals over {t['cases']} cases ({t['cases_planned']} planned; "
+          + ", ".join(f"{k} {v}" for k, v in t["case_failures"].items()) + "):")
+    print(f"  top-1 success   {t['top1']['success']:>4}/{t['top1']['n']:<4} = {pct(t['top1']['rate'])} "
+          f"({pct(t['top1']['rate_planned'])} of planned cases)  reasons: {reasons(t['top1']['reasons'])}")
+    for sel, label in (("top", "top-5"), ("random", "random feas."), ("worst", "worst-5 sigma")):
+        s = t[sel]
+        print(f"  {label:<15} {s['success']:>4}/{s['n']:<4} = {pct(s['rate'])}  reasons: {reasons(s['reasons'])}")
+
+
+def _print_timings(r: dict) -> None:
+    tm = r["timings"]
+    print(f"time [s]: perception {tm['perception_s']:.1f} (render + pipeline, {len(r['cases'])} views); "
+          f"kernel: {tm['kernel_compiles']} compile(s) {tm['kernel_compile_s']:.1f}, steady "
+          f"{tm['kernel_steady_total_s']:.1f} over {tm['kernel_calls']} calls (median "
+          f"{tm['kernel_steady_median_s'] * 1e3:.0f} ms); physics: IK plan {tm['physics_plan_s']:.1f}, compile "
+          f"{tm['physics_compile_s']:.1f}, simulation {tm['physics_sim_s']:.1f} ({tm['episodes_simulated']} episodes, "
+          f"{tm['steps_simulated']} steps, {tm['physics_calls']} physics call(s)), physics wall "
+          f"{tm.get('physics_wall_s', 0.0):.1f}; total {tm['total_s']:.1f}")
+
+
+def run(args) -> int:
+    """``jaxgrasp bench --quality`` entry point."""
+    import os
+
+    from ..commands import progress_bar
+    from ..config import load_config
+    from ..errors import InputError
+    from ..files import save_json_atomic
+    from ..objects import development_names, get_object
+
+    quick = bool(getattr(args, "quick", False))
+    presets = list(getattr(args, "preset", None) or [])
+    overrides = NOISE + list(getattr(args, "overrides", None) or [])
+    cfg = load_config(*presets, overrides=overrides)
+    if getattr(args, "objects", None):
+        names = [n.strip() for n in args.objects.split(",") if n.strip()]
+    else:
+        names = list(QUICK_OBJECTS) if quick else development_names()
+    for n in names:
+        get_object(n)  # unknown names fail before any work
+    views = getattr(args, "views", None)
+    views = int(views if views is not None else (1 if quick else 3))
+    normals = getattr(args, "normals", None) or (QUICK_NORMALS if quick else cfg.search.num_normals)
+    normals = None if normals is None else int(normals)
+    if views < 0:
+        raise InputError(f"--views: must be >= 0, got {views}")
+    added: dict = {}
+    for text in getattr(args, "add_views", None) or []:
+        name, view = _parse_add_view(text)
+        get_object(name)
+        if name not in names:
+            names.append(name)
+        added.setdefault(name, []).append(view)
+    backend = getattr(args, "verify_backend", None) or cfg.verify.backend
+    seed = int(getattr(args, "seed", 0) or 0)
+    vc, g, nz = cfg.verify, cfg.gripper, cfg.camera.noise
+    n_views = views * len(names) + sum(map(len, added.values()))
+    print(f"grasp-success benchmark: {len(names)} objects x {views} views"
+          + (f" + {n_views - views * len(names)} added view(s)" if added else "")
+          + f" = {n_views} cases; {normals or 'every point as'} grasp points per case; seed {seed}")
+    print(f"device: {_device(backend, vc.threads or None)}; physics backend {backend}")
+    print(f"camera {cfg.camera.width}x{cfg.camera.height} px, f {cfg.camera.fx:g} px; views: azimuth within "
+          f"+-{AZIMUTH_SPAN:g} deg of the robot's ({cfg.camera.azimuth_deg:g} deg), elevation {ELEVATION[0]:g}-"
+          f"{ELEVATION[1]:g} deg, distance {DISTANCE[0]:g}-{DISTANCE[1]:g} m; noise sigma = {nz.sigma_a * 1e3:g} mm + "
+          f"{nz.sigma_b * 1e3:g} mm/m^2 z^2 ({nz.sigma(0.6) * 1e3:.2f} mm at 0.6 m), dropout "
+          f"{nz.dropout_start_deg:g}-{nz.dropout_end_deg:g} deg")
+    print(f"gripper r1 {g.r1 * 1e3:.0f} mm, r2 {g.r2 * 1e3:.0f} mm, w {g.w * 1e3:.0f} mm; "
+          f"{cfg.search.num_angles} axis angles; per case verified: top-1 (of) top-{TOP}, {RANDOM} random feasible, "
+          f"{WORST} worst sigma; physics on the true object")
+    show = progress_bar("objects", enabled=os.environ.get("JAXGRASP_NO_PROGRESS") is None)
+    r = measure(cfg, names, views, normals, seed, backend, added, progress=show)
+    nstep = vc.episode().phases(cfg.sim.timestep).nstep
+    r.update({
+        "benchmark": "quality",
+        "device": _device(backend, vc.threads or None),
+        "config_sources": [str(s) for s in cfg.sources],
+        "objects": names, "views_per_object": views, "added_views": added, "normals": normals, "seed": seed,
+        "selection": {"top": TOP, "random": RANDOM, "worst": WORST},
+        "view_sampling": {"azimuth_span_deg": AZIMUTH_SPAN, "robot_azimuth_deg": cfg.camera.azimuth_deg,
+                          "elevation_deg": list(ELEVATION), "distance_m": list(DISTANCE)},
+        "camera_noise": dataclasses.asdict(nz),
+        "gripper_m": {"r1": float(g.r1), "r2": float(g.r2), "w": float(g.w)},
+        "steps_per_episode": nstep,
+    })
+    _print_table(r, views)
+    _print_totals(r)
+    _print_timings(r)
+    out = getattr(args, "json", None)
+    if out:
+        print(f"wrote {save_json_atomic(out, r)}")
+    png = getattr(args, "png", None)
+    if png:
+        print(f"wrote {figure(r['cases'], png)}")
+    return 0
