@@ -128,22 +128,31 @@ def _parse_add_view(text: str) -> tuple[str, dict]:
 # ----------------------------------------------------------------------------------- one case
 
 
-def _repad(cloud, unseen_minimum: int = 256):
-    """``cloud`` with its unseen part padded to a power of two (at least ``unseen_minimum``):
-    coarser buckets than :func:`~jaxgrasp.types.bucket_size` for the axis that varies most
-    between objects, so fewer kernel compiles; padding rows are masked (results unchanged)."""
+def _repad(cloud, points: bool, unseen_minimum: int = 256, points_minimum: int = 512):
+    """``cloud`` with its unseen part (and, if ``points``, its points) padded to a power of two
+    (at least ``unseen_minimum`` / ``points_minimum``): coarser buckets than
+    :func:`~jaxgrasp.types.bucket_size`, so fewer kernel compiles across objects; padding rows are
+    masked (results unchanged). Points are padded only when the grasp points are a fixed subsample
+    (with every point as a grasp point, the padded size is the number of grasp rows)."""
     import jax.numpy as jnp
 
     from ..types import ObjectCloud
 
-    U = int(cloud.unseen.shape[0])
-    want = max(unseen_minimum, 1 << max(0, (U - 1).bit_length()))
-    if want == U:
-        return cloud
-    extra = want - U
-    return ObjectCloud(cloud.points, cloud.normals, cloud.mask,
-                       jnp.concatenate([cloud.unseen, jnp.zeros((extra, 3), cloud.unseen.dtype)]),
-                       jnp.concatenate([cloud.unseen_mask, jnp.zeros((extra,), bool)]), cloud.camera)
+    def grow(a, m, minimum):
+        n = int(a.shape[0])
+        want = max(minimum, 1 << max(0, (n - 1).bit_length()))
+        if want == n:
+            return a, m
+        return (jnp.concatenate([a, jnp.zeros((want - n, 3), a.dtype)]),
+                jnp.concatenate([m, jnp.zeros((want - n,), bool)]))
+
+    uns, umask = grow(cloud.unseen, cloud.unseen_mask, unseen_minimum)
+    pts, mask = (grow(cloud.points, cloud.mask, points_minimum) if points else (cloud.points, cloud.mask))
+    nrm = cloud.normals
+    if pts.shape[0] != nrm.shape[0]:
+        pad = jnp.zeros((pts.shape[0] - nrm.shape[0], 3), nrm.dtype).at[:, 2].set(1.0)
+        nrm = jnp.concatenate([nrm, pad])
+    return ObjectCloud(pts, nrm, mask, uns, umask, cloud.camera)
 
 
 def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict) -> dict:
@@ -173,7 +182,7 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict) -> dict:
         case.update(status=PERCEPTION_FAILED, stage="perception", error=f"{type(exc).__name__}: {exc}")
         return case
     timing["perception_s"] += time.perf_counter() - t0
-    cloud = _repad(res.cloud)
+    cloud = _repad(res.cloud, points=normals is not None)
     case["points"], case["unseen"] = cloud.num_points, cloud.num_unseen
     case["padded"] = [int(cloud.points.shape[0]), int(cloud.unseen.shape[0])]
     gripper, search = cfg.gripper_value(), cfg.search_value()
@@ -371,8 +380,9 @@ def figure(cases: list[dict], path, title: str = "") -> Path:
         for j, c in enumerate(row):
             img[r, j] = colours.get(c["top1"], (1.0, 0.0, 1.0, 1.0))
             if c["status"] == "ok":
+                lum = 0.299 * img[r, j, 0] + 0.587 * img[r, j, 1] + 0.114 * img[r, j, 2]
                 ax.text(j, r, f"{c['top']['success']}/{c['top']['n']}", ha="center", va="center", fontsize=6,
-                        color="white")
+                        color="black" if lum > 0.5 else "white")
     ax.imshow(img, aspect="auto", interpolation="nearest")
     ax.set_yticks(range(len(objects)), objects, fontsize=7)
     ax.set_xticks(range(V), [f"view {j + 1}" for j in range(V)], fontsize=7)

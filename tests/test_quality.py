@@ -1,0 +1,77 @@
+"""``jaxgrasp bench --quick`` (the grasp-success benchmark's small subset) end to end through the
+CLI: JSON and PNG written, totals consistent with the per-case records, and a view that sees
+nothing reported as a perception failure, not dropped."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from jaxgrasp.cli import main
+
+
+@pytest.mark.slow
+def test_quick_quality_benchmark(tmp_path, monkeypatch, capsys):
+    from jaxgrasp.sim import OutcomeReason
+
+    monkeypatch.setenv("JAXGRASP_NO_PROGRESS", "1")
+    js, png = tmp_path / "q.json", tmp_path / "q.png"
+    # soup_can from 3 m: beyond preprocess.d_max, so the distance filter leaves nothing
+    rc = main(["bench", "--quick", "--add-view", "soup_can@3.0,45,-60", "--json", str(js), "--png", str(png)])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "top-1 success" in out and "perception_failed" in out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    r = json.loads(js.read_text())
+    cases, t = r["cases"], r["totals"]
+    names = set(OutcomeReason.names())
+    ok_name = OutcomeReason.OK.name.lower()
+
+    # every object x view is a case; the forced one failed in perception, with its error
+    assert len(cases) == len(r["objects"]) * r["views_per_object"] + 1 == t["cases"]
+    failed = [c for c in cases if c["status"] != "ok"]
+    forced = [c for c in failed if c["view"].get("added")]
+    assert len(forced) == 1 and forced[0]["status"] == "perception_failed" and forced[0]["stage"] == "perception"
+    assert forced[0]["error"] and forced[0]["object"] == "soup_can"
+    assert t["case_failures"]["perception_failed"] >= 1
+    assert sum(t["case_failures"].values()) + t["cases_planned"] == t["cases"]
+    assert t["cases_planned"] >= 1
+
+    # per case: every verified candidate has one episode with a known reason; picks as specified
+    planned = [c for c in cases if c["status"] == "ok"]
+    for c in planned:
+        assert set(c["episodes"]) == set(c["candidates_verified"])
+        for e in c["episodes"].values():
+            assert e["reason"] in names and e["success"] == (e["reason"] == ok_name)
+        p = c["picks"]
+        assert 1 <= len(p["top"]) <= r["selection"]["top"] and len(p["random"]) <= r["selection"]["random"]
+        assert len(set(p["random"])) == len(p["random"]) and len(p["worst"]) <= r["selection"]["worst"]
+        ranks = [c["candidates_verified"][str(i)]["rank"] for i in p["top"]]
+        assert ranks == list(range(len(ranks)))
+        assert c["top1"] == c["episodes"][str(p["top"][0])]["reason"]
+        for sel in ("top", "random", "worst"):
+            assert c[sel]["n"] == len(p[sel]) == len(c[sel]["reasons"])
+            assert c[sel]["success"] == sum(x == ok_name for x in c[sel]["reasons"])
+
+    # totals add up from the cases
+    assert t["top1"]["n"] == len(cases)
+    assert t["top1"]["success"] == sum(bool(c.get("top1_success")) for c in cases)
+    assert sum(t["top1"]["reasons"].values()) == len(cases)
+    for sel in ("top", "random", "worst"):
+        s = t[sel]
+        assert s["n"] == sum(c[sel]["n"] for c in planned) == sum(s["reasons"].values())
+        assert s["success"] == sum(c[sel]["success"] for c in planned) == s["reasons"][ok_name]
+        assert 0.0 <= s["rate"] <= 1.0 and math.isclose(s["rate"], s["success"] / s["n"])
+    assert 0.0 <= t["top1"]["rate"] <= t["top1"]["rate_planned"] <= 1.0
+    per = r["per_object"]
+    assert set(per) == {c["object"] for c in cases}
+    assert sum(o["cases"] for o in per.values()) == t["cases"]
+    assert sum(o["top"]["n"] for o in per.values()) == t["top"]["n"]
+
+    # the run reports its sizes and timings apart
+    tm = r["timings"]
+    assert tm["kernel_compiles"] >= 1 and tm["kernel_calls"] == t["cases_planned"]
+    assert tm["episodes_simulated"] <= sum(len(c["episodes"]) for c in planned)
+    assert tm["physics_calls"] <= len(per) and r["steps_per_episode"] > 0
