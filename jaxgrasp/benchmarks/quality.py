@@ -29,9 +29,9 @@ Failures are never dropped: a view whose perception (or kernel) raises is a case
 and error message; a view with no feasible candidate is ``no_grasp``. Both count as top-1
 failures in the totals (which also give the rate over planned cases).
 
-The kernel compiles once per cloud-size bucket (clouds are padded to :func:`jaxgrasp.types.
-bucket_size`, grasp points to a multiple of the kernel's group): every later cloud of the same
-bucket reuses the compiled program, the number of compiles is reported, and the compiling calls'
+The kernel compiles once per cloud-size bucket (points and unseen points padded to powers of two,
+grasp points to a multiple of the kernel's group): every later cloud of the same bucket reuses the
+compiled program, the number of compiles is reported, and the compiling calls'
 time is split into compile and steady state (each compiling call is repeated once).
 
 Printed: the device, sizes, one row per object (top-1 outcome per view, top-5, random-feasible and
@@ -128,12 +128,13 @@ def _parse_add_view(text: str) -> tuple[str, dict]:
 # ----------------------------------------------------------------------------------- one case
 
 
-def _repad(cloud, points: bool, unseen_minimum: int = 256, points_minimum: int = 512):
-    """``cloud`` with its unseen part (and, if ``points``, its points) padded to a power of two
-    (at least ``unseen_minimum`` / ``points_minimum``): coarser buckets than
-    :func:`~jaxgrasp.types.bucket_size`, so fewer kernel compiles across objects; padding rows are
-    masked (results unchanged). Points are padded only when the grasp points are a fixed subsample
-    (with every point as a grasp point, the padded size is the number of grasp rows)."""
+def _repad(cloud, unseen_minimum: int = 256, points_minimum: int = 256):
+    """``cloud`` with its points and unseen part padded to powers of two (at least
+    ``points_minimum`` / ``unseen_minimum``): coarser buckets than
+    :func:`~jaxgrasp.types.bucket_size` (21 instead of 51 (points, unseen) buckets over the
+    default development set's 126 views), so fewer kernel compiles across objects; padding rows
+    are masked (results unchanged; with every point a grasp point, padding grasp rows have reason
+    PADDING)."""
     import jax.numpy as jnp
 
     from ..types import ObjectCloud
@@ -147,7 +148,7 @@ def _repad(cloud, points: bool, unseen_minimum: int = 256, points_minimum: int =
                 jnp.concatenate([m, jnp.zeros((want - n,), bool)]))
 
     uns, umask = grow(cloud.unseen, cloud.unseen_mask, unseen_minimum)
-    pts, mask = (grow(cloud.points, cloud.mask, points_minimum) if points else (cloud.points, cloud.mask))
+    pts, mask = grow(cloud.points, cloud.mask, points_minimum)
     nrm = cloud.normals
     if pts.shape[0] != nrm.shape[0]:
         pad = jnp.zeros((pts.shape[0] - nrm.shape[0], 3), nrm.dtype).at[:, 2].set(1.0)
@@ -182,7 +183,7 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict) -> dict:
         case.update(status=PERCEPTION_FAILED, stage="perception", error=f"{type(exc).__name__}: {exc}")
         return case
     timing["perception_s"] += time.perf_counter() - t0
-    cloud = _repad(res.cloud, points=normals is not None)
+    cloud = _repad(res.cloud)
     case["points"], case["unseen"] = cloud.num_points, cloud.num_unseen
     case["padded"] = [int(cloud.points.shape[0]), int(cloud.unseen.shape[0])]
     gripper, search = cfg.gripper_value(), cfg.search_value()
