@@ -6,6 +6,7 @@ compiled once per session).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax
@@ -46,9 +47,10 @@ def lying_box() -> ObjectModel:
     return ObjectModel("box", (Primitive("box", (0.025, 0.08, 0.025), pos=(0, 0, 0.025)),), mass=0.25)
 
 
-# short episodes keep the physics tests small
+# short episodes keep the physics tests small: the default protocol's shape (lift, hold, five
+# force tugs of one weight), shorter phases
 SHORT = EpisodeConfig(settle=0.04, approach_distance=0.06, approach_time=0.3, close_time=0.25,
-                      close_hold=0.1, lift_time=0.3, lift_height=0.08, hold_time=0.2)
+                      close_hold=0.1, lift_time=0.3, lift_height=0.08, hold_time=0.2, tug_time=0.08)
 
 # the robot base stands at +x of the object (no camera given), so grasps approach along -x or -z
 SIDE = grasp_pose((0, 0, 1), (1, 0, 0), (0, 0, 0.083))  # horizontal approach, vertical axis
@@ -199,13 +201,58 @@ def test_gripper_closes_to_inner_radius_r1(gripper):
 
 @pytest.mark.slow
 def test_cpu_lifts_good_grasps():
-    """Side grasp of a standing capsule and top grasp of a lying box: lifted, held through tugs."""
-    ep = EpisodeConfig(tugs=((1, 0, 0), (0, 1, 0), (0, 0, 1)))
+    """Side grasp of a standing capsule and top grasp of a lying box, the full default protocol:
+    lifted 10 cm, held 1 s, held through the five tugs, little motion in the hand."""
+    ep = EpisodeConfig()
+    assert len(ep.tugs) == 5 and ep.tug_force >= 1.0 and ep.hold_time >= 1.0 and ep.lift_height >= 0.1
     for obj, T in ((standing_capsule(), SIDE), (lying_box(), TOP_BOX)):
         scene = build_scene(obj=obj, object_pose=np.eye(4), gripper=GRIPPER)
         (out,) = Verifier(scene, ep, "cpu").run(T[None])
         assert out.success, f"{obj.name}: {out.reason_name}, lift {out.lift:.3f} m"
         assert out.lift >= 0.08 and out.final_lift >= 0.08 and all(out.touching)
+        assert out.shift <= ep.max_shift and out.rotation_deg <= ep.max_rotation_deg
+
+
+def test_disturbance_profile_and_cpu_controls():
+    """The tugs: one sin^2 pulse per direction after the hold, peak tug_force x m g, zero
+    elsewhere; rollout's control vector carries them as xfrc_applied of the object body."""
+    from jaxgrasp.sim.episode import disturbance
+    from jaxgrasp.sim.verify import _cpu_controls, _force_profile, _object_body
+
+    ep = EpisodeConfig()
+    scene = build_scene(obj=lying_box(), object_pose=np.eye(4), gripper=GRIPPER)
+    ph = ep.phases(scene.config.timestep)
+    f = _force_profile(scene, ph, ep)
+    b = ph.bounds
+    assert f.shape == (ph.nstep, 3) and ph.nstep == b["tugs"] == b["hold"] + 5 * ph.tug
+    assert not f[: b["hold"]].any()
+    peak = np.linalg.norm(f, axis=1).max()
+    assert peak == pytest.approx(ep.tug_force * 0.25 * 9.81, rel=1e-3)
+    for k, d in enumerate(ep.tugs):
+        seg = f[b["hold"] + k * ph.tug: b["hold"] + (k + 1) * ph.tug]
+        np.testing.assert_allclose(np.cross(seg, d), 0.0, atol=1e-12)
+        assert (seg @ np.asarray(d) >= 0).all() and np.linalg.norm(seg[[0, -1]], axis=1).max() < 0.05 * peak
+    assert not disturbance(ph, EpisodeConfig(tug_force=0.0), 1.0).any()
+    u = _cpu_controls(scene.model, np.zeros((2, ph.nstep, scene.nu)), f, _object_body(scene))
+    body = _object_body(scene)
+    np.testing.assert_array_equal(u[1, :, scene.nu + 6 * body: scene.nu + 6 * body + 3], f)
+    assert u.shape[2] == scene.nu + 6 * scene.model.nbody
+
+
+def test_in_hand_motion_shift_and_rotation():
+    """A turn about the grasp centre is rotation without shift; a slide is shift without rotation."""
+    from jaxgrasp.sim.episode import in_hand_motion
+
+    hand_p = np.zeros((3, 3))
+    hand_m = np.broadcast_to(np.eye(3), (3, 3, 3))
+    a = math.radians(30)
+    quat = np.array([[1, 0, 0, 0], [math.cos(a / 2), math.sin(a / 2), 0, 0], [1, 0, 0, 0]], float)
+    c = np.array([0.0, 0.05, 0.0])  # object origin 5 cm from the grasp centre
+    R = np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+    pos = np.stack([c, R @ c, c + [0.0, 0.0, 0.01]])
+    shift, rot = in_hand_motion(pos, quat, hand_p, hand_m, 0)
+    np.testing.assert_allclose(shift, [0.0, 0.0, 0.01], atol=1e-12)
+    np.testing.assert_allclose(rot, [0.0, 30.0, 0.0], atol=1e-6)
 
 
 @pytest.mark.slow
@@ -232,6 +279,35 @@ def test_failure_reasons_table_and_knocked_over():
     assert a.reason == OutcomeReason.HIT_TABLE, a.reason_name
     assert b.reason == OutcomeReason.KNOCKED_OVER, b.reason_name
     assert b.displacement > 0.03 or b.tilt_deg > 20
+
+
+def edge_box() -> ObjectModel:
+    """A 10 x 5 x 5 cm box lying on the table (long side along world y), 0.3 kg."""
+    return ObjectModel("box", (Primitive("box", (0.025, 0.05, 0.025), pos=(0, 0, 0.025)),), mass=0.3)
+
+
+@pytest.mark.slow
+def test_edge_grasp_fails_the_disturbance_centred_passes():
+    """Top grasps of a box raised in 1 mm steps until the fingers only catch the last mm of its
+    top edges. Without the tugs the highest grasp that still lifts (the edge grasp) succeeds;
+    with the default tugs it fails in the disturbance, while the centred grasp on the same box
+    passes the full protocol: the disturbance is what separates them."""
+    scene = build_scene(obj=edge_box(), object_pose=np.eye(4), gripper=GRIPPER)
+    dz = np.round(np.arange(0.030, 0.0705, 0.001), 4)
+    Ts = np.repeat(TOP_BOX[None], len(dz) + 1, axis=0)
+    Ts[1:, 2, 3] += dz
+    ep = EpisodeConfig(settle=0.04, approach_distance=0.06, approach_time=0.3, close_time=0.25,
+                       close_hold=0.1, lift_time=0.3, hold_time=0.5)
+    calm = Verifier(scene, dataclasses.replace(ep, tugs=()), "cpu").run(Ts)
+    assert calm[0].success, calm[0].reason_name
+    lifted = [i for i in range(1, len(Ts)) if calm[i].success]
+    assert lifted and calm[-1].reason == OutcomeReason.MISSED, "the highest grasps miss the box"
+    edge = max(lifted)
+    centre, shaken = Verifier(scene, ep, "cpu").run(Ts[[0, edge]])
+    assert centre.success, f"centred: {centre.reason_name}"
+    assert shaken.reason in (OutcomeReason.DROPPED_IN_DISTURBANCE, OutcomeReason.ROTATED, OutcomeReason.MOVED), (
+        f"edge grasp {dz[edge - 1] * 1000:.0f} mm up: {shaken.reason_name} (rotation {shaken.rotation_deg:.0f} deg, "
+        f"shift {shaken.shift * 1000:.0f} mm)")
 
 
 @pytest.mark.slow

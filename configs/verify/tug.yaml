@@ -1,5 +1,5 @@
-# Stricter verification: hold longer, then tug sideways and up in four directions.
+# Stricter verification: hold longer, then tug harder (2 x the object's weight) in six directions.
 verify:
-  hold_time: 0.6          # [s]
-  tugs: [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, 0, 1]]
-  tug_distance: 0.03      # [m]
+  hold_time: 1.5          # [s]
+  tugs: [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]]
+  tug_force: 2.0          # [weights]

@@ -1,18 +1,33 @@
-"""One grasp episode: the plan (IK waypoints, open-loop joint targets), the record, the verdict.
+"""One grasp episode: the plan (IK waypoints, open-loop joint targets), the disturbance, the record,
+the verdict.
 
 The controller is open loop and the same for both backends: joint targets for the UR5's position
-servos interpolated linearly between IK knots, and a ramp of the grip motor. Phases::
+servos interpolated linearly between IK knots, a ramp of the grip motor, and a force profile
+applied at the object's centre of mass (``xfrc_applied``; C MuJoCo's rollout takes it as part of
+the control vector, MJX as ``Data.xfrc_applied``). The default protocol (simulated grasp
+benchmarks such as ACRONYM and GraspDataGen lift, then shake or tug the object)::
 
-    settle     arm at the pre-grasp (``approach_distance`` back along the approach line), hand open
-    approach   straight line to the grasp pose (``waypoints`` IK knots)
-    close      grip ramps 0 -> 1, then holds ``close_hold``
-    lift       straight up by ``lift_height`` (world z), grasp orientation kept
-    hold       ``hold_time`` still
-    tugs       optional: for each world direction, out ``tug_distance`` and back
+    settle      0.08 s  arm at the pre-grasp (``approach_distance`` = 10 cm back along the
+                        approach line), hand open
+    approach    0.48 s  straight line to the grasp pose (``waypoints`` IK knots)
+    close       0.36 s  grip ramps open -> closed (the hand's limited force), then
+    close_hold  0.16 s  closed, still on the table
+    lift        0.48 s  straight up by ``lift_height`` = 10 cm (world z), grasp orientation kept
+    hold        1.0 s   still
+    tugs        5 x 0.2 s  one force pulse per direction of ``tugs`` (default +x, -x, +y, -y, -z
+                        world), each ``tug_force`` = 1 x the object's weight at its peak
+                        (a sin^2 pulse: zero at both ends, no impulse), the arm still
 
-Every ``tick`` steps the backend records a :class:`Record` row (object pose, hand position,
-contact flags). :func:`judge` turns the rows into an :class:`Outcome`; reasons are checked in
-the order of :class:`OutcomeReason` and the first failure names the outcome.
+A tug of ``k`` weights is the load a shake of the hand at ``k`` g would put on the grasp
+(``m a = k m g``): horizontally the fingers must hold ``sqrt(1 + k^2)`` weights, on the
+downward tug ``1 + k`` weights (2 g with the default). 1780 physics steps of 2 ms per episode
+(3.56 s simulated); a record every ``tick`` = 20 steps (40 ms).
+
+Every ``tick`` steps the backend records a :class:`Record` row (object pose, hand pose, contact
+flags). :func:`judge` turns the rows into an :class:`Outcome`; reasons are checked in
+the order of :class:`OutcomeReason` and the first failure names the outcome. The object's pose
+is judged *relative to the hand* (the hand site = the grasp frame): the reference is its pose in
+the hand at the end of ``close_hold`` (grasp made, not yet lifted).
 """
 
 from __future__ import annotations
@@ -29,25 +44,34 @@ from .ur5 import HOME, JOINT_LIMITS
 
 __all__ = [
     "EpisodeConfig", "OutcomeReason", "Outcome", "EpisodePlan", "Phases", "plan_episodes", "controls",
-    "judge", "FLAG_NAMES", "grasp_flip",
+    "judge", "FLAG_NAMES", "grasp_flip", "disturbance", "GRAVITY",
 ]
 
 #: contact flags recorded per tick, in this order.
 FLAG_NAMES = ("table_hand", "table_arm", "object_left", "object_right", "object_palm")
 
+#: gravity [m/s^2] (MuJoCo's default), the unit of ``tug_force``.
+GRAVITY = 9.81
+
 
 class OutcomeReason(enum.IntEnum):
-    """Why an episode failed (``OK`` on success); checked in this order."""
+    """Why an episode failed (``OK`` on success); checked in this order, the first that applies
+    names the outcome."""
 
     OK = 0
-    UNREACHABLE = 1  #: no IK branch within joint limits reaches the whole path
-    HIT_TABLE = 2  #: the hand touched the table on the approach (or within ``contact_window``
+    UNREACHABLE = 1  #: no IK branch within joint limits reaches the whole path (not simulated)
+    UNSTABLE = 2  #: the simulation produced non-finite values
+    HIT_TABLE = 3  #: the hand touched the table on the approach (or within ``contact_window``
     #: after it), or the arm touched it at all
-    KNOCKED_OVER = 3  #: the object moved or tilted past the limits before the fingers closed
-    MISSED = 4  #: after closing, neither finger touches the object
-    SLIPPED = 5  #: after lift and hold the object is not raised enough or not held by both fingers
-    DROPPED = 6  #: the object was lost during the tugs
-    UNSTABLE = 7  #: the simulation produced non-finite values
+    KNOCKED_OVER = 4  #: the object moved or tilted past the limits before the fingers closed
+    MISSED = 5  #: after closing, neither finger touches the object
+    SLIPPED = 6  #: at the end of the hold (before the disturbance) the object is not raised
+    #: enough, not touched by both fingers, or has moved more than ``max_shift`` or turned more
+    #: than ``max_rotation_deg`` in the hand
+    DROPPED_IN_DISTURBANCE = 7  #: after the tugs the object is not raised enough or not touched
+    #: by both fingers (lost during the disturbance)
+    ROTATED = 8  #: held after the tugs, but turned more than ``max_rotation_deg`` in the hand
+    MOVED = 9  #: held after the tugs, but its grasp point moved more than ``max_shift`` in the hand
 
     @classmethod
     def names(cls) -> list[str]:
@@ -56,18 +80,31 @@ class OutcomeReason(enum.IntEnum):
 
 @dataclasses.dataclass(frozen=True)
 class EpisodeConfig:
-    """Episode timing [s], distances [m] and verdict thresholds.
+    """Episode timing [s], distances [m], the disturbance and the verdict thresholds.
+
+    Defaults follow simulated grasp benchmarks (lift >= 10 cm, hold 1 s, then shake or tug):
+
+    * ``tugs`` +x, -x, +y, -y, -z (world) with ``tug_force`` 1 weight: the grasp must resist
+      1 g sideways in four directions and 2 g downwards (a shaken hand's inertial load); the
+      upward direction is left out (it only unloads the grasp).
+    * ``max_shift`` 2 cm and ``max_rotation_deg`` 15 deg relative to the hand: a grasp that lets
+      the object pivot or slide this far between grasping and the end of the tugs no longer
+      holds it where the plan put it (a place or hand-over downstream would miss); smaller motions
+      are the settling of soft contacts and under-actuated fingers under load.
 
     Attributes:
       settle, approach_time, close_time, close_hold, lift_time, hold_time, tug_time: phase
         durations [s], each in [0, 60] (approach, close and lift > 0), rounded to whole ticks.
       approach_distance: pre-grasp standoff along the approach line [m], in [0, 0.5].
       lift_height: lift [m], in (0, 1].
-      tugs: world directions of the tugs, ``(T, 3)`` (empty: no tugs); stored as unit vectors.
-      tug_distance: tug amplitude [m], in [0, 0.2].
+      tugs: world directions of the force tugs, ``(T, 3)`` (empty: no disturbance); stored as
+        unit vectors.
+      tug_force: peak force of each tug, in weights of the object (``m g``), in [0, 20].
       waypoints: IK knots per straight segment (approach, lift), in [1, 100].
       tick: physics steps between two records, in [1, 1000].
       success_fraction: fraction of ``lift_height`` the object must be raised, in (0, 1].
+      max_shift: largest displacement of the grasp point in the hand frame [m], in (0, 1].
+      max_rotation_deg: largest rotation of the object in the hand frame [deg], in (0, 180].
       knock_distance: object displacement before closing that counts as knocked over [m], in
         (0, 1].
       knock_tilt_deg: object tilt before closing that counts as knocked over [deg], in (0, 90].
@@ -79,19 +116,25 @@ class EpisodeConfig:
 
     settle: float = setting(0.08, "s", 0.0, 60.0, help="arm at the pre-grasp, hand open")
     approach_distance: float = setting(0.10, "m", 0.0, 0.5, help="pre-grasp stand-off along the approach line")
-    approach_time: float = setting(0.5, "s", 0.0, 60.0, lo_open=True, help="straight line to the grasp pose")
-    close_time: float = setting(0.35, "s", 0.0, 60.0, lo_open=True, help="grip ramps from open to closed")
-    close_hold: float = setting(0.15, "s", 0.0, 60.0, help="closed, before the lift")
+    approach_time: float = setting(0.48, "s", 0.0, 60.0, lo_open=True, help="straight line to the grasp pose")
+    close_time: float = setting(0.36, "s", 0.0, 60.0, lo_open=True, help="grip ramps from open to closed")
+    close_hold: float = setting(0.16, "s", 0.0, 60.0, help="closed, before the lift")
     lift_height: float = setting(0.10, "m", 0.0, 1.0, lo_open=True, help="lift after closing (world z)")
-    lift_time: float = setting(0.5, "s", 0.0, 60.0, lo_open=True, help="duration of the lift")
-    hold_time: float = setting(0.3, "s", 0.0, 60.0, help="still, after the lift")
-    tugs: tuple = setting((), kind=DIRECTIONS, help="world directions [x, y, z] of tugs while holding")
-    tug_distance: float = setting(0.03, "m", 0.0, 0.2, help="tug amplitude")
-    tug_time: float = setting(0.3, "s", 0.0, 60.0, help="duration of each tug")
+    lift_time: float = setting(0.48, "s", 0.0, 60.0, lo_open=True, help="duration of the lift")
+    hold_time: float = setting(1.0, "s", 0.0, 60.0, help="still, after the lift")
+    tugs: tuple = setting(((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0)),
+                          kind=DIRECTIONS, help="world directions [x, y, z] of the force tugs after the hold")
+    tug_force: float = setting(1.0, "weights", 0.0, 20.0,
+                               help="peak force of each tug on the object, in multiples of its weight m g")
+    tug_time: float = setting(0.2, "s", 0.0, 60.0, help="duration of each tug (a sin^2 pulse)")
     waypoints: int = setting(5, "", 1, 100, kind=int, help="IK knots per straight segment")
-    tick: int = setting(10, "", 1, 1000, kind=int, help="physics steps per record")
+    tick: int = setting(20, "", 1, 1000, kind=int, help="physics steps per record")
     success_fraction: float = setting(0.8, "", 0.0, 1.0, lo_open=True,
                                       help="success: raised by this fraction of lift_height, touching both fingers")
+    max_shift: float = setting(0.02, "m", 0.0, 1.0, lo_open=True,
+                               help="success: the grasp point moved at most this far in the hand")
+    max_rotation_deg: float = setting(15.0, "deg", 0.0, 180.0, lo_open=True,
+                                      help="success: the object turned at most this much in the hand")
     knock_distance: float = setting(0.03, "m", 0.0, 1.0, lo_open=True,
                                     help="object displacement before closing that counts as knocked over")
     knock_tilt_deg: float = setting(20.0, "deg", 0.0, 90.0, lo_open=True,
@@ -102,7 +145,7 @@ class EpisodeConfig:
 
     def __post_init__(self):
         check(self)
-        tugs = np.asarray(self.tugs, float).reshape(-1, 3) if self.tugs else np.zeros((0, 3))
+        tugs = np.asarray(self.tugs, float).reshape(-1, 3) if len(self.tugs) else np.zeros((0, 3))
         n = np.linalg.norm(tugs, axis=1)
         object.__setattr__(self, "tugs", tuple(map(tuple, (tugs / n[:, None]).tolist())))
 
@@ -242,12 +285,6 @@ def _path_poses(T_world: np.ndarray, cfg: EpisodeConfig) -> tuple[np.ndarray, li
         T[:, 2, 3] += cfg.lift_height * j / W
         poses.append(T)
         labels.append(("lift", j))
-    top = poses[-1]
-    for k, d in enumerate(cfg.tugs):
-        T = top.copy()
-        T[:, :3, 3] += cfg.tug_distance * np.asarray(d)
-        poses.append(T)
-        labels.append(("tug", k))
     return np.stack(poses, axis=1).reshape(B, len(poses), 4, 4), labels
 
 
@@ -278,7 +315,9 @@ def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray]
 
     Both the grasp and its 180 deg turn about the normal are solved (branch nearest ``home``,
     default :data:`jaxgrasp.sim.ur5.HOME`); the path (approach, lift, tugs) is then solved
-    nearest the grasp configuration, and the better reachable variant is kept.
+    nearest the grasp configuration, and the better reachable variant is kept. The arm stays at
+    the top of the lift through the hold and the tugs (the tugs are forces on the object, see
+    :func:`disturbance`).
     """
     T_world = np.asarray(T_world, float).reshape(-1, 4, 4)
     B = T_world.shape[0]
@@ -295,12 +334,8 @@ def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray]
     qp, okp, _ = _solve_padded(flange.reshape(-1, 4, 4), np.repeat(qg, P, axis=0))
     qp = qp.reshape(2 * B, P, 6)
     okp = okp.reshape(2 * B, P)
-    # continuity: consecutive knots of the approach+lift chain, and each tug from the top
-    n_chain = 2 * cfg.waypoints + 1
-    jumps = np.abs(np.diff(qp[:, :n_chain], axis=1)).max(axis=(1, 2))
-    if P > n_chain:
-        jt = np.abs(qp[:, n_chain:] - qp[:, n_chain - 1:n_chain]).max(axis=(1, 2))
-        jumps = np.maximum(jumps, jt)
+    # continuity: consecutive knots of the approach+lift chain
+    jumps = np.abs(np.diff(qp, axis=1)).max(axis=(1, 2))
     ok = np.asarray(okg) & okp.all(axis=1) & (jumps < cfg.max_joint_jump)
     cost = np.where(ok, np.asarray(cost, float), np.inf).reshape(B, 2)
     ok = ok.reshape(B, 2)
@@ -323,10 +358,8 @@ def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray]
     for j in range(1, W + 1):
         times.append(t1 + ph.lift * dt * j / W), knots.append(qpath[:, W + j]), grip.append(1.0)
     times.append(b["hold"] * dt), knots.append(qpath[:, 2 * W]), grip.append(1.0)
-    t2 = b["hold"] * dt
-    for k in range(ph.n_tugs):
-        times.append(t2 + ph.tug * dt * (k + 0.5)), knots.append(qpath[:, 2 * W + 1 + k]), grip.append(1.0)
-        times.append(t2 + ph.tug * dt * (k + 1)), knots.append(qpath[:, 2 * W]), grip.append(1.0)
+    if b["tugs"] > b["hold"]:
+        times.append(b["tugs"] * dt), knots.append(qpath[:, 2 * W]), grip.append(1.0)
     return EpisodePlan(
         ok=ok[np.arange(B), pick],
         q0=qpath[:, 0],
@@ -351,6 +384,23 @@ def controls(plan: EpisodePlan, phases: Phases, close_command: float = 1.0, dtyp
     grip = (plan.grip[i] * (1 - w) + plan.grip[i + 1] * w) * close_command
     out = np.concatenate([arm, np.broadcast_to(grip[None, :, None], arm.shape[:2] + (1,))], axis=2)
     return out.astype(dtype)
+
+
+def disturbance(phases: Phases, cfg: EpisodeConfig, mass: float, gravity: float = GRAVITY,
+                dtype=np.float64) -> np.ndarray:
+    """``(nstep, 3)`` world force [N] on the object's centre of mass at each step: one
+    ``sin^2`` pulse of peak ``cfg.tug_force * mass * gravity`` per direction of ``cfg.tugs``, one
+    after the other after the hold (zero elsewhere). The same open-loop input on both backends
+    (C MuJoCo: ``xfrc_applied`` in the rollout's control vector; MJX: ``Data.xfrc_applied``)."""
+    f = np.zeros((phases.nstep, 3))
+    n = phases.tug
+    if n and phases.n_tugs and cfg.tug_force > 0:
+        s = np.sin(np.pi * (np.arange(n) + 0.5) / n) ** 2
+        start = phases.bounds["hold"]
+        peak = cfg.tug_force * float(mass) * gravity
+        for k, d in enumerate(cfg.tugs):
+            f[start + k * n:start + (k + 1) * n] = peak * s[:, None] * np.asarray(d, float)[None]
+    return f.astype(dtype)
 
 
 def contact_roles(scene) -> np.ndarray:
@@ -387,13 +437,18 @@ class Outcome:
     """The verdict of one episode.
 
     Attributes:
-      success: object raised with the hand by >= ``success_fraction`` of the lift and touching
-        both fingers at the end.
+      success: after the tugs the object is raised with the hand by >= ``success_fraction`` of
+        the lift, touched by both fingers, and has moved <= ``max_shift`` and turned <=
+        ``max_rotation_deg`` relative to the hand.
       reason: :class:`OutcomeReason` (``OK`` on success).
       lift: object raise at the end of the hold [m] (nan when not simulated).
-      final_lift: object raise at the end of the episode (after tugs) [m].
+      final_lift: object raise at the end of the episode (after the tugs) [m].
       displacement: object displacement before the fingers closed [m].
       tilt_deg: object tilt before the fingers closed [deg].
+      shift: displacement of the grasp point in the hand frame at the end, from its place at the
+        end of ``close_hold`` [m].
+      rotation_deg: rotation of the object in the hand frame at the end, from the end of
+        ``close_hold`` [deg].
       touching: (left, right) finger touches the object at the end.
       reachable: an IK path exists.
       q_grasp: ``(6,)`` arm configuration at the grasp [rad] (nan when unreachable).
@@ -416,6 +471,8 @@ class Outcome:
     approximate: bool
     backend: str
     index: int
+    shift: float = float("nan")
+    rotation_deg: float = float("nan")
 
     @property
     def reason_name(self) -> str:
@@ -427,10 +484,23 @@ class Outcome:
             "index": self.index, "success": bool(self.success), "reason": self.reason_name,
             "lift_m": float(self.lift), "final_lift_m": float(self.final_lift),
             "displacement_m": float(self.displacement), "tilt_deg": float(self.tilt_deg),
+            "shift_in_hand_m": float(self.shift), "rotation_in_hand_deg": float(self.rotation_deg),
             "touching": [bool(t) for t in self.touching], "reachable": bool(self.reachable),
             "q_grasp_rad": np.asarray(self.q_grasp).tolist(), "flipped": bool(self.flipped),
             "approximate": bool(self.approximate), "backend": self.backend,
         }
+
+
+def _quat_mat(q) -> np.ndarray:
+    """``(..., 3, 3)`` rotation matrices of quaternions (w, x, y, z) ``(..., 4)``."""
+    q = np.asarray(q, float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
 
 
 def _tilt_deg(q0, q1) -> np.ndarray:
@@ -444,6 +514,27 @@ def _tilt_deg(q0, q1) -> np.ndarray:
     return np.degrees(np.arccos(c))
 
 
+def in_hand_motion(obj_pos, obj_quat, hand_pos, hand_mat, ref: int) -> tuple[np.ndarray, np.ndarray]:
+    """Motion of the object relative to the hand since record ``ref``: ``(shift [m], rotation
+    [deg])``, each ``(T,)``, from one episode's records ``obj_pos (T, 3)``, ``obj_quat (T, 4)``,
+    ``hand_pos (T, 3)``, ``hand_mat (T, 3, 3)`` (world frame).
+
+    ``shift`` is the displacement, in the hand frame, of the object point that was at the hand
+    origin (the grasp centre) at ``ref``: a pure turn about the grasp centre does not count as
+    shift. ``rotation`` is the angle of the object's orientation in the hand relative to ``ref``.
+    """
+    Ro = _quat_mat(obj_quat)
+    Rh = np.asarray(hand_mat, float).reshape(-1, 3, 3)
+    po, ph = np.asarray(obj_pos, float), np.asarray(hand_pos, float)
+    c = Ro[ref].T @ (ph[ref] - po[ref])  # grasp centre in the object frame
+    pt = po + np.einsum("tij,j->ti", Ro, c)  # that point now (world)
+    shift = np.linalg.norm(np.einsum("tji,tj->ti", Rh, pt - ph), axis=-1)
+    Rho = np.einsum("tji,tjk->tik", Rh, Ro)  # object in the hand
+    Rrel = np.einsum("ji,tjk->tik", Rho[ref], Rho)
+    cos = np.clip((np.trace(Rrel, axis1=1, axis2=2) - 1) / 2, -1.0, 1.0)
+    return shift, np.degrees(np.arccos(cos))
+
+
 def _recent(flag: np.ndarray, i: int, w: int) -> bool:
     """Whether ``flag`` ``(T,)`` is set in one of the ``w`` rows ending at ``i`` (contacts chatter
     from step to step; a grasp touches within a short window)."""
@@ -452,10 +543,21 @@ def _recent(flag: np.ndarray, i: int, w: int) -> bool:
 
 def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, backend: str,
           approximate: bool = False, offset: int = 0) -> list[Outcome]:
-    """Outcomes from records: ``obj_pos`` ``(B, T, 3)``, ``obj_quat`` ``(B, T, 4)``,
-    ``flags`` ``(B, T, 5)`` bool (T = ``phases.nticks``; row ``i`` after step ``(i+1) tick - 1``)."""
+    """Outcomes from records: ``obj_pos`` ``(B, T, 3)``, ``obj_quat`` ``(B, T, 4)``, ``hand_pos``
+    ``(B, T, 3)``, ``hand_mat`` ``(B, T, 3, 3)``, ``flags`` ``(B, T, 5)`` bool
+    (T = ``phases.nticks``; row ``i`` after step ``(i+1) tick - 1``).
+
+    Checked in the order of :class:`OutcomeReason`: unreachable, unstable (non-finite state),
+    hit_table (hand on the table up to ``contact_window`` after the approach, or the arm at
+    any time), knocked_over (object moved or tilted before closing), missed (no finger on the
+    object after ``close_hold``), slipped (at the end of the hold: raised less than
+    ``success_fraction * lift_height``, not both fingers touching, or moved/turned past the
+    bounds in the hand), dropped_in_disturbance (the same raise and touch tests after the
+    tugs), rotated, moved (in the hand, at the end, past ``max_rotation_deg``/``max_shift``)."""
     pos = np.asarray(records["obj_pos"], float)
     quat = np.asarray(records["obj_quat"], float)
+    hpos = np.asarray(records["hand_pos"], float)
+    hmat = np.asarray(records["hand_mat"], float).reshape(pos.shape[:2] + (3, 3))
     flags = np.asarray(records["flags"], bool)
     b = phases.bounds
     i_settle = phases.tick_at(b["settle"])
@@ -465,21 +567,30 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
     i_end = phases.nticks - 1
     F = {n: flags[..., k] for k, n in enumerate(FLAG_NAMES)}
     w = max(1, int(round(cfg.contact_window / (phases.tick * phases.dt))))
+    need = cfg.success_fraction * cfg.lift_height
     out = []
     for e in range(pos.shape[0]):
         reachable = bool(plan.ok[e])
+        finite = bool(np.isfinite(pos[e]).all() and np.isfinite(quat[e]).all() and np.isfinite(hpos[e]).all()
+                      and np.isfinite(hmat[e]).all())
         z0 = pos[e, i_settle, 2]
         lift = float(pos[e, i_hold, 2] - z0)
         final = float(pos[e, i_end, 2] - z0)
         disp = float(np.linalg.norm(pos[e, i_app] - pos[e, i_settle]))
         tilt = float(_tilt_deg(quat[e, i_settle], quat[e, i_app]))
         touch = (_recent(F["object_left"][e], i_end, w), _recent(F["object_right"][e], i_end, w))
-        need = cfg.success_fraction * cfg.lift_height
+        if reachable and finite:
+            with np.errstate(invalid="ignore"):
+                sh, rot = in_hand_motion(pos[e], quat[e], hpos[e], hmat[e], i_close)
+        else:
+            sh = rot = np.full(pos.shape[1], np.nan)
+        shift, rotation = float(sh[i_end]), float(rot[i_end])
+        held = lambda i: _recent(F["object_left"][e], i, w) and _recent(F["object_right"][e], i, w)  # noqa: E731
         if not reachable:
             reason = OutcomeReason.UNREACHABLE
-            lift = final = disp = tilt = float("nan")
+            lift = final = disp = tilt = shift = rotation = float("nan")
             touch = (False, False)
-        elif not (np.isfinite(pos[e]).all() and np.isfinite(quat[e]).all()):
+        elif not finite:
             reason = OutcomeReason.UNSTABLE
         elif F["table_hand"][e, : i_app + w + 1].any() or F["table_arm"][e].any():
             # (the window after the approach catches the servos' lag behind the targets)
@@ -488,10 +599,15 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
             reason = OutcomeReason.KNOCKED_OVER
         elif not (_recent(F["object_left"][e], i_close, w) or _recent(F["object_right"][e], i_close, w)):
             reason = OutcomeReason.MISSED
-        elif lift < need or not (_recent(F["object_left"][e], i_hold, w) and _recent(F["object_right"][e], i_hold, w)):
+        elif (lift < need or not held(i_hold) or sh[i_hold] > cfg.max_shift
+              or rot[i_hold] > cfg.max_rotation_deg):
             reason = OutcomeReason.SLIPPED
         elif final < need or not all(touch):
-            reason = OutcomeReason.DROPPED
+            reason = OutcomeReason.DROPPED_IN_DISTURBANCE
+        elif rotation > cfg.max_rotation_deg:
+            reason = OutcomeReason.ROTATED
+        elif shift > cfg.max_shift:
+            reason = OutcomeReason.MOVED
         else:
             reason = OutcomeReason.OK
         out.append(
@@ -509,6 +625,8 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
                 approximate=approximate,
                 backend=backend,
                 index=offset + e,
+                shift=shift,
+                rotation_deg=rotation,
             )
         )
     return out

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .episode import EpisodeConfig, controls, plan_episodes
+from .episode import EpisodeConfig, controls, disturbance, plan_episodes
 from .scene import SimScene
 
 __all__ = ["snapshot", "save_png"]
@@ -21,7 +21,7 @@ def snapshot(scene: SimScene, T_world: np.ndarray, episode: EpisodeConfig = Epis
              phase: str = "hold"):
     """``mujoco.MjData`` of the episode of grasp ``T_world`` ``(4, 4)`` (world frame) at the end
     of ``phase`` (one of settle, approach, close, close_hold, lift, hold, tugs); None when the
-    grasp is unreachable."""
+    grasp is unreachable. The tugs on the object are applied as in the episode."""
     import mujoco
 
     ph = episode.phases(scene.config.timestep)
@@ -37,9 +37,13 @@ def snapshot(scene: SimScene, T_world: np.ndarray, episode: EpisodeConfig = Epis
     d = mujoco.MjData(m)
     d.qpos[scene.arm_qadr] = plan.q0[0]
     u = controls(plan, ph, scene.hand.close_command)[0]
+    body = m.body("object").id
+    f = disturbance(ph, episode, float(m.body_mass[body]), float(-m.opt.gravity[2]))
     for k in range(bounds[phase]):
         d.ctrl[:] = u[k]
+        d.xfrc_applied[body, :3] = f[k]
         mujoco.mj_step(m, d)
+    d.xfrc_applied[:] = 0.0
     mujoco.mj_forward(m, d)
     return d
 

@@ -8,9 +8,19 @@ axis facing the object (the UR5's home pose reaches along its base -x).
 Collision filtering (``contype``/``conaffinity`` bits): table 1, object 2, hand 4, arm 8. Pairs
 that collide: object-table, hand-table, arm-table, hand-object. Arm-object, arm-hand, arm-arm
 and hand-hand are off (few contacts; MJX evaluates every enabled pair at every step).
-Contact parameters by geom priority: the object's (condim 3, its friction) win in every pair
-it is part of; robot-table contacts are frictionless (condim 1: they only detect and stop a
-collision, and cost one constraint row instead of four).
+
+Contact parameters:
+
+* hand-object: the object's (geom priority), ``SimConfig.object_friction`` (sliding) and
+  ``object_torsion`` (torsional, condim 4: a two-finger grasp resists a turn about the line
+  between its contacts only through it; MJX supports condim 4 with the pyramidal cone);
+* object-table: explicit ``<pair>`` per object part, condim 3, ``table_friction`` (a plastic or
+  cardboard object on a wooden or laminate table: about 0.4);
+* robot-table: frictionless (condim 1: they only detect and stop a collision, and cost one
+  constraint row instead of four).
+
+Object mass: ``ObjectModel.mass`` (given per object), spread over the parts' volume; a cloud's
+convex proxy (:func:`proxy_object`) takes a household density (``SimConfig.object_density``).
 """
 
 from __future__ import annotations
@@ -21,7 +31,7 @@ from typing import Optional
 
 import numpy as np
 
-from ..errors import SimulationError
+from ..errors import InputError, SimulationError
 from ..objects.base import ObjectModel, Primitive, TableScene
 from ..settings import setting
 from .gripper import HandConfig, HandGeometry, gripper_mjcf
@@ -30,7 +40,7 @@ from .ur5 import arm_mjcf
 __all__ = ["SimConfig", "SimScene", "build_scene", "proxy_object", "object_volume"]
 
 TABLE_BITS = (1, 0)
-OBJECT_BITS = (2, 1)
+OBJECT_BITS = (2, 0)  # object-table contacts come from explicit pairs (their own friction)
 HAND_BITS = (4, 3)
 ARM_BITS = (8, 1)
 
@@ -49,7 +59,19 @@ class SimConfig(HandConfig):
       base_distance: horizontal distance from the object to the UR5 base [m], in [0.2, 0.8].
       base_xy: explicit ``(x, y)`` world position of the base [m] (overrides ``base_distance``),
         or None.
-      table_friction: table friction coefficient, > 0.
+      table_friction: sliding friction of object-table contacts, > 0 (robot-table contacts are
+        frictionless).
+      object_friction: sliding friction of the object against the fingers, > 0, or None for each
+        :class:`ObjectModel`'s own ``friction``. Default 0.5: plastic, glass, cardboard or
+        painted metal against a rubber-like pad span about 0.3-1; 0.5 is a mid, not a generous,
+        value (the previous 0.8 held almost anything).
+      object_torsion: torsional friction of the object's contacts [m] (MuJoCo's second friction
+        value: the torque per newton of normal force), >= 0; 0 turns torsional friction off
+        (condim 3). Default 0.002 m: a contact patch of about 5 mm radius at friction 0.5
+        (``2/3 mu a``).
+      object_density: density of a cloud's convex proxy [kg/m^3] (:func:`proxy_object`), > 0.
+        Default 400: a household mix (a filled bottle's hull about 900, a mug's 400, a cereal
+        box 150); library objects and meshes keep their stated mass.
     """
 
     timestep: float = setting(0.002, "s", 0.0, 0.01, lo_open=True, help="physics step")
@@ -58,7 +80,13 @@ class SimConfig(HandConfig):
     base_distance: float = setting(0.45, "m", 0.2, 0.8, help="horizontal distance from the object to the UR5 base")
     base_xy: Optional[tuple] = setting(None, "m", -10.0, 10.0, kind=list, item=float, length=2, nullable=True,
                                        help="explicit (x, y) world position of the base (null: from base_distance)")
-    table_friction: float = setting(0.8, "", 0.0, None, lo_open=True, help="table friction coefficient")
+    table_friction: float = setting(0.4, "", 0.0, None, lo_open=True, help="sliding friction of object-table contacts")
+    object_friction: Optional[float] = setting(0.5, "", 0.0, None, lo_open=True, nullable=True,
+                                               help="object-finger sliding friction (null: each object's own)")
+    object_torsion: float = setting(0.002, "m", 0.0, 0.1,
+                                    help="torsional friction of the object's contacts (0: off, condim 3)")
+    object_density: float = setting(400.0, "kg/m^3", 0.0, 20000.0, lo_open=True,
+                                    help="density of a cloud's convex proxy")
 
     def hand(self, gripper) -> HandGeometry:
         """The :class:`HandGeometry` of one gripper with these options."""
@@ -151,9 +179,12 @@ def _mat_to_quat(R: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q)
 
 
-def proxy_object(points, table_z: float = 0.0, mass: float = 0.2, friction: float = 0.8,
-                 max_vertices: int = 64, name: str = "cloud_proxy"):
+def proxy_object(points, table_z: float = 0.0, mass: Optional[float] = None, friction: float = 0.5,
+                 max_vertices: int = 64, name: str = "cloud_proxy", *, density: float = 400.0):
     """A convex-hull proxy of a bare point cloud: ``(ObjectModel, world-from-object (4, 4))``.
+
+    ``mass`` [kg]: default ``density`` [kg/m^3] (a household density, see
+    :attr:`SimConfig.object_density`) times the hull's volume, clipped to [0.02, 5] kg.
 
     ``points`` ``(n, 3)`` [m] in the world frame (z up); the hull is extended down to the table
     (every point is also projected onto ``z = table_z``) so that the proxy stands on it. At most
@@ -194,24 +225,34 @@ def proxy_object(points, table_z: float = 0.0, mass: float = 0.2, friction: floa
     flip = np.einsum("ij,ij->i", np.cross(b - a, c - a), a - inside) < 0
     faces[flip] = faces[flip][:, ::-1]  # outward winding
     part = Primitive("mesh", vertices=local, faces=faces)
+    if mass is None:
+        mass = float(np.clip(density * float(hull.volume), 0.02, 5.0))
     obj = ObjectModel(name=name, parts=(part,), mass=mass, friction=friction)
     T = np.eye(4)
     T[:3, 3] = centre
     return obj, T
 
 
-def _object_xml(obj: ObjectModel, pose: np.ndarray):
+def _object_xml(obj: ObjectModel, pose: np.ndarray, config: "SimConfig" = None):
+    config = SimConfig() if config is None else config
     vol = object_volume(obj)
     if vol <= 0:
         raise SimulationError(f"ObjectModel.parts: object {obj.name!r} has zero volume")
     density = obj.mass / vol
-    assets, geoms = [], []
+    mu = obj.friction if config.object_friction is None else config.object_friction
+    torsion = config.object_torsion
+    condim = 4 if torsion > 0 else 3
+    assets, geoms, pairs = [], [], []
     ct, ca = OBJECT_BITS
     for i, p in enumerate(obj.parts):
         common = (
             f'name="obj{i}" pos="{_fmt(p.pos)}" quat="{_fmt(p.quat)}" density="{density:.9g}" '
-            f'friction="{obj.friction:.6g} 0.005 0.0001" condim="3" priority="2" solref="0.005 1" contype="{ct}" conaffinity="{ca}" '
-            f'rgba="0.85 0.45 0.2 1"'
+            f'friction="{mu:.6g} {torsion:.6g} 0.0001" condim="{condim}" priority="2" solref="0.005 1" '
+            f'contype="{ct}" conaffinity="{ca}" rgba="0.85 0.45 0.2 1"'
+        )
+        pairs.append(
+            f'<pair geom1="table" geom2="obj{i}" condim="3" solref="0.005 1" '
+            f'friction="{config.table_friction:.6g} {config.table_friction:.6g} 0.005 0.0001 0.0001"/>'
         )
         if p.kind == "mesh":
             assets.append(
@@ -227,7 +268,7 @@ def _object_xml(obj: ObjectModel, pose: np.ndarray):
         f'<body name="object" pos="{_fmt(pos)}" quat="{_fmt(quat)}">\n'
         f'  <freejoint name="object"/>\n  ' + "\n  ".join(geoms) + "\n</body>"
     )
-    return "\n".join(assets), body
+    return "\n".join(assets), body, "\n".join(pairs)
 
 
 def default_base_pose(object_pose: np.ndarray, camera_pose: Optional[np.ndarray], table_z: float,
@@ -285,7 +326,7 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
     arm_bodies, arm_acts = arm_mjcf(collide=ARM_BITS)
     hand_bodies, tendon, grip = gripper_mjcf(hand, collide=HAND_BITS)
     arm_bodies = arm_bodies.replace("{hand}", hand_bodies)
-    assets, obj_body = _object_xml(obj, object_pose)
+    assets, obj_body, pairs = _object_xml(obj, object_pose, config)
     bq = _mat_to_quat(base[:3, :3])
     tc, ta = TABLE_BITS
     xml = f"""<mujoco model="jaxgrasp_verify">
@@ -301,12 +342,15 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
 <worldbody>
 <light name="key" pos="{_fmt(object_pose[:3, 3] + [0.3, -0.5, 1.5])}" dir="-0.2 0.3 -1" diffuse="0.8 0.8 0.8"/>
 <geom name="table" type="plane" pos="{_fmt(object_pose[:3, 3][:2])} {table_z:.9g}" size="1 1 0.05"
-      material="table" contype="{tc}" conaffinity="{ta}" condim="1" priority="1" friction="{config.table_friction} 0.005 0.0001"/>
+      material="table" contype="{tc}" conaffinity="{ta}" condim="1" priority="1" friction="{config.table_friction:.6g} 0.005 0.0001"/>
 {obj_body}
 <body name="ur5_mount" pos="{_fmt(base[:3, 3])}" quat="{_fmt(bq)}">
 {arm_bodies}
 </body>
 </worldbody>
+<contact>
+{pairs}
+</contact>
 <tendon>{tendon}</tendon>
 <actuator>
 {arm_acts}

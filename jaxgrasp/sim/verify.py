@@ -1,12 +1,15 @@
 """Batched grasp verification: the same scene and open-loop controller on two backends.
 
-* ``cpu``: C MuJoCo. ``mujoco.rollout`` (native thread pool) runs the episodes; the records are
+* ``cpu``: C MuJoCo. ``mujoco.rollout`` (native thread pool) runs the episodes, its control
+  vector the actuators' ctrl and ``xfrc_applied`` (the tugs on the object); the records are
   taken from its state trajectories every ``tick`` steps (kinematics + collision of the stored
   state).
 * ``mjx``: MuJoCo MJX (JAX): ``jit(vmap(episode))`` over ``mjx.Data``, a ``lax.scan`` over ticks
   of a ``lax.scan`` over steps, the record computed on device. The jitted function closes over
   the ``mjx.Model`` (passing it as an argument costs a large per-call overhead), and the batch is
-  padded to a fixed size so a new set of grasps reuses the compiled program.
+  padded to a fixed size so a new set of grasps reuses the compiled program. The tugs (the same
+  force profile for every episode of a scene) are a constant of the program, set as
+  ``Data.xfrc_applied`` of the object body at each step.
 
 :class:`Verifier` holds one compiled scene (object + gripper); :func:`verify` is the one-call
 entry point from :class:`jaxgrasp.Grasp` values and a :class:`jaxgrasp.objects.base.TableScene`.
@@ -27,7 +30,7 @@ import numpy as np
 
 from ..errors import InputError, SimulationError
 from .episode import (
-    FLAG_NAMES, EpisodeConfig, Outcome, EpisodePlan, contact_flags, contact_roles, controls, judge,
+    FLAG_NAMES, EpisodeConfig, Outcome, EpisodePlan, contact_flags, contact_roles, controls, disturbance, judge,
     plan_episodes,
 )
 from .scene import SimConfig, SimScene, build_scene
@@ -35,6 +38,45 @@ from .scene import SimConfig, SimScene, build_scene
 __all__ = ["Verifier", "verify", "verify_many", "BACKENDS"]
 
 BACKENDS = ("cpu", "mjx")
+
+#: record kinds, in the order the backends return them.
+RECORDS = ("obj_pos", "obj_quat", "hand_pos", "hand_mat", "flags")
+
+
+def _empty_records(B: int, nt: int) -> dict:
+    return {
+        "obj_pos": np.full((B, nt, 3), np.nan),
+        "obj_quat": np.full((B, nt, 4), np.nan),
+        "hand_pos": np.full((B, nt, 3), np.nan),
+        "hand_mat": np.full((B, nt, 3, 3), np.nan),
+        "flags": np.zeros((B, nt, len(FLAG_NAMES)), bool),
+    }
+
+
+def _object_body(scene: SimScene) -> int:
+    return int(scene.model.body("object").id)
+
+
+def _force_profile(scene: SimScene, phases, episode: EpisodeConfig) -> np.ndarray:
+    """``(nstep, 3)`` tug force [N] on the object's centre of mass (its simulated mass)."""
+    m = scene.model
+    return disturbance(phases, episode, float(m.body_mass[_object_body(scene)]), float(-m.opt.gravity[2]))
+
+
+def _cpu_controls(m, ctrl: np.ndarray, force: np.ndarray, body: int) -> np.ndarray:
+    """rollout's control vectors ``(B, nstep, nu + 6 nbody)``: ctrl, then ``xfrc_applied``
+    with ``force`` ``(nstep, 3)`` on ``body``."""
+    B, n, nu = ctrl.shape
+    out = np.zeros((B, n, nu + 6 * m.nbody))
+    out[..., :nu] = ctrl
+    out[..., nu + 6 * body:nu + 6 * body + 3] = force[None]
+    return out
+
+
+def _control_spec():
+    import mujoco
+
+    return int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
 
 
 def _grasp_poses(grasps) -> np.ndarray:
@@ -48,10 +90,11 @@ def _grasp_poses(grasps) -> np.ndarray:
     return T
 
 
-def _mjx_episode(mx, qpos0, ctrl, roles, obj_qadr, hand_site, phases, nu):
-    """Records of one MJX episode: object position and orientation, hand site position and
+def _mjx_episode(mx, qpos0, ctrl, roles, obj_qadr, hand_site, phases, nu, force=None, body=0):
+    """Records of one MJX episode: object position and orientation, hand site pose and
     contact flags at every tick. ``mx`` the (possibly per-episode) mjx.Model, ``qpos0 (nq,)``,
-    ``ctrl (nstep, nu)``; traced under ``jit(vmap(...))`` by the callers."""
+    ``ctrl (nstep, nu)``, ``force`` ``(nstep, 3)`` on body ``body`` (a constant: the same for
+    every episode) or None; traced under ``jit(vmap(...))`` by the callers."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
@@ -62,19 +105,26 @@ def _mjx_episode(mx, qpos0, ctrl, roles, obj_qadr, hand_site, phases, nu):
         c = d._impl.contact if hasattr(d, "_impl") else d.contact
         fl = contact_flags(roles[c.geom], c.dist < 0, xp=jnp) if c.dist.shape[0] else jnp.zeros(
             len(FLAG_NAMES), bool)
-        return d.qpos[a:a + 3], d.qpos[a + 3:a + 7], d.site_xpos[site], fl
+        return d.qpos[a:a + 3], d.qpos[a + 3:a + 7], d.site_xpos[site], d.site_xmat[site].reshape(3, 3), fl
 
     d = mjx.make_data(mx).replace(qpos=qpos0, ctrl=ctrl[0])
     d = mjx.forward(mx, d)
+    if force is None:
+        f_all = jnp.zeros((ph.nstep, 3), ctrl.dtype)
+    else:
+        f_all = jnp.asarray(force, ctrl.dtype)
 
-    def step(d, u):
-        return mjx.step(mx, d.replace(ctrl=u)), None
+    def step(d, uf):
+        u, f = uf
+        xfrc = d.xfrc_applied.at[body, :3].set(f)
+        return mjx.step(mx, d.replace(ctrl=u, xfrc_applied=xfrc)), None
 
-    def tick(d, u_tick):
-        d, _ = jax.lax.scan(step, d, u_tick)
+    def tick(d, uf_tick):
+        d, _ = jax.lax.scan(step, d, uf_tick)
         return d, record(d)
 
-    _, recs = jax.lax.scan(tick, d, ctrl.reshape(ph.nticks, ph.tick, nu))
+    xs = (ctrl.reshape(ph.nticks, ph.tick, nu), f_all.reshape(ph.nticks, ph.tick, 3))
+    _, recs = jax.lax.scan(tick, d, xs)
     return recs
 
 
@@ -106,6 +156,8 @@ class Verifier:
         self.nthread = int(nthread or os.cpu_count() or 1)
         self.phases = episode.phases(scene.config.timestep)
         self.roles = contact_roles(scene)
+        self.body = _object_body(scene)
+        self.force = _force_profile(scene, self.phases, episode)
         self._mjx_fn = None
         self.timings: dict = {}
 
@@ -127,12 +179,7 @@ class Verifier:
         t1 = time.perf_counter()
         ok = np.flatnonzero(plan.ok)
         nt = self.phases.nticks
-        rec = {
-            "obj_pos": np.full((B, nt, 3), np.nan),
-            "obj_quat": np.full((B, nt, 4), np.nan),
-            "hand_pos": np.full((B, nt, 3), np.nan),
-            "flags": np.zeros((B, nt, len(FLAG_NAMES)), bool),
-        }
+        rec = _empty_records(B, nt)
         self.timings = {"plan_s": t1 - t0, "compile_s": 0.0, "sim_s": 0.0, "episodes": int(len(ok)),
                         "steps": int(len(ok)) * self.phases.nstep}
         if len(ok):
@@ -158,8 +205,9 @@ class Verifier:
             fl = contact_flags(self.roles[geom], active)
         else:
             fl = np.zeros(len(FLAG_NAMES), bool)
-        a = self.scene.obj_qadr
-        return d.qpos[a:a + 3].copy(), d.qpos[a + 3:a + 7].copy(), d.site_xpos[self.scene.hand_site].copy(), fl
+        a, h = self.scene.obj_qadr, self.scene.hand_site
+        return (d.qpos[a:a + 3].copy(), d.qpos[a + 3:a + 7].copy(), d.site_xpos[h].copy(),
+                d.site_xmat[h].reshape(3, 3).copy(), fl)
 
     def _records_of_states(self, m, d, states: np.ndarray) -> list:
         """Per record kind, the ``(T, ...)`` stack over the full-physics ``states (T, nstate)``
@@ -192,14 +240,15 @@ class Verifier:
             d.ctrl[:] = ctrl[e, 0]
             mujoco.mj_forward(m, d)
             mujoco.mj_getState(m, d, init[e], spec)
-        out = {k: [] for k in ("obj_pos", "obj_quat", "hand_pos", "flags")}
+        out = {k: [] for k in RECORDS}
         t0 = time.perf_counter()
         ticks = np.arange(ph.nticks) * ph.tick + ph.tick - 1
         datas = [mujoco.MjData(m) for _ in range(self.nthread)]
         with rollout.Rollout(nthread=self.nthread) as ro:
             for s in range(0, B, self.batch):
                 e = min(B, s + self.batch)
-                state, _ = ro.rollout(m, datas, init[s:e], np.ascontiguousarray(ctrl[s:e]))
+                u = _cpu_controls(m, ctrl[s:e], self.force, self.body)
+                state, _ = ro.rollout(m, datas, init[s:e], u, control_spec=_control_spec())
                 st = state[:, ticks]  # (b, T, nstate)
                 for i in range(e - s):
                     for k, v in zip(out, self._records_of_states(m, d, st[i])):
@@ -221,9 +270,10 @@ class Verifier:
         a = self.scene.obj_qadr
         site = self.scene.hand_site
         nu = m.nu
+        force, body = self.force, self.body
 
         def episode(qpos0, ctrl):
-            return _mjx_episode(mx, qpos0, ctrl, roles, a, site, ph, nu)
+            return _mjx_episode(mx, qpos0, ctrl, roles, a, site, ph, nu, force, body)
 
         return jax.jit(jax.vmap(episode))
 
@@ -237,7 +287,7 @@ class Verifier:
             self._mjx_fn = self._build_mjx()
         fn = self._mjx_fn
         dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
-        out = {k: [] for k in ("obj_pos", "obj_quat", "hand_pos", "flags")}
+        out = {k: [] for k in RECORDS}
         sim = 0.0
         for s in range(0, B, self.batch):
             e = min(B, s + self.batch)
@@ -355,10 +405,12 @@ def _rollout_many(verifiers: Sequence[Verifier], gid: np.ndarray, qpos0: np.ndar
     ticks = np.arange(ph.nticks) * ph.tick + ph.tick - 1
     # rollout's thread data only needs the common size signature
     tdatas = [mujoco.MjData(models[0]) for _ in range(nthread)]
+    v0 = verifiers[0]  # one object: the same tugs for every gripper
+    u = _cpu_controls(models[0], ctrl, v0.force, v0.body)
     with rollout.Rollout(nthread=nthread) as ro:
-        state, _ = ro.rollout(models, tdatas, init, np.ascontiguousarray(ctrl))
+        state, _ = ro.rollout(models, tdatas, init, u, control_spec=_control_spec())
     st = state[:, ticks]
-    out = {k: [] for k in ("obj_pos", "obj_quat", "hand_pos", "flags")}
+    out = {k: [] for k in RECORDS}
     for e in range(B):
         v, m, d = verifiers[gid[e]], models[e], datas[gid[e]]
         for k, col in zip(out, v._records_of_states(m, d, st[e])):
@@ -402,10 +454,11 @@ def _mjx_many(verifiers: Sequence[Verifier], gid: np.ndarray, qpos0: np.ndarray,
     a = v0.scene.obj_qadr
     site = v0.scene.hand_site
     nu = v0.scene.model.nu
+    force, body = v0.force, v0.body
 
     def episode(qpos, u_all, g):
         mx = jax.tree_util.tree_unflatten(treedef, [l[g] if b else l for l, b in zip(leaves, batched)])
-        return _mjx_episode(mx, qpos, u_all, roles, a, site, ph, nu)
+        return _mjx_episode(mx, qpos, u_all, roles, a, site, ph, nu, force, body)
 
     dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
     q, u, g = jnp.asarray(qpos0, dtype), jnp.asarray(ctrl, dtype), jnp.asarray(gid, jnp.int32)
@@ -415,7 +468,7 @@ def _mjx_many(verifiers: Sequence[Verifier], gid: np.ndarray, qpos0: np.ndarray,
     t0 = time.perf_counter()
     r = jax.block_until_ready(fn(q, u, g))
     timings["sim_s"] = time.perf_counter() - t0
-    return {k: np.asarray(v) for k, v in zip(("obj_pos", "obj_quat", "hand_pos", "flags"), r)}
+    return {k: np.asarray(v) for k, v in zip(RECORDS, r)}
 
 
 def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: EpisodeConfig = EpisodeConfig(),
@@ -498,9 +551,7 @@ def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: 
     stats["plan_s"] = time.perf_counter() - t0
     ph = verifiers[0].phases
     nt = ph.nticks
-    recs = [{"obj_pos": np.full((len(idx), nt, 3), np.nan), "obj_quat": np.full((len(idx), nt, 4), np.nan),
-             "hand_pos": np.full((len(idx), nt, 3), np.nan),
-             "flags": np.zeros((len(idx), nt, len(FLAG_NAMES)), bool)} for idx in groups]
+    recs = [_empty_records(len(idx), nt) for idx in groups]
     if gid:
         gid, qpos0, ctrl = np.concatenate(gid), np.concatenate(q0s), np.concatenate(ctrls)
         stats["episodes"] = int(len(gid))
