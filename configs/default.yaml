@@ -81,7 +81,10 @@ sim:                            # physics and the generated hand (jaxgrasp.sim.S
   ls_iterations: 8              # line-search iterations
   base_distance: 0.45           # [m] object to the UR5 base, horizontally
   base_xy: null                 # [m] explicit (x, y) of the base (null: from base_distance)
-  table_friction: 0.8
+  table_friction: 0.4           # object-table sliding friction (robot-table contacts are frictionless)
+  object_friction: 0.5          # object-finger sliding friction (null: each object's own)
+  object_torsion: 0.002         # [m] torsional friction of the object's contacts (0: off, condim 3)
+  object_density: 400.0         # [kg/m^3] density of a cloud's convex proxy
 
 sweep:
   layout: grid                  # grid: r1 x r2_minus_r1 x w; list: zipped
