@@ -10,12 +10,13 @@ import pytest
 
 from jaxgrasp.errors import InputError
 from jaxgrasp.objects import (
-    OBJECTS, PRIMITIVE_KINDS, Intrinsics, ViewConfig, get_object, make_scene, object_from_mesh, object_mesh,
+    OBJECTS, PRIMITIVE_KINDS, Intrinsics, ViewConfig, get_object, make_scene, object_mesh,
     object_names, primitive_mesh, read_mesh, write_mesh,
 )
 from jaxgrasp.objects.library import convex_prism
 from jaxgrasp.objects.mesh import box_mesh, capsule_mesh, ellipsoid_mesh, transform_points
 from jaxgrasp.objects.base import Primitive
+from jaxgrasp.objects.meshfile import load_mesh
 
 PAPER = ["spray_bottle", "electric_drill", "table_tennis_racket", "toy_gun", "water_bottle"]
 
@@ -92,15 +93,18 @@ def test_mesh_file_round_trip(tmp_path, suffix):
     rv, rf = read_mesh(path)
     assert len(rf) == len(f)
     assert _volume(rv, rf) == pytest.approx(_volume(v * 1000.0, f), rel=1e-4)
-    obj = object_from_mesh(path, scale=0.001, density=1000.0)
-    assert obj.name == "bottle"
+    loaded = load_mesh(path, scale=0.001, density=1000.0, decompose="hull")  # one filled hull, on request
+    obj = loaded.obj
+    assert obj.name == "bottle" and loaded.decomposition.method == "hull"
     mv = obj.mesh_vertices
     assert mv[:, 2].min() == pytest.approx(0.0, abs=1e-6)
     assert np.allclose(mv.max(0) - mv.min(0), v.max(0) - v.min(0), atol=1e-5)
     (hull,) = obj.parts
     assert hull.kind == "mesh" and 4 <= len(hull.vertices) <= 64 and _closed(hull.faces)
     hv = _volume(hull.vertices, hull.faces)
-    assert hv > 0 and obj.mass == pytest.approx(1000.0 * hv)
+    # mass: density times the closed mesh's own volume
+    assert hv > 0 and loaded.volume_from == "mesh" and obj.mass == pytest.approx(1000.0 * loaded.volume)
+    assert loaded.volume == pytest.approx(_volume(mv, obj.mesh_faces), rel=1e-6)
     # the hull encloses (nearly) the whole mesh: it is the physics proxy
     assert _volume(hull.vertices, hull.faces) >= 0.8 * _volume(mv, obj.mesh_faces)
 
