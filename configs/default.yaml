@@ -68,14 +68,16 @@ unseen:                         # ALGORITHM.md section 2 (jaxgrasp.perception.Un
 verify: default                 # configs/verify/default.yaml
 
 sim:                            # physics and the generated hand (jaxgrasp.sim.SimConfig)
-  open_angle: 60.0              # [deg] open finger direction, outward from -z, in (30, 90]
   mount_length: 0.04            # [m] flange-to-palm adapter
-  pads: 3                       # capsules per side (palm and each phalanx)
-  stiffness: 10.0               # [N m/rad] tendon servo gain
-  squeeze: 0.3                  # over-closing command above 1 when grasping
-  overclose: 40.0               # [deg] distal joint range past the closed hexagon
-  distal_ratio: 0.6             # distal/proximal tendon coefficient
-  friction: 1.0                 # pad friction coefficient
+  pads: 3                       # capsules per phalanx (and palm) across the finger width
+  finger_thickness: 0.5         # finger thickness as a fraction of r2 - r1
+  proximal_share: 0.55          # proximal phalanx length / finger length
+  tip_gap: 0.002                # [m] gap between the fingertips closed on nothing
+  grip_force: 20.0              # [N] normal force of one finger in a fingertip pinch (Robotiq 2F-85: 20-235 N)
+  stiffness: 10.0               # [N m/rad] tendon servo gain, as proximal joint stiffness
+  squeeze: 0.3                  # command above the closed length when grasping
+  distal_ratio: 0.6             # distal/proximal tendon moment arm
+  friction: 0.6                 # pad friction coefficient (the object's wins by geom priority)
   timestep: 0.002               # [s] physics step
   iterations: 8                 # constraint-solver iterations (Newton)
   ls_iterations: 8              # line-search iterations

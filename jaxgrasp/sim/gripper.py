@@ -1,26 +1,57 @@
-"""An under-actuated two-finger gripper generated as MJCF from a :class:`jaxgrasp.Gripper`.
+"""An under-actuated two-finger hand generated as MJCF from a :class:`jaxgrasp.Gripper`.
 
-Geometry (``hand`` frame = the grasp frame of :class:`jaxgrasp.Grasp`: x the cylinder axis,
-y the closing direction, z the outward normal, approach along -z, origin the cylinder centre):
-closed, the palm and the four phalanges are five sides of a regular hexagon circumscribing the
-circle of radius ``r1`` about the x axis (palm on top at z = r1, fingertips meeting under the
-axis); every side is ``t = r2 - r1`` thick, so the outer surface reaches ``r2`` and the closed
-inner radius is ``r1``. Each side is a row of ``pads`` capsules along x spanning the finger width
-``w`` (MJX collides capsules with boxes, spheres, capsules, ellipsoids and convex meshes).
+Frame (``hand`` = the grasp frame of :class:`jaxgrasp.Grasp`): x the cylinder axis, y the
+closing direction, z the outward normal (approach along -z), origin the cylinder centre. All
+lengths are metres, angles radians unless a name says ``deg``.
 
-Actuation: one fixed tendon couples the four finger joints (proximal coefficient 1, distal
-``distal_ratio``), driven by one position servo on the tendon: ctrl 0 is open, ctrl 1 the
-closed hexagon (inner radius ``r1`` when closing on nothing), ctrl ``1 + squeeze`` (what an
-episode commands) over-closes so that the fingers press on an object smaller than ``r1``
-(the distal joints may close ``overclose`` degrees past the hexagon; the proximal joints stop
-at it). Softer proximal springs make the proximal phalanges close first; a phalanx stopped by
-the object lets the others continue (under-actuation: the fingers wrap).
-Open, each finger is straight and splayed ``open_angle`` from the vertical.
+Geometry (ALGORITHM.md sections 0, 5 and 6b: the two-layer cylinder is the *open* hand):
+
+* palm: a row of ``pads`` capsules along y, its inner face at ``z = r1`` (where the kernel's
+  inner arc touches the object), spanning ``|y| <= y_base`` between the two finger bases;
+* two fingers (L on +y, R on -y), each a proximal and a distal phalanx; every phalanx is a row
+  of ``pads`` capsules along the phalanx, spread over the width ``w`` along x. The finger is
+  ``t = finger_thickness * (r2 - r1)`` thick; its base joint sits at the palm's end,
+  ``(y, z) = (+-y_base, r1 + t/2)``, ``y_base = r1 + c + t/2`` with a clearance
+  ``c = 0.1 (r2 - r1 - t)``;
+* open (ctrl 0) the fingers hang straight along -z in the kernel's free region: above the axis
+  in the approach corridor ``r1 < |y| <= r2``, below it inside the annulus ``rho <= r2`` and
+  outside the shadow ``|y| < r1``. That fixes the finger length: the open fingertip reaches
+  ``rho = r2`` (:attr:`HandGeometry.finger_length`); the proximal phalanx is
+  ``proximal_share`` of it;
+* closed on nothing the fingers curl until the tips are ``tip_gap`` apart below the axis (the
+  joint limits, :attr:`HandGeometry.closed_angles`: of those poses the one that leaves the
+  smallest circle free at the palm, :attr:`HandGeometry.closed_radius`, about 0.45 ``r1``).
+  So an object held against the palm (where the kernel puts it) is squeezed down to that
+  radius, not only objects of radius ``r1``; a thinner one is caged. (With the open fingers in
+  the annulus and the tips meeting below the axis no tighter closure exists: the enclosure
+  spans from the palm at ``z = r1`` to below the axis.)
+
+Actuation (under-actuated, Lacquey Fetch-like): one fixed tendon ``fingers`` over the four
+joints, moment arms ``PULLEY`` [m] at the proximal joints and ``distal_ratio * PULLEY`` at the
+distal ones (both fingers share the tension: a differential). One actuator ``grip`` pulls the
+tendon: a position servo on its length (ctrl 0 open, ctrl 1 the closed-on-nothing length,
+``close_command = 1 + squeeze`` what an episode sends), with the tension limited by MuJoCo's
+``forcerange`` (MJX honours it) to :attr:`HandGeometry.tendon_force`, derived from ``grip_force``.
+The servo is stiff, so against an object the tension sits at the limit: a force-controlled
+grip. Joint springs open the hand; the distal springs are preloaded so that the proximal
+phalanx closes first and the distal one curls only once the proximal stops (on the object or
+its limit).
+
+Grip force: ``grip_force`` is the normal force of one finger pinching at the middle of its
+distal phalanx. Default 20 N: the low end of the Robotiq 2F-85 specification (grip force
+20-235 N, Robotiq's 2F-85/2F-140 product sheet; the 2F-140 lists 10-125 N) and under the Franka
+Hand's 70 N continuous force (Franka Emika data sheet). No published figure of the Lacquey Fetch
+was found, so none is claimed. 20 N was chosen as a moderate, not generous force: with a pad
+friction of 0.5 two fingers carry about 20 N of load, i.e. household objects up to 1-2 kg, and a
+heavy or slippery object does slip. In a wrapping (power) grasp the normal force of a finger is
+spread over several pads and depends on where they touch (shorter lever arms press harder); the
+tests measure it.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -29,12 +60,17 @@ from ..errors import InputError
 from ..settings import check, setting
 from ..types import Gripper
 
-__all__ = ["HandConfig", "HandGeometry", "gripper_mjcf", "inner_radius", "CLOSED_PROXIMAL", "CLOSED_DISTAL"]
+__all__ = ["HandConfig", "HandGeometry", "HandShape", "gripper_mjcf", "inner_radius", "PULLEY"]
 
-#: closed proximal direction, degrees outward from -z (hexagon side at 60 deg from the palm).
-CLOSED_PROXIMAL = 30.0
-#: closed distal angle relative to the proximal phalanx [deg].
-CLOSED_DISTAL = 60.0
+#: proximal tendon moment arm (pulley radius) [m].
+PULLEY = 0.01
+#: joint springs [N m/rad] and their preloads [rad] (springref below the open limit 0).
+_K_PROX, _REF_PROX = 0.05, -0.1
+_K_DIST, _REF_DIST = 0.05, -1.0
+#: servo damping ratio and the tendon-space inertia of the fingers it is set for [kg].
+_SERVO_DAMPING, _TENDON_INERTIA = 0.5, 15.0
+#: phalanx masses [kg], palm (hand body) mass [kg].
+_M_PROX, _M_DIST, _M_PALM = 0.05, 0.04, 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,28 +79,62 @@ class HandConfig:
     :class:`jaxgrasp.Gripper`); the hand part of :class:`~jaxgrasp.sim.scene.SimConfig`.
 
     Attributes:
-      open_angle: open finger direction, degrees outward from -z, in (30, 90].
       mount_length: flange-to-palm adapter length [m], in [0, 0.5].
-      pads: capsules per side (palm and each phalanx), >= 1.
-      stiffness: tendon servo gain [N m per rad of tendon length], > 0.
-      squeeze: over-closing command above 1 used when grasping, in [0, 0.5].
-      overclose: distal joint range past the hexagon [deg], in [0, 60].
-      distal_ratio: distal/proximal tendon coefficient, > 0.
-      friction: pad friction coefficient, > 0.
+      pads: capsules per phalanx (and palm) across the finger width, >= 1.
+      finger_thickness: finger (and palm) thickness as a fraction of ``r2 - r1``, in (0, 1].
+      proximal_share: proximal phalanx length / finger length, in [0.3, 0.7].
+      tip_gap: gap between the fingertips closed on nothing [m], in [0, 0.02].
+      grip_force: normal force of one finger in a fingertip pinch [N], in (0, 500] (module
+        docstring: default and source).
+      stiffness: tendon servo gain, as the stiffness it gives a proximal joint [N m/rad], > 0.
+      squeeze: command above the closed-on-nothing length when grasping, in [0, 0.5].
+      distal_ratio: distal/proximal tendon moment arm, > 0.
+      friction: pad friction coefficient, > 0 (the scene's geom priorities decide whether the
+        pad's or the object's friction applies: see :mod:`jaxgrasp.sim.scene`).
     """
 
-    open_angle: float = setting(60.0, "deg", CLOSED_PROXIMAL, 90.0, lo_open=True,
-                                help="open finger direction, outward from -z")
     mount_length: float = setting(0.04, "m", 0.0, 0.5, help="flange-to-palm adapter length")
-    pads: int = setting(3, lo=1, kind=int, help="capsules per side (palm and each phalanx)")
-    stiffness: float = setting(10.0, "N m/rad", 0.0, None, lo_open=True, help="tendon servo gain")
-    squeeze: float = setting(0.3, "", 0.0, 0.5, help="over-closing command above 1 when grasping")
-    overclose: float = setting(40.0, "deg", 0.0, 60.0, help="distal joint range past the closed hexagon")
-    distal_ratio: float = setting(0.6, "", 0.0, None, lo_open=True, help="distal/proximal tendon coefficient")
-    friction: float = setting(1.0, "", 0.0, None, lo_open=True, help="pad friction coefficient")
+    pads: int = setting(3, lo=1, kind=int, help="capsules per phalanx (and palm) across the finger width")
+    finger_thickness: float = setting(0.5, "", 0.0, 1.0, lo_open=True,
+                                      help="finger thickness as a fraction of r2 - r1")
+    proximal_share: float = setting(0.55, "", 0.3, 0.7, help="proximal phalanx length / finger length")
+    tip_gap: float = setting(0.002, "m", 0.0, 0.02, help="gap between the fingertips closed on nothing")
+    grip_force: float = setting(20.0, "N", 0.0, 500.0, lo_open=True,
+                                help="normal force of one finger in a fingertip pinch (Robotiq 2F-85: 20-235 N)")
+    stiffness: float = setting(10.0, "N m/rad", 0.0, None, lo_open=True,
+                               help="tendon servo gain, as proximal joint stiffness")
+    squeeze: float = setting(0.3, "", 0.0, 0.5, help="command above the closed length when grasping")
+    distal_ratio: float = setting(0.6, "", 0.0, None, lo_open=True, help="distal/proximal tendon moment arm")
+    friction: float = setting(0.6, "", 0.0, None, lo_open=True, help="pad friction coefficient")
 
     def __post_init__(self):
         check(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class HandShape:
+    """One simple solid of the hand in the grasp frame [m].
+
+    Attributes:
+      name: ``palm``, ``mount``, ``wrist``, ``{L,R}{1,2}`` (phalanges).
+      kind: ``"box"`` or ``"capsule"``.
+      centre: ``(3,)`` centre.
+      rotation: ``(3, 3)`` box axes (columns) in the grasp frame; a capsule's axis is its third
+        column.
+      size: box: ``(3,)`` half-sizes along the box axes; capsule: ``(radius, half_length)``.
+    """
+
+    name: str
+    kind: str
+    centre: np.ndarray
+    rotation: np.ndarray
+    size: tuple
+
+    def segment(self) -> np.ndarray:
+        """``(2, 3)`` end points of a capsule's axis (a box: of its third axis) [m]."""
+        h = self.size[1] if self.kind == "capsule" else self.size[2]
+        a = self.rotation[:, 2] * h
+        return np.stack([self.centre - a, self.centre + a])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,14 +143,18 @@ class HandGeometry(HandConfig):
     validated there: build with :meth:`from_gripper`) and the :class:`HandConfig` options.
 
     Attributes:
-      r1: closed inner radius [m].
-      r2: outer radius [m]; finger thickness is ``r2 - r1``.
+      r1: inner radius of the open hand [m] (the fingers open outside it).
+      r2: outer radius of the open hand [m] (the open fingers stay inside it).
       w: finger width along the axis [m].
     """
 
     r1: float = dataclasses.field(kw_only=True)
     r2: float = dataclasses.field(kw_only=True)
     w: float = dataclasses.field(kw_only=True)
+
+    def __post_init__(self):
+        check(self)
+        self.closed_angles  # noqa: B018 - raises InputError when the fingers cannot close
 
     @staticmethod
     def from_gripper(gripper, options: HandConfig | None = None, **kw) -> "HandGeometry":
@@ -99,11 +173,79 @@ class HandGeometry(HandConfig):
         r1, r2, w = sizes
         return HandGeometry(r1=r1, r2=r2, w=w, **{**base, **kw})
 
+    # -- sizes [m] ------------------------------------------------------------------------------
+
+    @property
+    def thickness(self) -> float:
+        """Finger and palm thickness [m]: ``finger_thickness * (r2 - r1)``."""
+        return self.finger_thickness * (self.r2 - self.r1)
+
+    @property
+    def pad_radius(self) -> float:
+        """Radius of every pad capsule [m]: half the thickness."""
+        return self.thickness / 2
+
+    @property
+    def clearance(self) -> float:
+        """Gap between the open finger's inner face and ``r1`` [m]."""
+        return 0.1 * (self.r2 - self.r1 - self.thickness)
+
+    @property
+    def base_y(self) -> float:
+        """``|y|`` of the finger base joints and of the open fingers' centre lines [m]."""
+        return self.r1 + self.clearance + self.pad_radius
+
+    @property
+    def base_z(self) -> float:
+        """``z`` of the finger base joints (= the palm pads' centre line) [m]."""
+        return self.r1 + self.pad_radius
+
+    @property
+    def finger_length(self) -> float:
+        """Finger length, base joint to fingertip centre [m]: the open fingertip's outer
+        surface reaches ``rho = r2`` below the axis (99.5 %, so it stays inside)."""
+        rad, y = self.pad_radius, self.base_y
+        reach = math.sqrt(max((0.995 * self.r2 - rad) ** 2 - y * y, 0.0))
+        return self.base_z + reach
+
+    @property
+    def phalanx_lengths(self) -> tuple[float, float]:
+        """(proximal, distal) phalanx lengths, joint to joint / tip centre [m]."""
+        L = self.finger_length
+        return self.proximal_share * L, (1 - self.proximal_share) * L
+
+    @functools.cached_property
+    def _closed(self) -> tuple[float, float, float]:
+        return _closed_pose(self)
+
+    @property
+    def closed_angles(self) -> tuple[float, float]:
+        """(proximal, distal) joint angles closed on nothing [rad] (the joint ranges' upper
+        ends): the fingertips ``tip_gap`` apart at ``y = 0``, below the axis, leaving the
+        smallest free circle at the palm (:attr:`closed_radius`)."""
+        return self._closed[:2]
+
+    @property
+    def closed_radius(self) -> float:
+        """Radius [m] of the largest circle tangent to the palm's inner face (at ``z = r1``)
+        that the fingers closed on nothing do not touch: a cylinder of larger radius held
+        against the palm is squeezed, a thinner one is only caged (about 0.45 r1)."""
+        return self._closed[2]
+
+    def finger_pose(self, q1: float, q2: float, side: int = 1) -> np.ndarray:
+        """``(3, 2)`` (y, z) of the base joint, the distal joint and the fingertip centre [m]
+        of finger L (``side`` 1, on +y) or R (``side`` -1) at joint angles ``q1, q2`` [rad]."""
+        L1, L2 = self.phalanx_lengths
+        j = np.array([side * self.base_y, self.base_z])
+        k = j + L1 * np.array([-side * math.sin(q1), -math.cos(q1)])
+        t = k + L2 * np.array([-side * math.sin(q1 + q2), -math.cos(q1 + q2)])
+        return np.stack([j, k, t])
+
     @property
     def closed_tendon(self) -> float:
-        """Tendon length of the closed hexagon [rad]: both fingers' proximal travel + ratio x
-        distal travel."""
-        return 2.0 * (math.radians(self.open_angle - CLOSED_PROXIMAL) + self.distal_ratio * math.radians(CLOSED_DISTAL))
+        """Tendon length closed on nothing [m] (both fingers)."""
+        a1, a2 = self.closed_angles
+        return 2.0 * PULLEY * (a1 + self.distal_ratio * a2)
 
     @property
     def close_command(self) -> float:
@@ -111,19 +253,24 @@ class HandGeometry(HandConfig):
         return 1.0 + self.squeeze
 
     @property
+    def tendon_force(self) -> float:
+        """Tendon tension limit [N] (the actuator's ``forcerange``): a pinch at the middle of
+        the distal phalanx with normal force ``grip_force`` balances the distal joint,
+        ``distal_ratio * PULLEY * T = grip_force * L2 / 2 + distal spring torque`` (spring at
+        half its closed travel)."""
+        a2 = self.closed_angles[1]
+        spring = _K_DIST * (a2 / 2 - _REF_DIST)
+        return (self.grip_force * self.phalanx_lengths[1] / 2 + spring) / (self.distal_ratio * PULLEY)
+
+    @property
+    def servo_gain(self) -> float:
+        """Tendon servo gain [N/m]: ``stiffness / PULLEY**2``."""
+        return self.stiffness / PULLEY**2
+
+    @property
     def mount_radius(self) -> float:
-        """Radius of the flange adapter capsule [m] (it stays outside the r2 cylinder)."""
+        """Radius of the flange adapter capsule [m]."""
         return float(np.clip(min(0.3 * self.w, self.mount_length / 2 - 0.002, 0.02), 0.004, None))
-
-    @property
-    def thickness(self) -> float:
-        """``r2 - r1`` [m]."""
-        return self.r2 - self.r1
-
-    @property
-    def side(self) -> float:
-        """Length of each hexagon side (palm and phalanges) [m]: ``2 r1 tan 30``."""
-        return 2.0 * self.r1 * math.tan(math.radians(30.0))
 
     @property
     def palm_offset(self) -> float:
@@ -139,18 +286,135 @@ class HandGeometry(HandConfig):
         return T
 
     def pad_sizes(self) -> tuple[float, float]:
-        """(radius, half-length along x) of each pad capsule [m]."""
-        rad = self.thickness / 2
-        return rad, max(self.w / 2 - rad, 1e-4)
+        """(radius, palm pad half-length along y) of the pad capsules [m]."""
+        return self.pad_radius, self.base_y
 
-    def pad_params(self) -> np.ndarray:
-        """``(pads,)`` positions of the pads along a side, as fractions of its length."""
-        return (np.arange(self.pads) + 0.5) / self.pads
+    def pad_x(self) -> np.ndarray:
+        """``(pads,)`` x of the pad rows [m]: the outer capsules' surfaces flush with ``+-w/2``
+        (one pad: x = 0)."""
+        if self.pads == 1:
+            return np.zeros(1)
+        half = max(self.w / 2 - self.pad_radius, 0.0)
+        return np.linspace(-half, half, self.pads)
+
+    # -- simple solids in the grasp frame -----------------------------------------------------
+
+    def phalanx_shapes(self, pose: str = "open") -> list[HandShape]:
+        """Boxes of the four phalanges (bounding their pad capsules: width ``w`` along x,
+        thickness ``t``, length incl. the caps) in the grasp frame [m]; ``pose`` ``"open"``
+        (ctrl 0) or ``"closed"`` (closed on nothing)."""
+        if pose not in ("open", "closed"):
+            raise InputError(f"pose: must be 'open' or 'closed', got {pose!r}")
+        q1, q2 = (0.0, 0.0) if pose == "open" else self.closed_angles
+        rad = self.pad_radius
+        half_x = max(self.w / 2, rad)
+        out = []
+        for side, sgn in (("L", 1), ("R", -1)):
+            pts = self.finger_pose(q1, q2, sgn)
+            for k, ang in ((1, q1), (2, q1 + q2)):
+                a, b = pts[k - 1], pts[k]
+                dy, dz = -sgn * math.sin(ang), -math.cos(ang)  # along the phalanx, base to tip
+                R = np.array([[1.0, 0.0, 0.0], [0.0, dz, dy], [0.0, -dy, dz]])  # columns x, e3 x x, e3
+                c = np.array([0.0, *(a + b) / 2])
+                half_len = np.linalg.norm(b - a) / 2 + rad
+                out.append(HandShape(f"{side}{k}", "box", c, R, (half_x, rad, half_len)))
+        return out
+
+    def behind_shapes(self, wrist: bool = True) -> list[HandShape]:
+        """The volume behind the grasp along +z, in the grasp frame [m]: the palm (a box over
+        its pads and the finger bases: ``|x| <= w/2``, ``|y| <= base_y + t/2``,
+        ``r1 <= z <= r1 + t``), the flange adapter ``mount`` (capsule up to the flange at
+        ``z = palm_offset``) and, with ``wrist``, the UR5's wrist-3 link capsule behind the
+        flange (radius 38 mm, as :mod:`jaxgrasp.sim.ur5` collides it)."""
+        rad = self.pad_radius
+        eye = np.eye(3)
+        out = [HandShape("palm", "box", np.array([0.0, 0.0, self.r1 + rad]), eye,
+                         (max(self.w / 2, rad), self.base_y + rad, rad))]
+        if self.mount_length > 0:
+            z0, z1 = self._mount_span()
+            mr = self.mount_radius
+            out.append(HandShape("mount", "capsule", np.array([0.0, 0.0, (z0 + z1) / 2]), eye,
+                                 (mr, (z1 - z0) / 2)))
+        if wrist:
+            from .ur5 import _LINK_CAPSULES, DH
+
+            (p0, p1, r, _), d6 = _LINK_CAPSULES[5], DH[5][0]
+            # link-6 body = DH frame 5; the flange is d6 along its z; grasp z = palm_offset - flange z
+            za, zb = self.palm_offset - (p0[2] - d6), self.palm_offset - (p1[2] - d6)
+            out.append(HandShape("wrist", "capsule", np.array([0.0, 0.0, (za + zb) / 2]), eye,
+                                 (float(r), abs(za - zb) / 2)))
+        return out
+
+    def shapes(self, pose: str = "open", wrist: bool = True) -> list[HandShape]:
+        """Every solid of the hand in the grasp frame: :meth:`behind_shapes` then
+        :meth:`phalanx_shapes` of ``pose``."""
+        return self.behind_shapes(wrist) + self.phalanx_shapes(pose)
+
+    def _mount_span(self) -> tuple[float, float]:
+        mr = self.mount_radius
+        z0 = self.r1 + self.thickness + mr
+        return z0, max(z0 + 1e-4, self.palm_offset - mr)
 
 
-def _quat_x(deg: float) -> str:
-    a = math.radians(deg) / 2
-    return f"{math.cos(a):.12g} {math.sin(a):.12g} 0 0"
+def _seg_dist(py, pz, ay, az, by, bz) -> float:
+    """Distance of point p from segment ab in the (y, z) plane."""
+    uy, uz = by - ay, bz - az
+    t = min(max(((py - ay) * uy + (pz - az) * uz) / (uy * uy + uz * uz), 0.0), 1.0)
+    return math.hypot(py - ay - t * uy, pz - az - t * uz)
+
+
+def _finger_yz(hand, q1, q2):
+    L1, L2 = hand.phalanx_lengths
+    jy, jz = hand.base_y, hand.base_z
+    ky, kz = jy - L1 * math.sin(q1), jz - L1 * math.cos(q1)
+    return jy, jz, ky, kz, ky - L2 * math.sin(q1 + q2), kz - L2 * math.cos(q1 + q2)
+
+
+def _palm_circle(hand, q1, q2) -> float:
+    """Radius [m] of the largest circle tangent to the palm's inner face at ``(0, r1)`` that
+    the fingers at ``(q1, q2)`` do not touch (bisection)."""
+    jy, jz, ky, kz, ty, tz = _finger_yz(hand, q1, q2)
+    rad, lo, hi = hand.pad_radius, 0.0, hand.r1
+    for _ in range(32):
+        rho = (lo + hi) / 2
+        cz = hand.r1 - rho
+        d = min(_seg_dist(0.0, cz, jy, jz, ky, kz), _seg_dist(0.0, cz, ky, kz, ty, tz)) - rad
+        lo, hi = (rho, hi) if d >= rho else (lo, rho)
+    return lo
+
+
+def _closed_pose(hand: HandGeometry) -> tuple[float, float, float]:
+    """Closed-on-nothing joint angles ``(q1, q2)`` [rad] and the palm circle [m] they leave.
+
+    Among the poses whose fingertip centre is at ``|y| = rad + tip_gap / 2`` and below the axis,
+    the one leaving the smallest circle at the palm (:func:`_palm_circle`), i.e. the tightest
+    squeeze on a small object held against the palm; ties within 1 % of ``r1`` go to the
+    larger proximal angle (the proximal phalanx closes first)."""
+    target = hand.pad_radius + hand.tip_gap / 2
+    if hand.base_y <= target:
+        raise InputError(f"HandGeometry: the open fingertips already meet (r1 {hand.r1} m, r2 {hand.r2} m)")
+    found = []
+    for q1 in np.radians(np.arange(0.0, 80.01, 0.5)):
+        q1 = float(q1)
+        if _finger_yz(hand, q1, 0.0)[4] <= target:
+            break  # a straight finger already reaches the other: larger q1 crosses
+        lo, hi = 0.0, math.radians(90.0) - q1  # tip y falls monotonically up to a horizontal distal
+        if _finger_yz(hand, q1, hi)[4] > target:
+            continue
+        for _ in range(48):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if _finger_yz(hand, q1, mid)[4] > target else (lo, mid)
+        q2 = (lo + hi) / 2
+        if _finger_yz(hand, q1, q2)[5] >= 0.0:
+            continue  # the tips would meet above the axis
+        found.append((_palm_circle(hand, q1, q2), q1, q2))
+    if not found:
+        raise InputError(
+            f"HandGeometry: fingers of length {hand.finger_length:.4f} m cannot close to touching "
+            f"below the axis (r1 {hand.r1} m, r2 {hand.r2} m): give a thicker annulus r2 - r1")
+    best = min(f[0] for f in found)
+    rho, q1, q2 = max((f for f in found if f[0] <= best + 0.002 * hand.r1), key=lambda f: f[1])
+    return q1, q2, rho
 
 
 def _box_inertia(m, a, b, c):
@@ -162,89 +426,96 @@ def gripper_mjcf(hand: HandGeometry, collide: tuple[int, int] = (4, 3), gravcomp
 
     ``bodies`` goes inside the flange body (flange frame); the hand body ``hand`` has the grasp
     frame (see :meth:`HandGeometry.flange_from_hand`). Geoms are named ``palm_pad{k}``,
-    ``{L,R}{1,2}_pad{k}`` (finger L on +y, R on -y; phalanx 1 proximal, 2 distal) and
-    ``mount``; joints ``{L,R}{1,2}``; tendon ``fingers``; actuator ``grip`` (ctrl 0 open, 1
-    the closed hexagon, ``1 + squeeze`` pressing). ``collide`` = (contype, conaffinity) of every hand geom.
+    ``{L,R}{1,2}_pad{k}`` (finger L on +y, R on -y; phalanx 1 proximal, 2 distal; ``k`` the
+    row across the width) and ``mount``; joints ``{L,R}{1,2}`` (0 open, increasing inwards);
+    tendon ``fingers``; actuator ``grip`` (ctrl 0 open, 1 closed on nothing, ``close_command``
+    pressing; tension limited to :attr:`HandGeometry.tendon_force`). ``collide`` =
+    (contype, conaffinity) of every hand geom.
     """
     ct, ca = collide
-    r1, t, L = hand.r1, hand.thickness, hand.side
-    h = L / 2  # palm half-width
-    rad, half = hand.pad_sizes()
+    rad = hand.pad_radius
+    L1, L2 = hand.phalanx_lengths
+    a1, a2 = hand.closed_angles
+    t = hand.thickness
+    yb, zb = hand.base_y, hand.base_z
     gc = ' gravcomp="1"' if gravcomp else ""
     pad_attr = (
-        f'type="capsule" size="{rad:.6g} {half:.6g}" quat="0.707106781187 0 0.707106781187 0" '
-        f'contype="{ct}" conaffinity="{ca}" friction="{hand.friction} 0.005 0.0001" '
-        f'solref="0.004 1" mass="0"'
+        f'type="capsule" size="{rad:.6g}" contype="{ct}" conaffinity="{ca}" '
+        f'friction="{hand.friction:.6g} 0.005 0.0001" solref="0.004 1" mass="0"'
     )
-    s = hand.pad_params()
+    xs = hand.pad_x()
     lines = [
         f'<body name="hand" pos="0 0 {hand.palm_offset:.9g}" quat="0 1 0 0"{gc}>',
-        f'  <inertial pos="0 0 {r1 + t / 2 + hand.mount_length / 2:.6g}" mass="0.5" '
-        f'diaginertia="{_box_inertia(0.5, hand.w, L, t + hand.mount_length)}"/>',
+        f'  <inertial pos="0 0 {hand.r1 + t / 2 + hand.mount_length / 2:.6g}" mass="{_M_PALM}" '
+        f'diaginertia="{_box_inertia(_M_PALM, hand.w, 2 * yb, t + hand.mount_length)}"/>',
         '  <site name="hand" size="0.004" rgba="1 0 0 1"/>',
     ]
     if hand.mount_length > 0:
-        mr = hand.mount_radius
-        z0 = hand.r2 + mr
-        z1 = max(z0 + 1e-4, hand.palm_offset - mr)
+        z0, z1 = hand._mount_span()
         lines.append(
-            f'  <geom name="mount" type="capsule" fromto="0 0 {z0:.6g} 0 0 {z1:.6g}" size="{mr:.4g}" '
+            f'  <geom name="mount" type="capsule" fromto="0 0 {z0:.6g} 0 0 {z1:.6g}" size="{hand.mount_radius:.4g}" '
             f'contype="{ct}" conaffinity="{ca}" mass="0" rgba="0.25 0.25 0.28 1"/>'
         )
-    for k, sk in enumerate(s):
-        y = -h + 2 * h * sk
+    for k, x in enumerate(xs):
         lines.append(
-            f'  <geom name="palm_pad{k}" pos="0 {y:.6g} {r1 + rad:.6g}" {pad_attr} rgba="0.2 0.2 0.22 1"/>'
+            f'  <geom name="palm_pad{k}" fromto="{x:.6g} {-yb:.6g} {zb:.6g} {x:.6g} {yb:.6g} {zb:.6g}" '
+            f'{pad_attr} rgba="0.2 0.2 0.22 1"/>'
         )
-    dist_coef = hand.distal_ratio
-    travel1 = hand.open_angle - CLOSED_PROXIMAL
     for side, sgn in (("L", 1.0), ("R", -1.0)):
         axis = "-1 0 0" if sgn > 0 else "1 0 0"
         lines += [
-            f'  <body name="{side}1" pos="0 {sgn * h:.6g} {r1:.6g}" quat="{_quat_x(sgn * hand.open_angle)}"{gc}>',
-            f'    <inertial pos="0 {sgn * rad:.6g} {-L / 2:.6g}" mass="0.05" '
-            f'diaginertia="{_box_inertia(0.05, hand.w, t, L)}"/>',
-            f'    <joint name="{side}1" type="hinge" axis="{axis}" range="0 {math.radians(travel1):.9g}" '
-            f'stiffness="0.05" damping="0.05" armature="0.002" solreflimit="0.004 1"/>',
+            f'  <body name="{side}1" pos="0 {sgn * yb:.6g} {zb:.6g}"{gc}>',
+            f'    <inertial pos="0 0 {-L1 / 2:.6g}" mass="{_M_PROX}" diaginertia="{_box_inertia(_M_PROX, hand.w, t, L1)}"/>',
+            f'    <joint name="{side}1" type="hinge" axis="{axis}" range="0 {a1:.9g}" stiffness="{_K_PROX}" '
+            f'springref="{_REF_PROX}" damping="0.005" armature="0.002" solreflimit="0.004 1"/>',
         ]
-        for k, sk in enumerate(s):
+        for k, x in enumerate(xs):
             lines.append(
-                f'    <geom name="{side}1_pad{k}" pos="0 {sgn * rad:.6g} {-L * sk:.6g}" {pad_attr} '
+                f'    <geom name="{side}1_pad{k}" fromto="{x:.6g} 0 0 {x:.6g} 0 {-L1:.6g}" {pad_attr} '
                 f'rgba="0.35 0.35 0.4 1"/>'
             )
         lines += [
-            f'    <body name="{side}2" pos="0 0 {-L:.6g}"{gc}>',
-            f'      <inertial pos="0 {sgn * rad:.6g} {-L / 2:.6g}" mass="0.04" '
-            f'diaginertia="{_box_inertia(0.04, hand.w, t, L)}"/>',
-            f'      <joint name="{side}2" type="hinge" axis="{axis}" range="0 {math.radians(CLOSED_DISTAL + hand.overclose):.9g}" '
-            f'stiffness="0.1" damping="0.05" armature="0.002" solreflimit="0.004 1"/>',
+            f'    <body name="{side}2" pos="0 0 {-L1:.6g}"{gc}>',
+            f'      <inertial pos="0 0 {-L2 / 2:.6g}" mass="{_M_DIST}" diaginertia="{_box_inertia(_M_DIST, hand.w, t, L2)}"/>',
+            f'      <joint name="{side}2" type="hinge" axis="{axis}" range="0 {a2:.9g}" stiffness="{_K_DIST}" '
+            f'springref="{_REF_DIST}" damping="0.005" armature="0.002" solreflimit="0.004 1"/>',
         ]
-        for k, sk in enumerate(s):
+        for k, x in enumerate(xs):
             lines.append(
-                f'      <geom name="{side}2_pad{k}" pos="0 {sgn * rad:.6g} {-L * sk:.6g}" {pad_attr} '
+                f'      <geom name="{side}2_pad{k}" fromto="{x:.6g} 0 0 {x:.6g} 0 {-L2:.6g}" {pad_attr} '
                 f'rgba="0.45 0.45 0.5 1"/>'
             )
         lines += ["    </body>", "  </body>"]
     lines.append("</body>")
+    c2 = hand.distal_ratio * PULLEY
     tendon = (
         '<fixed name="fingers">'
-        f'<joint joint="L1" coef="1"/><joint joint="L2" coef="{dist_coef:.6g}"/>'
-        f'<joint joint="R1" coef="1"/><joint joint="R2" coef="{dist_coef:.6g}"/>'
+        f'<joint joint="L1" coef="{PULLEY:.6g}"/><joint joint="L2" coef="{c2:.6g}"/>'
+        f'<joint joint="R1" coef="{PULLEY:.6g}"/><joint joint="R2" coef="{c2:.6g}"/>'
         "</fixed>"
     )
-    Lc = hand.closed_tendon
+    kp, Lc, T = hand.servo_gain, hand.closed_tendon, hand.tendon_force
+    kv = _SERVO_DAMPING * 2.0 * math.sqrt(kp * _TENDON_INERTIA)  # [N s/m]
     actuator = (
-        f'<position name="grip" tendon="fingers" gear="{1.0 / Lc:.9g}" kp="{hand.stiffness * Lc * Lc:.9g}" '
-        f'ctrlrange="0 1.5" ctrllimited="true"/>'
+        f'<general name="grip" tendon="fingers" gainprm="{kp * Lc:.9g}" biastype="affine" '
+        f'biasprm="0 {-kp:.9g} {-kv:.6g}" ctrlrange="0 1.5" ctrllimited="true" '
+        f'forcelimited="true" forcerange="{-T:.9g} {T:.9g}"/>'
     )
     return "\n".join(lines), tendon, actuator
 
 
-def inner_radius(pad_xpos: np.ndarray, pad_xmat: np.ndarray, hand_T: np.ndarray, radius: float) -> float:
-    """Measured inner radius [m]: min over pads of (distance of the pad's axis line from the hand
-    x axis) - pad radius. ``pad_xpos`` ``(P, 3)`` world positions, ``pad_xmat`` ``(P, 9)``
-    orientations, ``hand_T`` ``(4, 4)`` world pose of the hand frame."""
+def inner_radius(pad_xpos: np.ndarray, pad_xmat: np.ndarray, hand_T: np.ndarray, radius: float,
+                 half_length=0.0) -> float:
+    """Measured inner radius [m]: min over pad capsules of the distance of their axis segment
+    from the hand x axis, minus the pad radius. ``pad_xpos`` ``(P, 3)`` world centres,
+    ``pad_xmat`` ``(P, 9)`` orientations (capsule axis = local z), ``hand_T`` ``(4, 4)`` world
+    pose of the hand frame, ``half_length`` scalar or ``(P,)`` capsule half-lengths [m]
+    (``model.geom_size[:, 1]``)."""
     R, p = hand_T[:3, :3], hand_T[:3, 3]
-    local = (pad_xpos - p) @ R  # (P, 3) in the hand frame
-    rho = np.hypot(local[:, 1], local[:, 2])
+    ax = np.asarray(pad_xmat).reshape(-1, 3, 3)[:, :, 2]  # world capsule axes
+    h = np.broadcast_to(np.asarray(half_length, float), (len(ax),))
+    s = np.linspace(-1.0, 1.0, 41)
+    pts = pad_xpos[:, None, :] + s[None, :, None] * (h[:, None, None] * ax[:, None, :])  # (P, S, 3)
+    local = (pts - p) @ R
+    rho = np.hypot(local[..., 1], local[..., 2])
     return float(np.min(rho) - radius)
