@@ -73,7 +73,7 @@ sim:                            # physics and the generated hand (jaxgrasp.sim.S
   finger_thickness: 0.5         # finger thickness as a fraction of r2 - r1
   proximal_share: 0.55          # proximal phalanx length / finger length
   tip_gap: 0.002                # [m] gap between the fingertips closed on nothing
-  grip_force: 20.0              # [N] normal force of one finger in a fingertip pinch (Robotiq 2F-85: 20-235 N)
+  grip_force: 20.0              # [N] normal force of one finger pressing with a phalanx middle (Robotiq 2F-85: 20-235 N)
   stiffness: 10.0               # [N m/rad] tendon servo gain, as proximal joint stiffness
   squeeze: 0.3                  # command above the closed length when grasping
   distal_ratio: 0.6             # distal/proximal tendon moment arm

@@ -37,15 +37,15 @@ grip. Joint springs open the hand; the distal springs are preloaded so that the 
 phalanx closes first and the distal one curls only once the proximal stops (on the object or
 its limit).
 
-Grip force: ``grip_force`` is the normal force of one finger pinching at the middle of its
-distal phalanx. Default 20 N: the low end of the Robotiq 2F-85 specification (grip force
+Grip force: ``grip_force`` is the normal force of one finger pressing an object with the middle
+of a phalanx (the tension limit is set so that neither phalanx pushes harder there). Default 20 N: the low end of the Robotiq 2F-85 specification (grip force
 20-235 N, Robotiq's 2F-85/2F-140 product sheet; the 2F-140 lists 10-125 N) and under the Franka
 Hand's 70 N continuous force (Franka Emika data sheet). No published figure of the Lacquey Fetch
 was found, so none is claimed. 20 N was chosen as a moderate, not generous force: with a pad
 friction of 0.5 two fingers carry about 20 N of load, i.e. household objects up to 1-2 kg, and a
-heavy or slippery object does slip. In a wrapping (power) grasp the normal force of a finger is
-spread over several pads and depends on where they touch (shorter lever arms press harder); the
-tests measure it.
+heavy or slippery object does slip. As on any tendon-driven under-actuated hand, the normal force
+depends on where the object touches: a contact nearer a joint than the phalanx middle presses
+harder (force = torque / lever arm), one towards the tip softer; tests/test_hand.py measures it.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ class HandConfig:
       finger_thickness: finger (and palm) thickness as a fraction of ``r2 - r1``, in (0, 1].
       proximal_share: proximal phalanx length / finger length, in [0.3, 0.7].
       tip_gap: gap between the fingertips closed on nothing [m], in [0, 0.02].
-      grip_force: normal force of one finger in a fingertip pinch [N], in (0, 500] (module
+      grip_force: normal force of one finger pressing with the middle of a phalanx [N], in (0, 500] (module
         docstring: default and source).
       stiffness: tendon servo gain, as the stiffness it gives a proximal joint [N m/rad], > 0.
       squeeze: command above the closed-on-nothing length when grasping, in [0, 0.5].
@@ -100,7 +100,7 @@ class HandConfig:
     proximal_share: float = setting(0.55, "", 0.3, 0.7, help="proximal phalanx length / finger length")
     tip_gap: float = setting(0.002, "m", 0.0, 0.02, help="gap between the fingertips closed on nothing")
     grip_force: float = setting(20.0, "N", 0.0, 500.0, lo_open=True,
-                                help="normal force of one finger in a fingertip pinch (Robotiq 2F-85: 20-235 N)")
+                                help="normal force of one finger pressing with a phalanx middle (Robotiq 2F-85: 20-235 N)")
     stiffness: float = setting(10.0, "N m/rad", 0.0, None, lo_open=True,
                                help="tendon servo gain, as proximal joint stiffness")
     squeeze: float = setting(0.3, "", 0.0, 0.5, help="command above the closed length when grasping")
@@ -254,13 +254,16 @@ class HandGeometry(HandConfig):
 
     @property
     def tendon_force(self) -> float:
-        """Tendon tension limit [N] (the actuator's ``forcerange``): a pinch at the middle of
-        the distal phalanx with normal force ``grip_force`` balances the distal joint,
-        ``distal_ratio * PULLEY * T = grip_force * L2 / 2 + distal spring torque`` (spring at
-        half its closed travel)."""
-        a2 = self.closed_angles[1]
-        spring = _K_DIST * (a2 / 2 - _REF_DIST)
-        return (self.grip_force * self.phalanx_lengths[1] / 2 + spring) / (self.distal_ratio * PULLEY)
+        """Tendon tension limit [N] (the actuator's ``forcerange``): the tension at which a finger
+        pressing an object with the middle of either phalanx pushes with at most
+        ``grip_force``. Pressing with the middle of phalanx ``i`` (length ``L_i``, moment arm
+        ``c_i``) balances ``c_i T = grip_force L_i / 2 + spring_i`` (spring at half its closed
+        travel); the smaller of the two tensions is used."""
+        a1, a2 = self.closed_angles
+        (L1, L2), c1 = self.phalanx_lengths, PULLEY
+        t1 = (self.grip_force * L1 / 2 + _K_PROX * (a1 / 2 - _REF_PROX)) / c1
+        t2 = (self.grip_force * L2 / 2 + _K_DIST * (a2 / 2 - _REF_DIST)) / (self.distal_ratio * c1)
+        return min(t1, t2)
 
     @property
     def servo_gain(self) -> float:
@@ -383,13 +386,18 @@ def _palm_circle(hand, q1, q2) -> float:
     return lo
 
 
+#: smallest distal closing range [rad]: the distal phalanx wraps (a two-phalanx finger).
+_MIN_CURL = math.radians(10.0)
+
+
 def _closed_pose(hand: HandGeometry) -> tuple[float, float, float]:
     """Closed-on-nothing joint angles ``(q1, q2)`` [rad] and the palm circle [m] they leave.
 
-    Among the poses whose fingertip centre is at ``|y| = rad + tip_gap / 2`` and below the axis,
-    the one leaving the smallest circle at the palm (:func:`_palm_circle`), i.e. the tightest
-    squeeze on a small object held against the palm; ties within 1 % of ``r1`` go to the
-    larger proximal angle (the proximal phalanx closes first)."""
+    Among the poses whose fingertip centre is at ``|y| = rad + tip_gap / 2`` and below the axis
+    (by at least a fifth of the pad radius), with a distal range of at least 10 deg, the one
+    leaving the smallest circle at the palm (:func:`_palm_circle`), i.e. the tightest squeeze on
+    a small object held against the palm; ties within 0.2 % of ``r1`` go to the larger proximal
+    angle."""
     target = hand.pad_radius + hand.tip_gap / 2
     if hand.base_y <= target:
         raise InputError(f"HandGeometry: the open fingertips already meet (r1 {hand.r1} m, r2 {hand.r2} m)")
@@ -405,8 +413,8 @@ def _closed_pose(hand: HandGeometry) -> tuple[float, float, float]:
             mid = (lo + hi) / 2
             lo, hi = (mid, hi) if _finger_yz(hand, q1, mid)[4] > target else (lo, mid)
         q2 = (lo + hi) / 2
-        if _finger_yz(hand, q1, q2)[5] >= 0.0:
-            continue  # the tips would meet above the axis
+        if _finger_yz(hand, q1, q2)[5] > -0.2 * hand.pad_radius or q2 < _MIN_CURL:
+            continue  # the tips would meet above the axis, or the distal would not wrap
         found.append((_palm_circle(hand, q1, q2), q1, q2))
     if not found:
         raise InputError(
