@@ -102,9 +102,10 @@ def test_mesh_file_round_trip(tmp_path, suffix):
     (hull,) = obj.parts
     assert hull.kind == "mesh" and 4 <= len(hull.vertices) <= 64 and _closed(hull.faces)
     hv = _volume(hull.vertices, hull.faces)
-    # mass: density times the closed mesh's own volume
-    assert hv > 0 and loaded.volume_from == "mesh" and obj.mass == pytest.approx(1000.0 * loaded.volume)
-    assert loaded.volume == pytest.approx(_volume(mv, obj.mesh_faces), rel=1e-6)
+    # the bottle's primitives overlap (its mesh's volume exceeds its hull's): the mass comes from
+    # the parts, here the one hull
+    assert loaded.decomposition.convexity > 1.0 and loaded.volume_from == "parts"
+    assert hv > 0 and obj.mass == pytest.approx(1000.0 * hv)
     # the hull encloses (nearly) the whole mesh: it is the physics proxy
     assert _volume(hull.vertices, hull.faces) >= 0.8 * _volume(mv, obj.mesh_faces)
 

@@ -18,7 +18,8 @@ the file's coordinates (times ``scale``). :func:`load_mesh` returns the offset b
 (``object = file * scale - offset``).
 
 Mass: given, or ``density`` times the volume: the mesh's own volume when it is closed
-(watertight), else the sum of the convex parts' volumes.
+(watertight) and its shells do not overlap (volume not above its hull's), else the sum of the
+convex parts' volumes.
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ ORIGINS = ("footprint", "file")
 CACHE_ENV = "JAXGRASP_CACHE_DIR"
 #: a closed mesh whose volume is at least this fraction of its hull's is treated as convex (auto)
 CONVEX_RATIO = 0.97
+# above this ratio the shells overlap: the volume says nothing about convexity (nor the mass)
+_OVERLAP = 1.001
 _CACHE_FORMAT = 1
 # CoACD's search settings (fixed, part of the cache key): a fast search, a few seconds per mesh
 _COACD_SEARCH = dict(mcts_iterations=40, mcts_nodes=10, mcts_max_depth=2, resolution=1000,
@@ -245,6 +248,19 @@ def _run_coacd(v, f, threshold: float, max_parts: int, seed: int):
     return [np.asarray(pv, float) for pv, _ in raw]
 
 
+def _convexity(v: np.ndarray, f: np.ndarray) -> Optional[float]:
+    """The closed mesh's volume over its convex hull's (1 for a convex mesh; above 1 when shells
+    overlap, e.g. a union of primitives written as one mesh), or None for an open mesh."""
+    if not _closed(f):
+        return None
+    from scipy.spatial import ConvexHull
+
+    try:
+        return abs(_volume(v, f)) / max(float(ConvexHull(v).volume), 1e-30)
+    except Exception:  # noqa: BLE001 - flat meshes
+        return None
+
+
 def convex_decomposition(vertices, faces, *, mode: str = "auto", threshold: float = 0.1, max_parts: int = 16,
                          max_hull_vertices: int = 64, seed: int = 0, cache: bool = True) -> Decomposition:
     """Split a triangle mesh into convex parts small enough for MJX.
@@ -252,7 +268,8 @@ def convex_decomposition(vertices, faces, *, mode: str = "auto", threshold: floa
     Args:
       vertices, faces: the mesh ``(V, 3)`` [m] and ``(F, 3)``.
       mode: one of :data:`DECOMPOSE_MODES`: ``auto`` (one hull when the mesh is closed and its
-        volume is at least ``CONVEX_RATIO`` of its hull's, else CoACD), ``coacd``, ``hull``.
+        volume is at least ``CONVEX_RATIO`` of its hull's, and not more: overlapping shells; else
+        CoACD), ``coacd``, ``hull``.
       threshold: CoACD's concavity threshold, in (0, 1] (smaller: more, tighter parts).
       max_parts: most convex parts, >= 1.
       max_hull_vertices: vertex cap of each part's hull, >= 4.
@@ -274,12 +291,8 @@ def convex_decomposition(vertices, faces, *, mode: str = "auto", threshold: floa
         hull = convex_hull_mesh(v, int(max_hull_vertices))
     except Exception as exc:  # noqa: BLE001 - degenerate (flat) meshes
         raise InputError(f"mesh: no 3-D convex hull ({exc})") from None
-    convexity = None
-    if _closed(f):
-        from scipy.spatial import ConvexHull
-
-        convexity = abs(_volume(v, f)) / max(float(ConvexHull(v).volume), 1e-30)
-    if mode == "hull" or (mode == "auto" and convexity is not None and convexity >= CONVEX_RATIO):
+    convexity = _convexity(v, f)
+    if mode == "hull" or (mode == "auto" and convexity is not None and CONVEX_RATIO <= convexity <= _OVERLAP):
         return Decomposition((hull,), "hull", time.perf_counter() - t0, convexity=convexity)
     settings = {"threshold": float(threshold), "max_parts": int(max_parts),
                 "max_hull_vertices": int(max_hull_vertices), "seed": int(seed), **_COACD_SEARCH}
@@ -384,7 +397,8 @@ def load_mesh(
     v = v - offset
     parts = tuple(Primitive("mesh", vertices=pv - offset, faces=pf) for pv, pf in dec.parts)
     wv, wf = _weld(v, f)
-    if _closed(wf) and _volume(wv, wf) > 0:
+    ratio = dec.convexity
+    if ratio is not None and ratio <= _OVERLAP and _volume(wv, wf) > 0:
         volume, volume_from = _volume(wv, wf), "mesh"
     else:
         volume, volume_from = float(sum(_volume(pv, pf) for pv, pf in dec.parts)), "parts"
@@ -424,7 +438,7 @@ def object_from_mesh(
       name: model name (default: the file's stem).
       scale: factor from file units to metres (0.001 for millimetres), > 0.
       mass: total mass [kg], > 0; None: ``density`` times the volume (the closed mesh's own
-        volume, else the sum of the convex parts').
+        volume, else, open or overlapping shells, the sum of the convex parts').
       density: [kg/m^3], used when ``mass`` is None, > 0.
       friction: sliding friction coefficient, > 0.
       max_hull_vertices: vertex cap of each convex part, >= 4 (64 keeps MJX fast).

@@ -17,7 +17,7 @@ from ..objects.base import Intrinsics, TableScene
 from ..types import ObjectCloud
 from .camera import NO_NOISE, CameraNoise, Rendering, render
 from .io import RawCloud, read_cloud
-from .preprocess import PreprocessConfig, Step, preprocess
+from .preprocess import PreprocessConfig, Step, preprocess, table_frame
 from .unseen import UnseenConfig, unseen_points
 
 __all__ = ["PerceptionResult", "perceive", "cloud_from_file", "cloud_from_scene", "DEFAULT_STEP"]
@@ -37,10 +37,14 @@ class PerceptionResult:
       unseen: ``(U, 3)`` unseen points.
       plane: ``(4,)`` support plane (normal towards the camera) or None.
       steps: per-step :class:`Step` reports, including ``boundary`` and ``unseen``.
-      camera_pose: ``(4, 4)`` world-from-camera if known, else None.
+      camera_pose: ``(4, 4)`` world-from-camera if known (given with the input), else None.
       source: the input's name.
       seconds: wall time per stage [s]: ``read``, ``preprocess``, ``unseen``, ``cloud``, ``total``.
       rendering: the virtual camera's :class:`Rendering` when the input was a scene.
+      table_frame: ``(4, 4)`` world-from-camera estimated from the support plane
+        (:func:`~jaxgrasp.perception.preprocess.table_frame`: z up along the plane's normal,
+        origin on the plane under the object's centroid, x along the camera's view projected on
+        the plane), or None without a plane.
     """
 
     cloud: ObjectCloud
@@ -54,6 +58,20 @@ class PerceptionResult:
     source: str
     seconds: dict
     rendering: Optional[Rendering] = None
+    table_frame: Optional[np.ndarray] = None
+
+    @property
+    def world_pose(self) -> Optional[np.ndarray]:
+        """World-from-camera ``(4, 4)``: the given :attr:`camera_pose`, else the
+        :attr:`table_frame` estimate, else None."""
+        return self.camera_pose if self.camera_pose is not None else self.table_frame
+
+    @property
+    def world_frame(self) -> Optional[str]:
+        """Where :attr:`world_pose` comes from: ``"given"``, ``"table estimate"`` or None."""
+        if self.camera_pose is not None:
+            return "given"
+        return None if self.table_frame is None else "table estimate"
 
     def counts(self) -> dict[str, int]:
         """Points kept by each step, by step name."""
@@ -74,6 +92,8 @@ class PerceptionResult:
             "seconds": dict(self.seconds),
             "plane": None if self.plane is None else np.asarray(self.plane).tolist(),
             "camera_pose": None if self.camera_pose is None else np.asarray(self.camera_pose).tolist(),
+            "table_frame": None if self.table_frame is None else np.asarray(self.table_frame).tolist(),
+            "world_frame": self.world_frame,
         }
 
 
@@ -93,8 +113,9 @@ def perceive(raw: RawCloud, config: PreprocessConfig = PreprocessConfig(),
     )
     seconds = {"read": read_seconds, "preprocess": t1 - t0, "unseen": t2 - t1, "cloud": t3 - t2,
                "total": read_seconds + t3 - t0}
+    frame = None if pre.plane is None else table_frame(pre.plane, pre.points)
     return PerceptionResult(cloud, pre.points, pre.normals, un.boundary, un.points, pre.plane, steps,
-                            raw.camera_pose, raw.source, seconds)
+                            raw.camera_pose, raw.source, seconds, table_frame=frame)
 
 
 def cloud_from_file(path, config: PreprocessConfig = PreprocessConfig(), unseen: UnseenConfig = UnseenConfig(),

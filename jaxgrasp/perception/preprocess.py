@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import PerceptionError
 from ..settings import check, fail, qualified, setting
 
-__all__ = ["PreprocessConfig", "Step", "Preprocessed", "preprocess", "voxel_down_sample"]
+__all__ = ["PreprocessConfig", "Step", "Preprocessed", "preprocess", "voxel_down_sample", "table_frame"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -225,3 +225,44 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     record("normals", pts, "normal_radius/normal_max_nn",
            f"increase normal_radius={c.normal_radius:g} m")
     return Preprocessed(pts, nrm, plane, tuple(steps), stages if keep_stages else None)
+
+
+def table_frame(plane, points) -> np.ndarray:
+    """The world frame a support plane defines: ``(4, 4)`` world-from-camera.
+
+    z is the plane's unit normal on the camera's side (up); the origin is the foot, on the plane,
+    of the centroid of ``points`` (the object's ``(n, 3)`` camera-frame points); x is the camera's
+    viewing direction (its +z) projected onto the plane (the camera's +x when it looks straight
+    down), y = z x x. The table top is then ``z = 0`` and the camera lies at negative world x.
+
+    Args:
+      plane: ``(4,)`` ``(a, b, c, d)`` with ``a x + b y + c z + d = 0`` in the camera frame
+        (any scale or sign: it is oriented towards the camera here).
+      points: ``(n >= 1, 3)`` object points, camera frame [m].
+
+    Raises :class:`PerceptionError` for a degenerate plane or no points.
+    """
+    p = np.asarray(plane, float).ravel()
+    pts = np.asarray(points, float).reshape(-1, 3)
+    norm = np.linalg.norm(p[:3]) if p.shape == (4,) else 0.0
+    if not (norm > 1e-12 and np.isfinite(p).all()) or len(pts) == 0:
+        raise PerceptionError(f"table_frame: needs a plane (a, b, c, d) with a non-zero normal and object "
+                              f"points, got plane {p.tolist()} and {len(pts)} point(s)")
+    p = p / norm
+    if p[3] < 0:  # the camera centre (origin) on the positive side
+        p = -p
+    z = p[:3]
+    c = pts.mean(0)
+    origin = c - (c @ z + p[3]) * z
+    x = np.array([0.0, 0.0, 1.0]) - z[2] * z
+    if np.linalg.norm(x) < 1e-6:  # looking straight down the normal
+        x = np.array([1.0, 0.0, 0.0]) - z[0] * z
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    T_cw = np.eye(4)  # camera-from-world
+    T_cw[:3, :3] = np.stack([x, y, z], axis=1)
+    T_cw[:3, 3] = origin
+    T = np.eye(4)
+    T[:3, :3] = T_cw[:3, :3].T
+    T[:3, 3] = -T_cw[:3, :3].T @ origin
+    return T
