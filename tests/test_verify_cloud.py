@@ -127,3 +127,30 @@ def test_verify_refuses_early_what_cannot_work(rendered, tmp_path, capsys, monke
     npz = load_object_cloud(str(ply)).cloud.save(tmp_path / "object.npz")
     assert main(["verify", str(npz or tmp_path / "object.npz"), *FAST]) == 2
     assert "saved ObjectCloud" in capsys.readouterr().err
+
+
+def test_table_frame_from_the_support_plane():
+    """z along the plane's normal towards the camera, origin under the centroid, x along the view
+    projected on the plane; a plane seen straight down still gives a frame."""
+    from jaxgrasp.perception.preprocess import table_frame
+
+    # a camera 0.5 m above a table, looking down at 45 deg: world up in the camera frame
+    up = np.array([0.0, -np.sqrt(0.5), -np.sqrt(0.5)])
+    centre = np.array([0.0, 0.0, 0.7071])  # a point of the table in front of the camera
+    plane = np.append(up, -up @ centre)
+    pts = centre + 0.05 * up + np.random.default_rng(0).normal(0, 0.01, (50, 3))
+    for p in (plane, -3.0 * plane):  # any scale and sign
+        W = table_frame(p, pts)
+        assert np.allclose(W[:3, :3] @ W[:3, :3].T, np.eye(3), atol=1e-12)
+        assert np.allclose(W[:3, :3] @ up, [0, 0, 1], atol=1e-9)
+        assert W[2, 3] == pytest.approx(0.5, abs=1e-3)  # the camera's height above the table
+        o = W[:3, :3] @ pts.mean(0) + W[:3, 3]
+        assert np.allclose(o[:2], 0.0, atol=1e-9) and o[2] > 0  # the origin under the centroid
+        view = W[:3, :3] @ [0, 0, 1.0]
+        assert view[0] > 0.7 and abs(view[1]) < 1e-9  # the camera looks along +x
+    W = table_frame([0, 0, -1.0, 0.8], np.array([[0.0, 0.0, 0.7]]))  # straight down
+    assert np.allclose(W[:3, 3], [0, 0, 0.8]) and np.allclose(W[:3, :3] @ [0, 0, -1.0], [0, 0, 1])
+    from jaxgrasp.errors import PerceptionError
+
+    with pytest.raises(PerceptionError, match="table_frame"):
+        table_frame([0, 0, 0, 1.0], np.zeros((3, 3)))

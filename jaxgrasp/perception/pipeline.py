@@ -3,6 +3,11 @@
 ``read -> preprocess (voxel, distance, table plane, far side, largest cluster, normals) ->
 unseen part -> ObjectCloud.create`` (camera frame, camera centre at the origin), with the number of
 points each step kept and its time.
+
+The world frame (z up, table top z = 0) is the camera pose given with the input when there is one,
+else it is estimated from the RANSAC support plane (:func:`~.preprocess.table_frame`), so that
+physics can place the table and the arm for any cloud with a table:
+:attr:`PerceptionResult.world_pose` and :attr:`PerceptionResult.world_frame` say which.
 """
 
 from __future__ import annotations
