@@ -73,8 +73,12 @@ def test_mug_decomposed_keeps_its_cavity(mug):
     dec = loaded.decomposition
     assert dec.method == "coacd" and not dec.cached and dec.convexity < 0.6
     assert 3 <= len(obj.parts) <= 16
+    import trimesh
+
     for p in obj.parts:
         assert p.kind == "mesh" and 4 <= len(p.vertices) <= 64
+        for facet in trimesh.Trimesh(p.vertices, p.faces, process=False).facets:  # MJX's polygons
+            assert len(np.unique(p.faces[facet])) <= meshfile.MAX_FACE_VERTICES
     parts = [(p.vertices, p.faces) for p in obj.parts]
     hull = convex_hull_mesh(obj.mesh_vertices, 64)
     # the decomposition still covers the mug (no part lost): its extent is the mesh's
@@ -150,3 +154,27 @@ def test_convex_mesh_keeps_one_hull_and_bad_options(tmp_path, monkeypatch):
                       ({"max_parts": 0}, "max_parts: must be >= 1")):
         with pytest.raises(InputError, match=match):
             object_from_mesh(path, **kw)
+
+
+def test_mug_in_the_physics_scene(mug):
+    """The decomposed mug becomes one convex mesh geom per part in the verification scene (and
+    MJX takes the model), with the total mass as given."""
+    import mujoco
+
+    from jaxgrasp.sim import build_scene
+
+    _, _, loaded = mug
+    obj = loaded.obj
+    scene = build_scene(obj=obj, object_pose=np.eye(4), gripper=(0.04, 0.06, 0.05))
+    m = scene.model
+    geoms = scene.groups["object"]
+    assert len(geoms) == len(obj.parts)
+    assert all(m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH for g in geoms)
+    assert m.body_mass[m.body("object").id] == pytest.approx(obj.mass, rel=1e-6)
+    import warnings
+
+    from mujoco import mjx
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # e.g. "a coplanar face with more than 20 vertices"
+        mjx.put_model(m)

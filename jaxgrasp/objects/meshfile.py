@@ -41,7 +41,7 @@ from .base import ObjectModel, Primitive
 __all__ = [
     "read_mesh", "write_mesh", "object_from_mesh", "load_mesh", "LoadedMesh", "convex_hull_mesh",
     "convex_decomposition", "Decomposition", "cache_dir", "MESH_SUFFIXES", "DECOMPOSE_MODES",
-    "ORIGINS", "CACHE_ENV",
+    "ORIGINS", "CACHE_ENV", "MAX_FACE_VERTICES",
 ]
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
@@ -55,7 +55,7 @@ CACHE_ENV = "JAXGRASP_CACHE_DIR"
 CONVEX_RATIO = 0.97
 # above this ratio the shells overlap: the volume says nothing about convexity (nor the mass)
 _OVERLAP = 1.001
-_CACHE_FORMAT = 1
+_CACHE_FORMAT = 2
 # CoACD's search settings (fixed, part of the cache key): a fast search, a few seconds per mesh
 _COACD_SEARCH = dict(mcts_iterations=40, mcts_nodes=10, mcts_max_depth=2, resolution=1000,
                      preprocess_resolution=40)
@@ -123,26 +123,52 @@ def write_mesh(path, vertices, faces) -> Path:
 # ------------------------------------------------------------------------------------ hull
 
 
-def convex_hull_mesh(points, max_vertices: int = 64) -> tuple[np.ndarray, np.ndarray]:
-    """Convex hull of ``(n, 3)`` points with at most ``max_vertices`` vertices (farthest-point
-    subsampling of the hull's vertices when it has more), faces oriented outwards."""
-    from scipy.spatial import ConvexHull  # scipy only here: jaxgrasp.objects imports with numpy
+#: most vertices of one flat face of a hull (MJX merges coplanar triangles into polygons and
+#: warns, slower and less accurate, above 20)
+MAX_FACE_VERTICES = 20
 
-    pts = np.asarray(points, float)
-    hull = ConvexHull(pts)
-    v = pts[hull.vertices]
-    if len(v) > max_vertices:
-        chosen = [int(np.argmax(np.linalg.norm(v - v.mean(0), axis=1)))]
-        d = np.linalg.norm(v - v[chosen[0]], axis=1)
-        for _ in range(max_vertices - 1):
-            i = int(np.argmax(d))
-            chosen.append(i)
-            d = np.minimum(d, np.linalg.norm(v - v[i], axis=1))
-        v = v[chosen]
+
+def _farthest(v: np.ndarray, k: int) -> np.ndarray:
+    """Indices of ``k`` of the points ``v`` by farthest-point sampling (from the one farthest from
+    their mean)."""
+    chosen = [int(np.argmax(np.linalg.norm(v - v.mean(0), axis=1)))]
+    d = np.linalg.norm(v - v[chosen[0]], axis=1)
+    for _ in range(k - 1):
+        i = int(np.argmax(d))
+        chosen.append(i)
+        d = np.minimum(d, np.linalg.norm(v - v[i], axis=1))
+    return np.asarray(chosen)
+
+
+def _hull(v: np.ndarray):
+    from scipy.spatial import ConvexHull
+
     hull = ConvexHull(v)
     v = v[hull.vertices]
-    hull = ConvexHull(v)
-    f = hull.simplices.astype(np.int64)
+    return v, ConvexHull(v).simplices.astype(np.int64)
+
+
+def convex_hull_mesh(points, max_vertices: int = 64,
+                     max_face_vertices: Optional[int] = MAX_FACE_VERTICES) -> tuple[np.ndarray, np.ndarray]:
+    """Convex hull of ``(n, 3)`` points with at most ``max_vertices`` vertices (farthest-point
+    subsampling of the hull's vertices when it has more) and at most ``max_face_vertices`` on any
+    flat face (coplanar triangles, as MJX merges them; None: no cap), faces oriented outwards."""
+    pts = np.asarray(points, float)
+    v, f = _hull(pts)  # scipy only here: jaxgrasp.objects imports with numpy
+    if len(v) > max_vertices:
+        v, f = _hull(v[_farthest(v, max_vertices)])
+    if max_face_vertices is not None:
+        import trimesh
+
+        for _ in range(16):
+            drop = []
+            for facet in trimesh.Trimesh(v, f, process=False).facets:
+                idx = np.unique(f[facet])
+                if len(idx) > max_face_vertices:
+                    drop.append(np.delete(idx, _farthest(v[idx], int(max_face_vertices))))
+            if not drop:
+                break
+            v, f = _hull(np.delete(v, np.unique(np.concatenate(drop)), axis=0))
     centre = v.mean(0)
     tri = v[f]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -295,7 +321,8 @@ def convex_decomposition(vertices, faces, *, mode: str = "auto", threshold: floa
     if mode == "hull" or (mode == "auto" and convexity is not None and CONVEX_RATIO <= convexity <= _OVERLAP):
         return Decomposition((hull,), "hull", time.perf_counter() - t0, convexity=convexity)
     settings = {"threshold": float(threshold), "max_parts": int(max_parts),
-                "max_hull_vertices": int(max_hull_vertices), "seed": int(seed), **_COACD_SEARCH}
+                "max_hull_vertices": int(max_hull_vertices), "max_face_vertices": MAX_FACE_VERTICES,
+                "seed": int(seed), **_COACD_SEARCH}
     path = cache_dir() / f"{_key(v, f, settings)}.npz" if cache else None
     if path is not None:
         parts = _read_cache(path)
