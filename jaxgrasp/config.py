@@ -12,7 +12,7 @@ dotted path, resolved when first used, so loading a preset imports neither open3
     unseen      jaxgrasp.perception.UnseenConfig      boundary and unseen part
     verify      jaxgrasp.sim.VerifyConfig             backend, top_k, threads + every EpisodeConfig field
     sim         jaxgrasp.sim.SimConfig                physics step, solver, arm base + the hand's options
-    sweep       SweepConfig (here)                    gripper grid/list and increments for jaxgrasp.sweep
+    sweep       jaxgrasp.sweep.SweepConfig            gripper grid/list and increments for jaxgrasp.sweep
 
 Loading: ``load_config("grippers/lacquey_fetch", overrides=["search.angle_step_deg=10"])``
 starts from ``configs/default.yaml``, merges each preset over it (a preset may hold any subset of
@@ -36,73 +36,14 @@ import re
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-import numpy as np
-
 from . import settings
 from .errors import ConfigError
-from .settings import check, fail, setting
 
 __all__ = [
-    "Config", "Section", "REGISTRY", "SECTIONS", "SweepConfig", "load_config", "load_yaml",
+    "Config", "Section", "REGISTRY", "SECTIONS", "load_config", "load_yaml",
     "apply_overrides", "parse_override", "configs_dir", "list_presets", "resolve_preset",
     "field_info", "fields_help", "override_help", "section",
 ]
-
-
-@dataclasses.dataclass(frozen=True)
-class SweepConfig:
-    """A sweep for :func:`jaxgrasp.sweep.sweep`: grippers x angle increments.
-
-    Attributes:
-      layout: ``grid`` (every combination of r1 x r2_minus_r1 x w, r1 slowest) or ``list``
-        (the i-th gripper is (r1[i], r1[i] + r2_minus_r1[i], w[i]); length-1 lists broadcast).
-      r1: inner radii [m], each in (0, 0.5].
-      r2_minus_r1: finger thickness ``r2 - r1`` [m], each in (0, 0.5].
-      w: finger widths [m], each in (0, 0.5].
-      angle_steps_deg: axis increments [deg], each in (0, 180].
-      verify: send each sweep point's best grasp to physics (needs ``jaxgrasp.sim``).
-    """
-
-    layout: str = setting("grid", kind=str, choices=("grid", "list"),
-                          help="grid: r1 x r2_minus_r1 x w; list: zipped (length-1 lists broadcast)")
-    r1: tuple = setting([0.03, 0.04, 0.05], "m", 0.0, 0.5, lo_open=True, kind=list, item=float, help="inner radii")
-    r2_minus_r1: tuple = setting([0.02], "m", 0.0, 0.5, lo_open=True, kind=list, item=float,
-                                 help="finger thickness r2 - r1")
-    w: tuple = setting([0.03, 0.05], "m", 0.0, 0.5, lo_open=True, kind=list, item=float, help="finger widths")
-    angle_steps_deg: tuple = setting([10.0, 30.0], "deg", 0.0, 180.0, lo_open=True, kind=list, item=float,
-                                     help="axis increments")
-    verify: bool = setting(False, kind=bool, help="send each sweep point's best grasp to physics")
-
-    def __post_init__(self):
-        check(self)
-        if self.layout == "list":
-            n = {len(self.r1), len(self.r2_minus_r1), len(self.w)} - {1}
-            if len(n) > 1:
-                fail(self, "r1/r2_minus_r1/w",
-                     "with layout 'list' the lists must have one length (or length 1), got "
-                     f"{len(self.r1)}, {len(self.r2_minus_r1)}, {len(self.w)}")
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(r1, r2, w)`` [m], each ``(G,)`` float64, in the sweep's gripper order."""
-        if self.layout == "grid":
-            a, b, c = np.meshgrid(self.r1, self.r2_minus_r1, self.w, indexing="ij")
-            a, b, c = a.ravel(), b.ravel(), c.ravel()
-        else:
-            a, b, c = np.broadcast_arrays(
-                np.asarray(self.r1, float), np.asarray(self.r2_minus_r1, float), np.asarray(self.w, float)
-            )
-        return a.astype(float), (a + b).astype(float), c.astype(float)
-
-    def grippers(self):
-        """The swept grippers as one :class:`jaxgrasp.Gripper` of batch shape ``(G,)``."""
-        from .types import Gripper
-
-        return Gripper(*self.arrays())
-
-    @property
-    def size(self) -> int:
-        """Number of sweep points: grippers x increments."""
-        return int(self.arrays()[0].size) * len(self.angle_steps_deg)
 
 
 # --------------------------------------------------------------------------------------------
@@ -145,7 +86,7 @@ REGISTRY: tuple[Section, ...] = (
     Section("unseen", "jaxgrasp.perception.unseen:UnseenConfig", "unseen"),
     Section("verify", "jaxgrasp.sim.episode:VerifyConfig", "verify"),
     Section("sim", "jaxgrasp.sim.scene:SimConfig", "sim"),
-    Section("sweep", "jaxgrasp.config:SweepConfig", "sweeps"),
+    Section("sweep", "jaxgrasp.sweep:SweepConfig", "sweeps"),
 )
 _BY_NAME = {s.name: s for s in REGISTRY}
 SECTIONS = tuple(_BY_NAME)

@@ -46,12 +46,13 @@ import numpy as np
 from . import kernel, rules
 from .errors import InputError, SimulationError
 from .files import atomic_write, load_npz, save_npz_atomic
+from .settings import check, fail, setting
 from .rules import Reason
 from .select import best_per_gripper
 from .types import Candidates, Gripper, ObjectCloud, Search
 
 __all__ = [
-    "sweep", "sweep_config", "SweepResult", "IncrementGroup", "plan_increments", "gripper_list",
+    "sweep", "sweep_config", "SweepConfig", "SweepResult", "IncrementGroup", "plan_increments", "gripper_list",
     "subsample_angles", "table_to_csv", "table_to_npz", "load_table", "to_pandas", "concat_tables",
     "COLUMNS", "columns", "count_compiles", "sim_verifier",
 ]
@@ -484,10 +485,8 @@ def sim_verifier(scene, progress: Callable[[int, int, str], None] | None = None,
     """
 
     def verify(cloud, grasps, options):
-        try:
-            from .sim import verify_many
-        except ImportError as exc:
-            raise SimulationError(f"verify: the physics module jaxgrasp.sim cannot be imported ({exc})") from None
+        from .sim import verify_many
+
         kw = dict(verify_kw)
         kw.pop("batch", None)  # one batch by construction
         if options is not None and hasattr(options, "native"):
@@ -532,6 +531,60 @@ def _verify_rows(result: SweepResult, cloud, verifier, options) -> None:
     result.table["success"] = success
     result.table["verify_reason"] = reasons.astype(str)
     result.outcomes = outcomes
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepConfig:
+    """A sweep for :func:`jaxgrasp.sweep.sweep`: grippers x angle increments.
+
+    Attributes:
+      layout: ``grid`` (every combination of r1 x r2_minus_r1 x w, r1 slowest) or ``list``
+        (the i-th gripper is (r1[i], r1[i] + r2_minus_r1[i], w[i]); length-1 lists broadcast).
+      r1: inner radii [m], each in (0, 0.5].
+      r2_minus_r1: finger thickness ``r2 - r1`` [m], each in (0, 0.5].
+      w: finger widths [m], each in (0, 0.5].
+      angle_steps_deg: axis increments [deg], each in (0, 180].
+      verify: send each sweep point's best grasp to physics (needs ``jaxgrasp.sim``).
+    """
+
+    layout: str = setting("grid", kind=str, choices=("grid", "list"),
+                          help="grid: r1 x r2_minus_r1 x w; list: zipped (length-1 lists broadcast)")
+    r1: tuple = setting([0.03, 0.04, 0.05], "m", 0.0, 0.5, lo_open=True, kind=list, item=float, help="inner radii")
+    r2_minus_r1: tuple = setting([0.02], "m", 0.0, 0.5, lo_open=True, kind=list, item=float,
+                                 help="finger thickness r2 - r1")
+    w: tuple = setting([0.03, 0.05], "m", 0.0, 0.5, lo_open=True, kind=list, item=float, help="finger widths")
+    angle_steps_deg: tuple = setting([10.0, 30.0], "deg", 0.0, 180.0, lo_open=True, kind=list, item=float,
+                                     help="axis increments")
+    verify: bool = setting(False, kind=bool, help="send each sweep point's best grasp to physics")
+
+    def __post_init__(self):
+        check(self)
+        if self.layout == "list":
+            n = {len(self.r1), len(self.r2_minus_r1), len(self.w)} - {1}
+            if len(n) > 1:
+                fail(self, "r1/r2_minus_r1/w",
+                     "with layout 'list' the lists must have one length (or length 1), got "
+                     f"{len(self.r1)}, {len(self.r2_minus_r1)}, {len(self.w)}")
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(r1, r2, w)`` [m], each ``(G,)`` float64, in the sweep's gripper order."""
+        if self.layout == "grid":
+            a, b, c = np.meshgrid(self.r1, self.r2_minus_r1, self.w, indexing="ij")
+            a, b, c = a.ravel(), b.ravel(), c.ravel()
+        else:
+            a, b, c = np.broadcast_arrays(
+                np.asarray(self.r1, float), np.asarray(self.r2_minus_r1, float), np.asarray(self.w, float)
+            )
+        return a.astype(float), (a + b).astype(float), c.astype(float)
+
+    def grippers(self):
+        """The swept grippers as one :class:`jaxgrasp.Gripper` of batch shape ``(G,)``."""
+        return Gripper(*self.arrays())
+
+    @property
+    def size(self) -> int:
+        """Number of sweep points: grippers x increments."""
+        return int(self.arrays()[0].size) * len(self.angle_steps_deg)
 
 
 def sweep_config(cloud: ObjectCloud, cfg, **kw) -> SweepResult:

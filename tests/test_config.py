@@ -221,10 +221,12 @@ def test_direct_construction_validates_and_is_frozen():
 
 
 def test_sweep_section_grid_and_list():
-    grid = C.SweepConfig(r1=[0.03, 0.04], r2_minus_r1=[0.02], w=[0.02, 0.03, 0.04])
+    from jaxgrasp.sweep import SweepConfig
+
+    grid = SweepConfig(r1=[0.03, 0.04], r2_minus_r1=[0.02], w=[0.02, 0.03, 0.04])
     r1, r2, w = grid.arrays()
     assert r1.tolist() == [0.03] * 3 + [0.04] * 3 and np.allclose(r2 - r1, 0.02) and grid.size == 12
-    lst = C.SweepConfig(layout="list", r1=[0.03, 0.04], r2_minus_r1=[0.02], w=[0.02, 0.05])
+    lst = SweepConfig(layout="list", r1=[0.03, 0.04], r2_minus_r1=[0.02], w=[0.02, 0.05])
     assert lst.arrays()[2].tolist() == [0.02, 0.05]
 
 
