@@ -51,6 +51,20 @@ class LoadedCloud:
     scene: Any = None
     info: Any = None
 
+    @property
+    def world_pose(self) -> Optional[np.ndarray]:
+        """``(4, 4)`` world-from-camera (z up, table top at the scene's ``table_z``, else 0): the
+        library scene's camera, else the perception's (the pose given with the input, else its
+        estimate from the table plane), else the synthetic scene's, else None (a saved
+        ObjectCloud)."""
+        if self.scene is not None:
+            return np.asarray(self.scene.camera_pose, float)
+        if self.perception is not None and self.perception.world_pose is not None:
+            return np.asarray(self.perception.world_pose, float)
+        if self.info is not None and getattr(self.info, "camera_from_world", None) is not None:
+            return np.linalg.inv(np.asarray(self.info.camera_from_world, float))
+        return None
+
 
 def load_object_cloud(source, cfg=None) -> LoadedCloud:
     """The :class:`LoadedCloud` of ``source`` (see the module docstring for the kinds).

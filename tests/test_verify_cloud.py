@@ -154,3 +154,20 @@ def test_table_frame_from_the_support_plane():
 
     with pytest.raises(PerceptionError, match="table_frame"):
         table_frame([0, 0, 0, 1.0], np.zeros((3, 3)))
+
+
+def test_loaded_cloud_world_pose(rendered, tmp_path):
+    from jaxgrasp.sources import load_object_cloud
+
+    folder, scene, ply, _, _ = rendered
+    got = load_object_cloud(str(ply))
+    assert got.perception.camera_pose is None and got.perception.world_frame == "table estimate"
+    assert np.allclose(got.world_pose, got.perception.table_frame)
+    lib = load_object_cloud("object:water_bottle")
+    assert lib.perception.world_frame == "given" and np.allclose(lib.world_pose, lib.scene.camera_pose)
+    syn = load_object_cloud("shape:cylinder")
+    W = syn.world_pose
+    assert np.allclose(W @ syn.info.camera_from_world, np.eye(4))
+    npz = tmp_path / "o.npz"
+    got.cloud.save(npz)
+    assert load_object_cloud(str(npz)).world_pose is None
