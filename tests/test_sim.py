@@ -164,7 +164,13 @@ def test_proxy_object_from_cloud():
     verts = m.mesh_vert[v0:v0 + nv] @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
     np.testing.assert_allclose(verts.min(0), [0.07, -0.04, 0.0], atol=0.01)
     np.testing.assert_allclose(verts.max(0), [0.13, 0.04, 0.12], atol=0.01)
-    assert m.body_mass[m.body("object").id] == pytest.approx(0.2, rel=1e-6)
+    # mass: a household density (400 kg/m^3) times the hull's volume, unless given
+    from scipy.spatial import ConvexHull
+
+    vol = ConvexHull(np.asarray(obj.parts[0].vertices)).volume
+    assert obj.mass == pytest.approx(400.0 * vol, rel=1e-6)
+    assert m.body_mass[m.body("object").id] == pytest.approx(obj.mass, rel=1e-6)
+    assert proxy_object(pts, table_z=0.0, mass=0.2)[0].mass == 0.2
 
 
 # ---------------------------------------------------------------------------------------------
@@ -282,8 +288,8 @@ def test_failure_reasons_table_and_knocked_over():
 
 
 def edge_box() -> ObjectModel:
-    """A 10 x 5 x 5 cm box lying on the table (long side along world y), 0.3 kg."""
-    return ObjectModel("box", (Primitive("box", (0.025, 0.05, 0.025), pos=(0, 0, 0.025)),), mass=0.3)
+    """A 7 x 10 x 5 cm box lying on the table (long side along world y), 0.2 kg."""
+    return ObjectModel("box", (Primitive("box", (0.035, 0.05, 0.025), pos=(0, 0, 0.025)),), mass=0.2)
 
 
 @pytest.mark.slow

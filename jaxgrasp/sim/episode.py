@@ -68,10 +68,11 @@ class OutcomeReason(enum.IntEnum):
     SLIPPED = 6  #: at the end of the hold (before the disturbance) the object is not raised
     #: enough, not touched by both fingers, or has moved more than ``max_shift`` or turned more
     #: than ``max_rotation_deg`` in the hand
-    DROPPED_IN_DISTURBANCE = 7  #: after the tugs the object is not raised enough or not touched
-    #: by both fingers (lost during the disturbance)
+    DROPPED_IN_DISTURBANCE = 7  #: after the tugs the object is no longer touched by both fingers
+    #: (lost during the disturbance)
     ROTATED = 8  #: held after the tugs, but turned more than ``max_rotation_deg`` in the hand
-    MOVED = 9  #: held after the tugs, but its grasp point moved more than ``max_shift`` in the hand
+    MOVED = 9  #: held after the tugs, but its grasp point moved more than ``max_shift`` in the hand,
+    #: or it hangs lower than ``success_fraction * lift_height`` above its start (slid down)
 
     @classmethod
     def names(cls) -> list[str]:
@@ -552,8 +553,9 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
     any time), knocked_over (object moved or tilted before closing), missed (no finger on the
     object after ``close_hold``), slipped (at the end of the hold: raised less than
     ``success_fraction * lift_height``, not both fingers touching, or moved/turned past the
-    bounds in the hand), dropped_in_disturbance (the same raise and touch tests after the
-    tugs), rotated, moved (in the hand, at the end, past ``max_rotation_deg``/``max_shift``)."""
+    bounds in the hand), dropped_in_disturbance (after the tugs not both fingers touching),
+    rotated, moved (at the end, in the hand, past ``max_rotation_deg``, past ``max_shift`` or
+    slid below the raise needed)."""
     pos = np.asarray(records["obj_pos"], float)
     quat = np.asarray(records["obj_quat"], float)
     hpos = np.asarray(records["hand_pos"], float)
@@ -602,11 +604,11 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
         elif (lift < need or not held(i_hold) or sh[i_hold] > cfg.max_shift
               or rot[i_hold] > cfg.max_rotation_deg):
             reason = OutcomeReason.SLIPPED
-        elif final < need or not all(touch):
+        elif not all(touch):
             reason = OutcomeReason.DROPPED_IN_DISTURBANCE
         elif rotation > cfg.max_rotation_deg:
             reason = OutcomeReason.ROTATED
-        elif shift > cfg.max_shift:
+        elif shift > cfg.max_shift or final < need:
             reason = OutcomeReason.MOVED
         else:
             reason = OutcomeReason.OK
