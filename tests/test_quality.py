@@ -13,10 +13,9 @@ from jaxgrasp.cli import main
 
 
 @pytest.mark.slow
-def test_quick_quality_benchmark(tmp_path, monkeypatch, capsys):
+def test_quick_quality_benchmark(tmp_path, capsys):
     from jaxgrasp.sim import OutcomeReason
 
-    monkeypatch.setenv("JAXGRASP_NO_PROGRESS", "1")
     js, png = tmp_path / "q.json", tmp_path / "q.png"
     # soup_can from 3 m: beyond preprocess.d_max, so the distance filter leaves nothing
     rc = main(["bench", "--quick", "--add-view", "soup_can@3.0,45,-60", "--json", str(js), "--png", str(png)])
@@ -64,7 +63,10 @@ def test_quick_quality_benchmark(tmp_path, monkeypatch, capsys):
         assert s["n"] == sum(c[sel]["n"] for c in planned) == sum(s["reasons"].values())
         assert s["success"] == sum(c[sel]["success"] for c in planned) == s["reasons"][ok_name]
         assert 0.0 <= s["rate"] <= 1.0 and math.isclose(s["rate"], s["success"] / s["n"])
+        assert 0.0 <= s["ci95"][0] <= s["rate"] <= s["ci95"][1] <= 1.0
+        assert s["n_reachable"] <= s["n"] and s["success"] <= s["n_reachable"]
     assert 0.0 <= t["top1"]["rate"] <= t["top1"]["rate_planned"] <= 1.0
+    assert t["top_any"]["success"] == sum(c["top"]["success"] > 0 for c in planned) >= t["top1"]["success"]
     per = r["per_object"]
     assert set(per) == {c["object"] for c in cases}
     assert sum(o["cases"] for o in per.values()) == t["cases"]
@@ -72,6 +74,7 @@ def test_quick_quality_benchmark(tmp_path, monkeypatch, capsys):
 
     # the run reports its sizes and timings apart
     tm = r["timings"]
-    assert tm["kernel_compiles"] >= 1 and tm["kernel_calls"] == t["cases_planned"]
+    assert tm["kernel_compiles"] >= 1
+    assert tm["kernel_calls"] == t["cases_planned"] + t["case_failures"]["no_grasp"]
     assert tm["episodes_simulated"] <= sum(len(c["episodes"]) for c in planned)
     assert tm["physics_calls"] <= len(per) and r["steps_per_episode"] > 0

@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["NOISE", "RANDOM", "WORST", "TOP", "QUICK_OBJECTS", "add_arguments", "make_views", "measure",
-           "run", "totals", "figure"]
+           "run", "totals", "figure", "wilson"]
 
 #: The camera's sensor model in this benchmark (overrides of the ``camera.noise`` section).
 NOISE = ["camera.noise.sigma_a=0.0005", "camera.noise.sigma_b=0.0028",
@@ -65,8 +65,10 @@ AZIMUTH_SPAN = 60.0  #: [deg] views' azimuths within +- this of the robot's dire
 ELEVATION = (25.0, 65.0)  #: [deg] range of the views' elevations
 DISTANCE = (0.55, 0.70)  #: [m] range of the camera distances to the object's box centre
 DEFAULT_NORMALS = None  #: grasp points per case: None is every point (the planner's default)
-QUICK_OBJECTS = ["water_bottle", "soup_can", "cracker_box"]  #: ``--quick``: 3 objects x 1 view
+QUICK_OBJECTS = ["water_bottle", "soup_can", "sugar_box"]  #: ``--quick``: 3 objects x 1 view
 QUICK_NORMALS = 48
+#: ``--quick``: least padded (points, unseen): the quick objects' clouds share one kernel bucket
+QUICK_PAD = (4096, 8192)
 
 #: Top-1 outcomes that are not physics reasons (the case never reached physics).
 NO_GRASP = "no_grasp"
@@ -156,7 +158,7 @@ def _repad(cloud, unseen_minimum: int = 256, points_minimum: int = 256):
     return ObjectCloud(pts, nrm, mask, uns, umask, cloud.camera)
 
 
-def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict) -> dict:
+def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256)) -> dict:
     """Render, perceive, evaluate and select on one view; returns the case record (without
     outcomes) and, under ``_grasps``, the world poses to simulate by selection."""
     import jax
@@ -183,7 +185,7 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict) -> dict:
         case.update(status=PERCEPTION_FAILED, stage="perception", error=f"{type(exc).__name__}: {exc}")
         return case
     timing["perception_s"] += time.perf_counter() - t0
-    cloud = _repad(res.cloud)
+    cloud = _repad(res.cloud, unseen_minimum=pad[1], points_minimum=pad[0])
     case["points"], case["unseen"] = cloud.num_points, cloud.num_unseen
     case["padded"] = [int(cloud.points.shape[0]), int(cloud.unseen.shape[0])]
     gripper, search = cfg.gripper_value(), cfg.search_value()
@@ -307,27 +309,56 @@ def _finish_case(case: dict) -> dict:
 # ----------------------------------------------------------------------------------- totals
 
 
+def wilson(k: int, n: int, z: float = 1.96) -> list:
+    """Wilson score interval ``[lo, hi]`` of a success rate ``k / n`` (95 % for ``z = 1.96``);
+    ``[0, 1]`` when ``n = 0``."""
+    if n <= 0:
+        return [0.0, 1.0]
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return [max(0.0, c - h), min(1.0, c + h)]
+
+
+def _rates(ok: int, reasons: list, n_all: int, names) -> dict:
+    """Success ``ok`` of ``n_all`` with its Wilson interval, the reasons counted, and the rate over
+    the reachable episodes (an IK failure is the arm's, not the grasp's)."""
+    from ..sim import OutcomeReason
+
+    unreach = getattr(OutcomeReason, "UNREACHABLE", None)
+    n_unreach = sum(r == unreach.name.lower() for r in reasons) if unreach is not None else 0
+    reach = n_all - n_unreach
+    return {"success": ok, "n": n_all, "rate": ok / n_all if n_all else float("nan"), "ci95": wilson(ok, n_all),
+            "n_reachable": reach, "rate_reachable": ok / reach if reach else float("nan"),
+            "reasons": _count(reasons, names)}
+
+
 def totals(cases: list[dict]) -> dict:
-    """Totals over the case records (see :func:`measure`): counts, rates in [0, 1] and the
-    outcome reasons of each selection."""
+    """Totals over the case records (see :func:`measure`): counts, rates in [0, 1] with 95 %
+    Wilson intervals, and the outcome reasons of each selection. ``top1`` counts every case (a
+    perception failure or no feasible grasp is a failure; ``rate_planned`` is over the planned
+    cases); ``top``, ``random``, ``worst`` count episodes of the planned cases; ``top_any``: cases
+    where at least one of the top-k lifted the object."""
     from ..sim import OutcomeReason
 
     names = OutcomeReason.names()
     planned = [c for c in cases if c["status"] == "ok"]
     top1_ok = sum(bool(c.get("top1_success")) for c in planned)
+    top1 = _rates(top1_ok, [c["top1"] for c in cases], len(cases), names)
+    top1["rate_planned"] = top1_ok / len(planned) if planned else float("nan")
     out = {
         "cases": len(cases),
         "cases_planned": len(planned),
         "case_failures": {k: sum(c["status"] == k for c in cases) for k in CASE_FAILURES},
-        "top1": {"success": top1_ok, "n": len(cases), "rate": top1_ok / len(cases) if cases else float("nan"),
-                 "rate_planned": top1_ok / len(planned) if planned else float("nan"),
-                 "reasons": _count([c["top1"] for c in cases], names)},
+        "top1": top1,
     }
     for sel in ("top", "random", "worst"):
         reasons = [r for c in planned for r in c[sel]["reasons"]]
-        ok = sum(c[sel]["success"] for c in planned)
-        out[sel] = {"success": ok, "n": len(reasons), "rate": ok / len(reasons) if reasons else float("nan"),
-                    "reasons": _count(reasons, names)}
+        out[sel] = _rates(sum(c[sel]["success"] for c in planned), reasons, len(reasons), names)
+    any_ok = sum(c["top"]["success"] > 0 for c in planned)
+    out["top_any"] = {"success": any_ok, "n": len(cases), "rate": any_ok / len(cases) if cases else float("nan"),
+                      "ci95": wilson(any_ok, len(cases))}
     return out
 
 
@@ -418,10 +449,12 @@ def _device(backend: str, nthread=None) -> str:
 
 
 def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT_NORMALS, seed: int = 0,
-            backend: str | None = None, added: dict | None = None, progress=None) -> dict:
+            backend: str | None = None, added: dict | None = None, progress=None, on_object=None,
+            pad=(256, 256)) -> dict:
     """Run the benchmark; returns the JSON-ready result (``cases``, ``per_object``, ``totals``,
     ``timings``, ``sizes``). ``added``: object name -> extra view dicts (:func:`make_views`
-    keys)."""
+    keys); ``progress(done, total, name)`` and ``on_object(name, cases)`` are called after each
+    object; ``pad``: least padded sizes (points, unseen) of the clouds (powers of two)."""
     from ..objects import get_object
 
     backend = backend or cfg.verify.backend
@@ -436,7 +469,7 @@ def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT
         vlist = make_views(name, views, seed, cfg.camera) + list((added or {}).get(name, []))
         mine = []
         for j, view in enumerate(vlist):
-            case = _plan_case(obj, view, cfg, normals, rng, timing)
+            case = _plan_case(obj, view, cfg, normals, rng, timing, pad)
             case["view_index"] = j
             mine.append(case)
         t0 = time.perf_counter()
@@ -445,6 +478,8 @@ def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT
         timing["physics_wall_s"] += time.perf_counter() - t0
         for c in mine:
             cases.append(_finish_case(c))
+        if on_object:
+            on_object(name, mine)
         if progress:
             progress(n_obj + 1, len(names), name)
     steady = timing.pop("kernel_steady_s")
@@ -467,21 +502,27 @@ _SHORT = {"ok": "OK", "perception_failed": "PERC-FAIL", "kernel_failed": "KERN-F
           "physics_failed": "PHYS-FAIL"}
 
 
-def _print_table(r: dict, views: int) -> None:
-    V = max(sum(c["object"] == o for c in r["cases"]) for o in r["per_object"])
-    w = 12
-    head = (f"{'object':<20} " + " ".join(f"{'view %d' % (j + 1):<{w}}" for j in range(V))
+_WIDTH = 12  #: characters of a view column
+
+
+def _head(V: int) -> str:
+    head = (f"{'object':<20} " + " ".join(f"{'view %d' % (j + 1):<{_WIDTH}}" for j in range(V))
             + f" | {'top-5':>6} {'random':>7} {'worst':>6} | {'points':>6} {'feasible':>8}")
-    print(head)
-    print("-" * len(head))
-    for name, t in r["per_object"].items():
-        row = [c for c in r["cases"] if c["object"] == name]
-        cells = [_SHORT.get(c["top1"], c["top1"])[:w] for c in row] + [""] * (V - len(row))
-        pts = [c["points"] for c in row if "points" in c]
-        feas = [c["feasible"] for c in row if "feasible" in c]
-        print(f"{name:<20} " + " ".join(f"{x:<{w}}" for x in cells)
-              + f" | {_rate(t['top']):>6} {_rate(t['random']):>7} {_rate(t['worst']):>6} | "
-              f"{int(np.mean(pts)) if pts else '-':>6} {int(np.mean(feas)) if feas else '-':>8}")
+    return head + "\n" + "-" * len(head)
+
+
+def _row(name: str, row: list, V: int) -> str:
+    """One object's table row from its case records."""
+    t = totals(row)
+    cells = [_SHORT.get(c["top1"], c["top1"])[:_WIDTH] for c in row] + [""] * (V - len(row))
+    pts = [c["points"] for c in row if "points" in c]
+    feas = [c["feasible"] for c in row if "feasible" in c]
+    return (f"{name:<20} " + " ".join(f"{x:<{_WIDTH}}" for x in cells)
+            + f" | {_rate(t['top']):>6} {_rate(t['random']):>7} {_rate(t['worst']):>6} | "
+            f"{int(np.mean(pts)) if pts else '-':>6} {int(np.mean(feas)) if feas else '-':>8}")
+
+
+def _print_failures(r: dict) -> None:
     for c in r["cases"]:
         if c["status"] != "ok":
             v = c["view"]
@@ -495,16 +536,24 @@ def _print_totals(r: dict) -> None:
     def pct(x):
         return "n/a" if not np.isfinite(x) else f"{100 * x:.1f} %"
 
+    def ci(s):
+        return f"[{100 * s['ci95'][0]:.0f}-{100 * s['ci95'][1]:.0f} %]"
+
     def reasons(d):
         return ", ".join(f"{k} {v}" for k, v in d.items() if v)
 
     print(f"totals over {t['cases']} cases ({t['cases_planned']} planned; "
-          + ", ".join(f"{k} {v}" for k, v in t["case_failures"].items()) + "):")
-    print(f"  top-1 success   {t['top1']['success']:>4}/{t['top1']['n']:<4} = {pct(t['top1']['rate'])} "
-          f"({pct(t['top1']['rate_planned'])} of planned cases)  reasons: {reasons(t['top1']['reasons'])}")
-    for sel, label in (("top", "top-5"), ("random", "random feas."), ("worst", "worst-5 sigma")):
+          + ", ".join(f"{k} {v}" for k, v in t["case_failures"].items()) + "); 95 % Wilson intervals:")
+    s = t["top1"]
+    print(f"  top-1 success   {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} "
+          f"({pct(s['rate_planned'])} of planned cases, {pct(s['rate_reachable'])} of reachable)  "
+          f"reasons: {reasons(s['reasons'])}")
+    for sel, label in (("top", f"top-{TOP}"), ("random", "random feas."), ("worst", f"worst-{WORST} sigma")):
         s = t[sel]
-        print(f"  {label:<15} {s['success']:>4}/{s['n']:<4} = {pct(s['rate'])}  reasons: {reasons(s['reasons'])}")
+        print(f"  {label:<15} {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} "
+              f"({pct(s['rate_reachable'])} of reachable)  reasons: {reasons(s['reasons'])}")
+    s = t["top_any"]
+    print(f"  any of top-{TOP}    {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} (cases)")
 
 
 def _print_timings(r: dict) -> None:
@@ -520,9 +569,6 @@ def _print_timings(r: dict) -> None:
 
 def run(args) -> int:
     """``jaxgrasp bench --quality`` entry point."""
-    import os
-
-    from ..commands import progress_bar
     from ..config import load_config
     from ..errors import InputError
     from ..files import save_json_atomic
@@ -540,10 +586,10 @@ def run(args) -> int:
         get_object(n)  # unknown names fail before any work
     views = getattr(args, "views", None)
     views = int(views if views is not None else (1 if quick else 3))
+    if views < 0 or not (views * len(names) or getattr(args, "add_views", None)):
+        raise InputError(f"--views: must be >= 0 and leave at least one case, got {views}")
     normals = getattr(args, "normals", None) or (QUICK_NORMALS if quick else cfg.search.num_normals)
     normals = None if normals is None else int(normals)
-    if views < 0:
-        raise InputError(f"--views: must be >= 0, got {views}")
     added: dict = {}
     for text in getattr(args, "add_views", None) or []:
         name, view = _parse_add_view(text)
@@ -557,7 +603,7 @@ def run(args) -> int:
     n_views = views * len(names) + sum(map(len, added.values()))
     print(f"grasp-success benchmark: {len(names)} objects x {views} views"
           + (f" + {n_views - views * len(names)} added view(s)" if added else "")
-          + f" = {n_views} cases; {normals or 'every point as'} grasp points per case; seed {seed}")
+          + f" = {n_views} cases; grasp points per case: {normals or 'every point'}; seed {seed}")
     print(f"device: {_device(backend, vc.threads or None)}; physics backend {backend}")
     print(f"camera {cfg.camera.width}x{cfg.camera.height} px, f {cfg.camera.fx:g} px; views: azimuth within "
           f"+-{AZIMUTH_SPAN:g} deg of the robot's ({cfg.camera.azimuth_deg:g} deg), elevation {ELEVATION[0]:g}-"
@@ -567,8 +613,11 @@ def run(args) -> int:
     print(f"gripper r1 {g.r1 * 1e3:.0f} mm, r2 {g.r2 * 1e3:.0f} mm, w {g.w * 1e3:.0f} mm; "
           f"{cfg.search.num_angles} axis angles; per case verified: top-1 (of) top-{TOP}, {RANDOM} random feasible, "
           f"{WORST} worst sigma; physics on the true object")
-    show = progress_bar("objects", enabled=os.environ.get("JAXGRASP_NO_PROGRESS") is None)
-    r = measure(cfg, names, views, normals, seed, backend, added, progress=show)
+    V = views + max((len(v) for v in added.values()), default=0)
+    print(_head(V), flush=True)
+    r = measure(cfg, names, views, normals, seed, backend, added,
+                on_object=lambda name, row: print(_row(name, row, V), flush=True),
+                pad=QUICK_PAD if quick else (256, 256))
     nstep = vc.episode().phases(cfg.sim.timestep).nstep
     r.update({
         "benchmark": "quality",
@@ -582,7 +631,7 @@ def run(args) -> int:
         "gripper_m": {"r1": float(g.r1), "r2": float(g.r2), "w": float(g.w)},
         "steps_per_episode": nstep,
     })
-    _print_table(r, views)
+    _print_failures(r)
     _print_totals(r)
     _print_timings(r)
     out = getattr(args, "json", None)
