@@ -108,8 +108,13 @@ def test_verify_refuses_early_what_cannot_work(rendered, tmp_path, capsys, monke
         (["--mesh", str(mesh), "--mesh-pose", str(pose_json), "--mesh-decompose", "vhacd"], None,
          "--mesh-decompose: must be one of auto, coacd, hull"),
         (["--mesh", str(mesh), "--mesh-pose", str(pose_json), "--mesh-scale", "0"], None, "--mesh-scale: must be"),
+        (["--mesh", str(pose_json), "--mesh-pose", str(pose_json)], None, "--mesh: .*unknown mesh format '.json'"),
         (["--set", "preprocess.remove_table=false"], None, "carries no camera pose and preprocess.remove_table"),
     ]
+    world = tmp_path / "world.json"
+    world.write_text(json.dumps({"pose": np.eye(4).tolist(), "frame": "world"}))
+    cases.append((["--mesh", str(mesh), "--mesh-pose", str(world)], None,
+                  "'world' needs a source with a given camera pose"))
     for extra, text, match in cases:
         if text is not None:
             bad.write_text(text)

@@ -49,7 +49,10 @@ def register(subparsers) -> None:
                     "simulate each on a UR5 with the gripper the plan used (MuJoCo on CPU, or MJX): "
                     "approach, close, lift, hold and optional tugs. " + UNITS,
         epilog="Examples: jaxgrasp verify object:water_bottle --top-k 8; "
-               "jaxgrasp verify object:spray_bottle --backend mjx --set verify.tugs=[[1,0,0]]",
+               "jaxgrasp verify object:spray_bottle --backend mjx --set verify.tugs=[[1,0,0]]; "
+               "jaxgrasp verify scan.ply --top-k 4 (any cloud that shows the table: a convex proxy, "
+               "approximate); jaxgrasp verify scan.ply --mesh object.obj --mesh-scale 0.001 "
+               "--mesh-pose pose.json (the known object where it stands, exact)",
     )
     p.add_argument("source", metavar="SOURCE", help="as for `jaxgrasp plan` (object:NAME, cloud, depth image)")
     p.add_argument("--preset", action="append", default=[], metavar="NAME",
@@ -127,8 +130,9 @@ def read_mesh_pose(path):
     return T, frame
 
 
-def _check_source(source: str, cfg) -> None:
-    """Refuse, before planning, a source whose world frame (table, arm) cannot be known."""
+def _check_source(source: str, cfg, world_pose_needed: bool = False) -> None:
+    """Refuse, before planning, a source whose world frame (table, arm) cannot be known, or that
+    gives no camera pose when ``world_pose_needed`` (a ``--mesh-pose`` in the world frame)."""
     from ..errors import InputError
     from ..files import is_object_cloud_file
 
@@ -146,36 +150,53 @@ def _check_source(source: str, cfg) -> None:
         raise InputError(f"verify SOURCE: {path} is a saved ObjectCloud (object points only, no table, no "
                          "camera pose), so the physics scene cannot be placed; give the raw point cloud "
                          "or depth image it came from")
-    if not cfg.preprocess.remove_table:
+    if not cfg.preprocess.remove_table or world_pose_needed:
         from ..perception.io import read_cloud, sidecar_path
 
         intr = None
         if path.suffix.lower() in (".png", ".npy") and not sidecar_path(path).exists():
             intr = cfg.camera.intrinsics()
-        if read_cloud(path, intr).camera_pose is None:
-            raise InputError(f"verify SOURCE: {path} carries no camera pose and preprocess.remove_table is "
-                             "false, so no table plane gives the world frame; set preprocess.remove_table=true "
-                             "(--set preprocess.remove_table=true) or give a cloud with its camera pose")
+        if read_cloud(path, intr).camera_pose is not None:
+            return
+        if world_pose_needed:
+            raise InputError("--mesh-pose: field 'frame': 'world' needs a source with a given camera pose; "
+                             f"{path} carries none (its world frame is estimated from its table plane), so "
+                             "give the pose in the camera frame (\"frame\": \"camera\")")
+        raise InputError(f"verify SOURCE: {path} carries no camera pose and preprocess.remove_table is "
+                         "false, so no table plane gives the world frame; set preprocess.remove_table=true "
+                         "(--set preprocess.remove_table=true) or give a cloud with its camera pose")
 
 
-def _load_mesh_object(args, cfg):
-    """The ``--mesh`` object (file coordinates) and the ``--mesh-pose`` pose, checked."""
+def _mesh_options(args):
+    """The ``--mesh-*`` options checked and ``--mesh-pose`` read: ``(pose, frame)``, or None
+    without ``--mesh``."""
     import math
 
     from ..errors import InputError
-    from ..objects.meshfile import load_mesh
 
     if (args.mesh is None) != (args.mesh_pose is None):
         raise InputError("--mesh and --mesh-pose go together: the mesh FILE and its 4x4 pose POSE.json")
     if args.mesh is None:
         return None
+    mesh = Path(args.mesh)
+    if not mesh.exists():
+        raise InputError(f"--mesh: {mesh}: file does not exist")
+    if mesh.suffix.lower() not in (".obj", ".stl", ".ply"):
+        raise InputError(f"--mesh: {mesh}: unknown mesh format {mesh.suffix!r}; valid: .obj, .stl, .ply")
     if args.mesh_decompose not in DECOMPOSE_MODES:
         raise InputError(f"--mesh-decompose: must be one of {', '.join(DECOMPOSE_MODES)}, got {args.mesh_decompose!r}")
     for name, value in (("--mesh-scale", args.mesh_scale), ("--mesh-mass", args.mesh_mass),
                         ("--mesh-density", args.mesh_density)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise InputError(f"{name}: must be a number > 0, got {value!r}")
-    pose, frame = read_mesh_pose(args.mesh_pose)
+    return read_mesh_pose(args.mesh_pose)
+
+
+def _load_mesh_object(args, cfg, pose, frame):
+    """The ``--mesh`` object (file coordinates, convex parts), with its pose and frame."""
+    from ..errors import InputError
+    from ..objects.meshfile import load_mesh
+
     density = args.mesh_density or float(getattr(cfg.sim, "object_density", None) or 500.0)
     friction = getattr(cfg.sim, "object_friction", None) or 0.5
     try:
@@ -211,6 +232,10 @@ def _sim_scene(rec, cfg, gripper, mesh=None):
     report = {"world_frame": frame, "world_from_camera": pose.tolist()}
     if mesh is not None:
         loaded, T_mesh, mesh_frame = mesh
+        if mesh_frame == "world" and frame != "given":
+            raise InputError("--mesh-pose: field 'frame': 'world' needs a source with a given camera pose; "
+                             "this cloud's world frame is estimated from its table plane, so give the pose "
+                             "in the camera frame (\"frame\": \"camera\")")
         T = T_mesh if mesh_frame == "world" else pose @ T_mesh
         v = loaded.obj.mesh_vertices @ T[:3, :3].T + T[:3, 3]
         gap = float(v[:, 2].min() - table_z)
@@ -258,8 +283,9 @@ def run(args: argparse.Namespace) -> int:
     backend = args.backend or vc.backend
     if backend not in BACKENDS:
         raise InputError(f"verify.backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    _check_source(args.source, cfg)
-    mesh = _load_mesh_object(args, cfg)
+    mesh_pose = _mesh_options(args)
+    _check_source(args.source, cfg, world_pose_needed=mesh_pose is not None and mesh_pose[1] == "world")
+    mesh = None if mesh_pose is None else _load_mesh_object(args, cfg, *mesh_pose)
     if mesh is not None:
         d = mesh[0].decomposition
         print(f"mesh {args.mesh}: {len(d.parts)} convex part(s) ({d.method}"
