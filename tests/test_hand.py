@@ -77,16 +77,10 @@ def finger_geoms(scene) -> np.ndarray:
 
 
 def tip_points(m, d, scene, T_hand):
-    """Fingertip centres (end of the distal pads' axes farthest from the distal joint) of L and
-    R, hand frame, averaged over the pad rows: ``(2, 3)``."""
-    tips = []
-    for side in ("L", "R"):
-        ids = [m.geom(f"{side}2_pad{k}").id for k in range(scene.hand.pads)]
-        P = capsule_points(m, d, ids, T_hand, n=2)  # both axis ends
-        knuckle = (d.xpos[m.body(f"{side}2").id] - T_hand[:3, 3]) @ T_hand[:3, :3]
-        far = np.argmax(np.linalg.norm(P - knuckle, axis=2), axis=1)
-        tips.append(P[np.arange(len(ids)), far].mean(axis=0))
-    return np.asarray(tips)
+    """Fingertip centres (the last distal pad of L and of R), hand frame: ``(2, 3)``."""
+    last = scene.hand.pads - 1
+    ids = [m.geom(f"{side}2_pad{last}").id for side in ("L", "R")]
+    return (d.geom_xpos[ids] - T_hand[:3, 3]) @ T_hand[:3, :3]
 
 
 def close_in_air(scene, steps=500, ctrl=1.3):
@@ -318,3 +312,17 @@ def test_measured_normal_force_within_the_limit(obj, half):
         f = np.convolve(rec[side], np.ones(10) / 10, mode="same")[hold]
         assert f.mean() > 1.0, f"{side} finger barely touches ({f.mean():.2f} N)"
         assert f.max() <= gf + weight, f"{side} finger pressed {f.max():.1f} N > {gf} N + weight {weight:.2f} N"
+
+
+def test_closed_pose_for_thick_and_thin_annuli():
+    """Every gripper gets a hand: where the open fingers are long enough the tips meet below the
+    axis and the closed fingers squeeze objects down to under r1/2 held against the palm; an
+    annulus too thin for its r1 (r2 - r1 = 5 mm at r1 = 40 mm) closes with the tips meeting
+    above the axis, and says so."""
+    for g in GRIPPERS:
+        hand = HandGeometry.from_gripper(g)
+        assert hand.tips_below_axis and hand.closed_radius < 0.5 * g[0], (g, hand.closed_radius)
+    thin = HandGeometry.from_gripper((0.04, 0.045, 0.04))
+    assert not thin.tips_below_axis
+    tip = thin.finger_pose(*thin.closed_angles)[2]
+    assert tip[0] == pytest.approx(thin.pad_radius + thin.tip_gap / 2, abs=1e-6)

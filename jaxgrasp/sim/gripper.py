@@ -6,10 +6,12 @@ lengths are metres, angles radians unless a name says ``deg``.
 
 Geometry (ALGORITHM.md sections 0, 5 and 6b: the two-layer cylinder is the *open* hand):
 
-* palm: a row of ``pads`` capsules along y, its inner face at ``z = r1`` (where the kernel's
-  inner arc touches the object), spanning ``|y| <= y_base`` between the two finger bases;
-* two fingers (L on +y, R on -y), each a proximal and a distal phalanx; every phalanx is a row
-  of ``pads`` capsules along the phalanx, spread over the width ``w`` along x. The finger is
+* every pad is a capsule along x spanning the finger width ``w`` (a line contact along the
+  grasp axis; MJX collides capsules with every primitive and convex mesh);
+* palm: ``pads`` capsules from ``y = -y_base`` to ``y_base`` (the finger bases), their inner
+  face at ``z = r1`` (where the kernel's inner arc touches the object);
+* two fingers (L on +y, R on -y), each a proximal and a distal phalanx of ``pads`` capsules
+  along its length (the last distal one is the fingertip). The finger is
   ``t = finger_thickness * (r2 - r1)`` thick; its base joint sits at the palm's end,
   ``(y, z) = (+-y_base, r1 + t/2)``, ``y_base = r1 + c + t/2`` with a clearance
   ``c = 0.1 (r2 - r1 - t)``;
@@ -37,15 +39,24 @@ grip. Joint springs open the hand; the distal springs are preloaded so that the 
 phalanx closes first and the distal one curls only once the proximal stops (on the object or
 its limit).
 
-Grip force: ``grip_force`` is the normal force of one finger pressing an object with the middle
-of a phalanx (the tension limit is set so that neither phalanx pushes harder there). Default 20 N: the low end of the Robotiq 2F-85 specification (grip force
-20-235 N, Robotiq's 2F-85/2F-140 product sheet; the 2F-140 lists 10-125 N) and under the Franka
-Hand's 70 N continuous force (Franka Emika data sheet). No published figure of the Lacquey Fetch
-was found, so none is claimed. 20 N was chosen as a moderate, not generous force: with a pad
-friction of 0.5 two fingers carry about 20 N of load, i.e. household objects up to 1-2 kg, and a
-heavy or slippery object does slip. As on any tendon-driven under-actuated hand, the normal force
-depends on where the object touches: a contact nearer a joint than the phalanx middle presses
-harder (force = torque / lever arm), one towards the tip softer; tests/test_hand.py measures it.
+Grip force: ``grip_force`` [N] is the normal force of one finger pressing an object with the
+middle of a phalanx (the tension limit, :attr:`HandGeometry.tendon_force`, is the largest at
+which neither phalanx pushes harder there). As on any tendon-driven under-actuated hand the
+force depends on where the object touches (force = joint torque / lever arm): a contact nearer a
+joint presses harder, one towards the tip softer; pressing with the fingertip gives about
+0.35-0.4 ``grip_force`` (measured 7.2 N per finger at the default on a 58 mm bottle held with the
+distal tips, 19 N on an 80 mm cylinder wrapped by the proximal phalanges; tests/test_hand.py).
+Default 20 N: the low end of the Robotiq 2F-85 range (grip force 20-235 N on Robotiq's 2F-85 /
+2F-140 specification sheet; the 2F-140 lists 10-125 N) and below the Franka Hand's 70 N
+continuous force (Franka Emika's data sheet); both figures from memory of those sheets, not
+re-checked here. No published grip force of the Lacquey Fetch was found, so none is claimed. 20 N
+is a moderate, not a generous force: a heavy or slippery object does slip (before this limit the
+servo pressed 102 N on a 1.4 N bottle).
+
+Pad friction 0.6: rubber-like pads on plastic, glass or cardboard are about 0.5-1.0; the lower
+middle is taken so as not to be generous. With the scene's geom priorities
+(:mod:`jaxgrasp.sim.scene`) the object's friction governs every hand-object contact, so this value
+matters only where the other geom has a lower priority.
 """
 
 from __future__ import annotations
@@ -226,6 +237,12 @@ class HandGeometry(HandConfig):
         return self._closed[:2]
 
     @property
+    def tips_below_axis(self) -> bool:
+        """Whether the fingertips closed on nothing meet below the grasp axis (False for an
+        annulus too thin for its ``r1``: the open fingers are too short, they meet above it)."""
+        return bool(self.finger_pose(*self.closed_angles)[2][1] < 0)
+
+    @property
     def closed_radius(self) -> float:
         """Radius [m] of the largest circle tangent to the palm's inner face (at ``z = r1``)
         that the fingers closed on nothing do not touch: a cylinder of larger radius held
@@ -289,16 +306,16 @@ class HandGeometry(HandConfig):
         return T
 
     def pad_sizes(self) -> tuple[float, float]:
-        """(radius, palm pad half-length along y) of the pad capsules [m]."""
-        return self.pad_radius, self.base_y
+        """(radius, half-length along x) of every pad capsule [m]: each spans the width ``w``."""
+        return self.pad_radius, max(self.w / 2 - self.pad_radius, 1e-4)
 
-    def pad_x(self) -> np.ndarray:
-        """``(pads,)`` x of the pad rows [m]: the outer capsules' surfaces flush with ``+-w/2``
-        (one pad: x = 0)."""
-        if self.pads == 1:
-            return np.zeros(1)
-        half = max(self.w / 2 - self.pad_radius, 0.0)
-        return np.linspace(-half, half, self.pads)
+    def pad_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Where the ``pads`` capsule rows sit: palm ``y`` [m] (``-base_y .. base_y``), and the
+        proximal / distal rows as fractions of the phalanx length from its joint (proximal at
+        ``(k + 0.5) / pads``, distal at ``(k + 1) / pads``: the last row is the fingertip)."""
+        n = self.pads
+        palm = np.linspace(-self.base_y, self.base_y, n) if n > 1 else np.zeros(1)
+        return palm, (np.arange(n) + 0.5) / n, (np.arange(n) + 1.0) / n
 
     # -- simple solids in the grasp frame -----------------------------------------------------
 
@@ -401,7 +418,7 @@ def _closed_pose(hand: HandGeometry) -> tuple[float, float, float]:
     target = hand.pad_radius + hand.tip_gap / 2
     if hand.base_y <= target:
         raise InputError(f"HandGeometry: the open fingertips already meet (r1 {hand.r1} m, r2 {hand.r2} m)")
-    found = []
+    below, above = [], []
     for q1 in np.radians(np.arange(0.0, 80.01, 0.5)):
         q1 = float(q1)
         if _finger_yz(hand, q1, 0.0)[4] <= target:
@@ -413,13 +430,15 @@ def _closed_pose(hand: HandGeometry) -> tuple[float, float, float]:
             mid = (lo + hi) / 2
             lo, hi = (mid, hi) if _finger_yz(hand, q1, mid)[4] > target else (lo, mid)
         q2 = (lo + hi) / 2
-        if _finger_yz(hand, q1, q2)[5] > -0.2 * hand.pad_radius or q2 < _MIN_CURL:
-            continue  # the tips would meet above the axis, or the distal would not wrap
-        found.append((_palm_circle(hand, q1, q2), q1, q2))
+        if q2 < _MIN_CURL:
+            continue  # the distal would not wrap
+        ok = _finger_yz(hand, q1, q2)[5] <= -0.2 * hand.pad_radius
+        (below if ok else above).append((_palm_circle(hand, q1, q2), q1, q2))
+    # an annulus too thin for its r1 has fingers too short to meet below the axis: they meet
+    # above it (HandGeometry.tips_below_axis is False)
+    found = below or above
     if not found:
-        raise InputError(
-            f"HandGeometry: fingers of length {hand.finger_length:.4f} m cannot close to touching "
-            f"below the axis (r1 {hand.r1} m, r2 {hand.r2} m): give a thicker annulus r2 - r1")
+        raise InputError(f"HandGeometry: the fingers cannot close to touching (r1 {hand.r1} m, r2 {hand.r2} m)")
     best = min(f[0] for f in found)
     rho, q1, q2 = max((f for f in found if f[0] <= best + 0.002 * hand.r1), key=lambda f: f[1])
     return q1, q2, rho
@@ -447,11 +466,12 @@ def gripper_mjcf(hand: HandGeometry, collide: tuple[int, int] = (4, 3), gravcomp
     t = hand.thickness
     yb, zb = hand.base_y, hand.base_z
     gc = ' gravcomp="1"' if gravcomp else ""
+    _, hx = hand.pad_sizes()
     pad_attr = (
-        f'type="capsule" size="{rad:.6g}" contype="{ct}" conaffinity="{ca}" '
-        f'friction="{hand.friction:.6g} 0.005 0.0001" solref="0.004 1" mass="0"'
+        f'type="capsule" size="{rad:.6g} {hx:.6g}" quat="0.707106781187 0 0.707106781187 0" '
+        f'contype="{ct}" conaffinity="{ca}" friction="{hand.friction:.6g} 0.005 0.0001" solref="0.004 1" mass="0"'
     )
-    xs = hand.pad_x()
+    palm_y, s1, s2 = hand.pad_params()
     lines = [
         f'<body name="hand" pos="0 0 {hand.palm_offset:.9g}" quat="0 1 0 0"{gc}>',
         f'  <inertial pos="0 0 {hand.r1 + t / 2 + hand.mount_length / 2:.6g}" mass="{_M_PALM}" '
@@ -464,11 +484,8 @@ def gripper_mjcf(hand: HandGeometry, collide: tuple[int, int] = (4, 3), gravcomp
             f'  <geom name="mount" type="capsule" fromto="0 0 {z0:.6g} 0 0 {z1:.6g}" size="{hand.mount_radius:.4g}" '
             f'contype="{ct}" conaffinity="{ca}" mass="0" rgba="0.25 0.25 0.28 1"/>'
         )
-    for k, x in enumerate(xs):
-        lines.append(
-            f'  <geom name="palm_pad{k}" fromto="{x:.6g} {-yb:.6g} {zb:.6g} {x:.6g} {yb:.6g} {zb:.6g}" '
-            f'{pad_attr} rgba="0.2 0.2 0.22 1"/>'
-        )
+    for k, y in enumerate(palm_y):
+        lines.append(f'  <geom name="palm_pad{k}" pos="0 {y:.6g} {zb:.6g}" {pad_attr} rgba="0.2 0.2 0.22 1"/>')
     for side, sgn in (("L", 1.0), ("R", -1.0)):
         axis = "-1 0 0" if sgn > 0 else "1 0 0"
         lines += [
@@ -477,22 +494,16 @@ def gripper_mjcf(hand: HandGeometry, collide: tuple[int, int] = (4, 3), gravcomp
             f'    <joint name="{side}1" type="hinge" axis="{axis}" range="0 {a1:.9g}" stiffness="{_K_PROX}" '
             f'springref="{_REF_PROX}" damping="0.005" armature="0.002" solreflimit="0.004 1"/>',
         ]
-        for k, x in enumerate(xs):
-            lines.append(
-                f'    <geom name="{side}1_pad{k}" fromto="{x:.6g} 0 0 {x:.6g} 0 {-L1:.6g}" {pad_attr} '
-                f'rgba="0.35 0.35 0.4 1"/>'
-            )
+        for k, f in enumerate(s1):
+            lines.append(f'    <geom name="{side}1_pad{k}" pos="0 0 {-L1 * f:.6g}" {pad_attr} rgba="0.35 0.35 0.4 1"/>')
         lines += [
             f'    <body name="{side}2" pos="0 0 {-L1:.6g}"{gc}>',
             f'      <inertial pos="0 0 {-L2 / 2:.6g}" mass="{_M_DIST}" diaginertia="{_box_inertia(_M_DIST, hand.w, t, L2)}"/>',
             f'      <joint name="{side}2" type="hinge" axis="{axis}" range="0 {a2:.9g}" stiffness="{_K_DIST}" '
             f'springref="{_REF_DIST}" damping="0.005" armature="0.002" solreflimit="0.004 1"/>',
         ]
-        for k, x in enumerate(xs):
-            lines.append(
-                f'      <geom name="{side}2_pad{k}" fromto="{x:.6g} 0 0 {x:.6g} 0 {-L2:.6g}" {pad_attr} '
-                f'rgba="0.45 0.45 0.5 1"/>'
-            )
+        for k, f in enumerate(s2):
+            lines.append(f'      <geom name="{side}2_pad{k}" pos="0 0 {-L2 * f:.6g}" {pad_attr} rgba="0.45 0.45 0.5 1"/>')
         lines += ["    </body>", "  </body>"]
     lines.append("</body>")
     c2 = hand.distal_ratio * PULLEY
