@@ -175,7 +175,8 @@ def test_open_fingers_in_the_kernels_free_region(gripper):
     assert below.any(), "the open fingers reach below the axis"
     assert (rho[below] + rad <= r2 + 1e-9).all(), f"open fingertip at rho {(rho[below] + rad).max():.4f} m > r2"
     # the palm's inner face is the kernel's contact arc apex (z = r1)
-    palm = [m.geom(f"palm_pad{k}").id for k in range(scene.hand.pads)]
+    palm = scene.groups["palm"][[m.geom(g).name.startswith("palm_pad") for g in scene.groups["palm"]]]
+    assert len(palm) == 2 * scene.hand.pads - 1
     Pp = capsule_points(m, d, palm, hand_frame(m, d, scene))
     np.testing.assert_allclose(Pp[..., 2] - rad, r1, atol=1e-9)
 

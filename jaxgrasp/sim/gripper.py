@@ -8,8 +8,8 @@ Geometry (ALGORITHM.md sections 0, 5 and 6b: the two-layer cylinder is the *open
 
 * every pad is a capsule along x spanning the finger width ``w`` (a line contact along the
   grasp axis; MJX collides capsules with every primitive and convex mesh);
-* palm: ``pads`` capsules from ``y = -y_base`` to ``y_base`` (the finger bases), their inner
-  face at ``z = r1`` (where the kernel's inner arc touches the object);
+* palm: ``2 pads - 1`` capsules from ``y = -y_base`` to ``y_base`` (the finger bases), their
+  inner face at ``z = r1`` (where the kernel's inner arc touches the object);
 * two fingers (L on +y, R on -y), each a proximal and a distal phalanx of ``pads`` capsules
   along its length (the last distal one is the fingertip). The finger is
   ``t = finger_thickness * (r2 - r1)`` thick; its base joint sits at the palm's end,
@@ -310,11 +310,13 @@ class HandGeometry(HandConfig):
         return self.pad_radius, max(self.w / 2 - self.pad_radius, 1e-4)
 
     def pad_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Where the ``pads`` capsule rows sit: palm ``y`` [m] (``-base_y .. base_y``), and the
-        proximal / distal rows as fractions of the phalanx length from its joint (proximal at
-        ``(k + 0.5) / pads``, distal at ``(k + 1) / pads``: the last row is the fingertip)."""
+        """Where the capsule rows sit: palm ``y`` [m] (``2 pads - 1`` rows from ``-base_y`` to
+        ``base_y``, one on the centre line where the kernel's arc touches the object), and the
+        ``pads`` proximal / distal rows as fractions of the phalanx length from its joint
+        (proximal at ``(k + 0.5) / pads``, distal at ``(k + 1) / pads``: the last row is the
+        fingertip)."""
         n = self.pads
-        palm = np.linspace(-self.base_y, self.base_y, n) if n > 1 else np.zeros(1)
+        palm = np.linspace(-self.base_y, self.base_y, 2 * n - 1)
         return palm, (np.arange(n) + 0.5) / n, (np.arange(n) + 1.0) / n
 
     # -- simple solids in the grasp frame -----------------------------------------------------
