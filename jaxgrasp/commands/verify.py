@@ -19,7 +19,10 @@ RANSAC table plane (:func:`jaxgrasp.perception.preprocess.table_frame`). Sources
 one (a saved ObjectCloud, ``shape:NAME``, a cloud without a pose while ``preprocess.remove_table``
 is off) are refused before planning.
 
-Prints one row per grasp (rank, sigma_s, success, reason, lift) and writes PREFIX.json and a PNG
+Prints one row per grasp (rank, sigma_s, success, reason, lift) and writes PREFIX.json (its
+``object`` field: ``kind`` (library, mesh, cloud proxy), ``approximate``, ``world_frame`` (given,
+table estimate), ``world_from_camera``, and for a mesh its decomposition, mass and table snap;
+``approximate_object`` as before) and a PNG
 of the best verified grasp (PREFIX.png: MuJoCo offscreen rendering, else a matplotlib drawing of
 the final poses). The episode, backend, top-k and threads come from the configuration's
 ``verify`` section, the physics and the hand from its ``sim`` section.
@@ -248,7 +251,7 @@ def _sim_scene(rec, cfg, gripper, mesh=None):
         T = T.copy()
         T[2, 3] -= gap
         report.update(kind="mesh", approximate=False, mesh_pose_frame=mesh_frame, table_snap_m=-gap,
-                      **{"mesh": loaded.to_dict()})
+                      mesh=loaded.to_dict())
         scene = build_scene(obj=loaded.obj, object_pose=T, table_z=table_z, gripper=gripper, config=cfg.sim,
                             camera_pose=pose, approximate=False)
         return scene, pose, report
