@@ -332,33 +332,64 @@ def test_verify_from_camera_frame_grasps():
 # MJX vs CPU
 
 
-def _agreement_batch():
-    up = SIDE.copy()
-    up[2, 3] = 0.166 + 0.05 + GRIPPER[2] / 2
-    return np.stack([SIDE, SIDE_Y, up, SIDE @ np.diag([-1.0, -1.0, 1.0, 1.0])])
+# the agreement test's protocol: the default's shape (pre-grasp, approach, close, lift 10 cm, hold,
+# five tugs of one weight) with shorter phases: 540 steps instead of 1780, because MJX on a 2-core
+# CPU runs this model at a few hundred env-steps/s
+AGREE = EpisodeConfig(settle=0.02, approach_distance=0.04, approach_time=0.12, close_time=0.16, close_hold=0.04,
+                      lift_time=0.2, hold_time=0.1, tug_time=0.1, tick=10)
+
+
+def _mixed_batch() -> np.ndarray:
+    """64 grasps of :func:`edge_box` with mixed outcomes: centred top grasps (jittered), top
+    grasps at its top edge, far above it, into the table, off along its length (it turns in the
+    hand), and horizontal ones whose palm shoves it."""
+    rng = np.random.default_rng(3)
+    out = []
+    for i in range(64):
+        k = i % 8
+        T = TOP_BOX.copy()
+        if k in (0, 1, 2):  # centred, jittered
+            T[:3, 3] += [rng.uniform(-0.004, 0.004), rng.uniform(-0.01, 0.01), rng.uniform(-0.005, 0.02)]
+        elif k == 3:  # the fingers at the box's top edge
+            T[2, 3] += rng.uniform(0.040, 0.043)
+        elif k == 4:  # far too high
+            T[2, 3] += rng.uniform(0.08, 0.12)
+        elif k == 5:  # into the table
+            T[2, 3] -= rng.uniform(0.02, 0.04)
+        elif k == 6:  # off along the box
+            T[1, 3] += rng.choice([-1, 1]) * rng.uniform(0.035, 0.06)
+        else:  # horizontal, vertical axis, centre deep inside the box: the palm shoves it
+            T = grasp_pose((0, 0, 1), (1, 0, 0), (rng.uniform(-0.07, -0.05), rng.uniform(-0.02, 0.02), 0.05))
+        out.append(T)
+    return np.stack(out)
 
 
 @pytest.fixture(scope="session")
-def mjx_verifier():
-    """One MJX compile per session (a CPU compile takes about a minute)."""
+def mjx_agreement():
+    """The 64 mixed episodes on MJX, compiled and run once per session (one capsule pad per
+    phalanx: the smallest hand model, 38 contacts)."""
     pytest.importorskip("mujoco.mjx")
-    scene = build_scene(obj=standing_capsule(), object_pose=np.eye(4), gripper=GRIPPER,
-                        config=SimConfig(pads=2))
-    return Verifier(scene, SHORT, "mjx", batch=4)
+    scene = build_scene(obj=edge_box(), object_pose=np.eye(4), gripper=GRIPPER, config=SimConfig(pads=1))
+    T = _mixed_batch()
+    v = Verifier(scene, AGREE, "mjx", batch=len(T))
+    return scene, T, v.run(T), dict(v.timings)
 
 
 @pytest.mark.slow
-def test_mjx_and_cpu_agree(mjx_verifier):
-    T = _agreement_batch()
-    mj = mjx_verifier.run(T)
-    cpu = Verifier(mjx_verifier.scene, SHORT, "cpu").run(T)
-    dis = [
-        f"grasp {i}: mjx {a.reason_name} (lift {a.lift:.3f} m) vs cpu {b.reason_name} (lift {b.lift:.3f} m)"
-        for i, (a, b) in enumerate(zip(mj, cpu)) if a.success != b.success
-    ]
+def test_mjx_and_cpu_agree_on_64_mixed_outcomes(mjx_agreement):
+    """The same 64 episodes (successes and several failure reasons) on MJX and on C MuJoCo: the
+    outcome (its reason) agrees on at least 95 % of them."""
+    from collections import Counter
+
+    scene, T, mj, timings = mjx_agreement
+    cpu = Verifier(scene, AGREE, "cpu").run(T)
+    kinds = Counter(o.reason_name for o in cpu)
+    assert kinds["ok"] >= 8 and len(kinds) >= 5, f"not a mixed batch: {dict(kinds)}"
+    dis = [f"grasp {i}: mjx {a.reason_name} vs cpu {b.reason_name}"
+           for i, (a, b) in enumerate(zip(mj, cpu)) if a.reason != b.reason]
     agree = 1 - len(dis) / len(T)
-    assert agree >= 0.9, f"MJX/CPU success agreement {agree:.0%}; disagreements: " + "; ".join(dis)
-    assert mjx_verifier.timings["compile_s"] == 0.0 or mjx_verifier.timings["sim_s"] > 0
+    assert agree >= 0.95, f"MJX/CPU outcome agreement {agree:.0%} ({dict(kinds)}); " + "; ".join(dis)
+    assert timings["sim_s"] > 0 and timings["episodes"] == len(T)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -12,6 +12,11 @@ This sub-package is the only place in jaxgrasp that imports ``mujoco`` (lazily: 
 * Settings: :class:`EpisodeConfig` and :class:`VerifyConfig` (the ``verify`` section),
   :class:`SimConfig` with :class:`HandConfig` (the ``sim`` section).
 * :mod:`~jaxgrasp.sim.kinematics` -- UR5 FK and the closed-form 8-branch IK in JAX.
+
+The default episode (:mod:`~jaxgrasp.sim.episode`): approach along the planned axis, close with the
+hand's limited force, lift 10 cm, hold 1 s, then five force tugs of one object weight (+x, -x,
++y, -y, -z); success = still touched by both fingers, moved <= 2 cm and turned <= 15 deg relative
+to the hand. Every failure keeps its reason (:class:`OutcomeReason`).
 """
 
 from .episode import EpisodeConfig, EpisodePlan, Outcome, OutcomeReason, VerifyConfig, plan_episodes

@@ -23,7 +23,7 @@ A tug of ``k`` weights is the load a shake of the hand at ``k`` g would put on t
 downward tug ``1 + k`` weights (2 g with the default). 1780 physics steps of 2 ms per episode
 (3.56 s simulated); a record every ``tick`` = 20 steps (40 ms).
 
-Every ``tick`` steps the backend records a :class:`Record` row (object pose, hand pose, contact
+Every ``tick`` steps the backend records a row (object pose, hand pose, contact
 flags). :func:`judge` turns the rows into an :class:`Outcome`; reasons are checked in
 the order of :class:`OutcomeReason` and the first failure names the outcome. The object's pose
 is judged *relative to the hand* (the hand site = the grasp frame): the reference is its pose in
