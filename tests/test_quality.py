@@ -78,3 +78,20 @@ def test_quick_quality_benchmark(tmp_path, capsys):
     assert tm["kernel_calls"] == t["cases_planned"] + t["case_failures"]["no_grasp"]
     assert tm["episodes_simulated"] <= sum(len(c["episodes"]) for c in planned)
     assert tm["physics_calls"] <= len(per) and r["steps_per_episode"] > 0
+
+
+def test_wilson_and_views():
+    from jaxgrasp.benchmarks.quality import AZIMUTH_SPAN, DISTANCE, ELEVATION, make_views, wilson
+    from jaxgrasp.perception import CameraConfig
+
+    lo, hi = wilson(5, 10)
+    assert math.isclose(lo, 0.2366, abs_tol=1e-3) and math.isclose(hi, 0.7634, abs_tol=1e-3)
+    assert wilson(0, 10)[0] == 0.0 and wilson(10, 10)[1] == 1.0 and wilson(0, 0) == [0.0, 1.0]
+    cam = CameraConfig()
+    a, b = make_views("mug", 3, 0, cam), make_views("mug", 3, 0, cam)
+    assert a == b and a != make_views("mug", 3, 1, cam) and a != make_views("bowl", 3, 0, cam)
+    az = [v["azimuth_deg"] - cam.azimuth_deg for v in a]
+    assert az == sorted(az) and all(-AZIMUTH_SPAN <= x <= AZIMUTH_SPAN for x in az)  # one per stratum
+    assert all(ELEVATION[0] <= v["elevation_deg"] <= ELEVATION[1] and DISTANCE[0] <= v["distance"] <= DISTANCE[1]
+               for v in a)
+    assert len({v["noise_seed"] for v in a}) == 3

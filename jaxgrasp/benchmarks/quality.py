@@ -23,7 +23,9 @@ distance in ``DISTANCE`` m, all from a generator seeded by ``--seed`` and the ob
 object stands at its canonical pose (yaw 0), so every view of one object shares one physics
 scene, and all its episodes run in ONE :func:`jaxgrasp.sim.verify_many` call (one
 ``mujoco.rollout`` on the CPU backend, one MJX batch on ``mjx``); scenes of different objects
-differ in topology, so that is one physics call per object.
+differ in topology, so that is one physics call per object (``verify_many`` takes one scene: one
+MJX batch, and one MJX compile, per object; a single batch for the whole set needs a
+``verify_many`` over several scenes with their object geoms padded to one shape).
 
 Failures are never dropped: a view whose perception (or kernel) raises is a case with its stage
 and error message; a view with no feasible candidate is ``no_grasp``. Both count as top-1
@@ -44,6 +46,7 @@ coloured by the top-1 outcome.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import statistics
 import time
@@ -160,7 +163,8 @@ def _repad(cloud, unseen_minimum: int = 256, points_minimum: int = 256):
 
 def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256)) -> dict:
     """Render, perceive, evaluate and select on one view; returns the case record (without
-    outcomes) and, under ``_grasps``, the world poses to simulate by selection."""
+    outcomes) with, under ``_poses`` and ``_scene``, the world poses to simulate (flat candidate
+    index -> pose) and the scene (working fields, dropped by :func:`_finish_case`)."""
     import jax
 
     from ..errors import JaxgraspError
@@ -231,7 +235,8 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
     grasps = {i: to_grasp(cands, i) for i in uniq}
     case["candidates_verified"] = {
         str(i): {"rank": rank[i], "sigma_deg": float(np.degrees(grasps[i].sigma)), "width_m": float(grasps[i].width),
-                 "n_grasped": int(grasps[i].n_grasped)} for i in uniq}
+                 "n_grasped": int(grasps[i].n_grasped),
+                 "pose_world": np.round(scene.camera_to_world(grasps[i].pose), 6).tolist()} for i in uniq}
     case["picks"] = picks
     case["_poses"] = {i: scene.camera_to_world(grasps[i].pose) for i in uniq}
     case["_scene"] = scene
@@ -292,7 +297,9 @@ def _finish_case(case: dict) -> dict:
     case.pop("_poses", None)
     case.pop("_scene", None)
     eps = case.get("episodes")
-    if case["status"] != "ok" or not eps:
+    if case["status"] == "ok" and not eps:
+        case.update(status=PHYSICS_FAILED, stage="physics", error="no episode came back")
+    if case["status"] != "ok":
         case["top1"] = case["status"]
         return case
     for sel, idx in case["picks"].items():
@@ -567,6 +574,22 @@ def _print_timings(r: dict) -> None:
           f"{tm.get('physics_wall_s', 0.0):.1f}; total {tm['total_s']:.1f}")
 
 
+def _commit():
+    """The source tree's git commit (with ``+dirty`` if it has changes), or None."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=10)
+        if rev.returncode:
+            return None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "."], cwd=here.parent, capture_output=True,
+                               text=True, timeout=10)
+        return rev.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 def run(args) -> int:
     """``jaxgrasp bench --quality`` entry point."""
     from ..config import load_config
@@ -619,6 +642,12 @@ def run(args) -> int:
                 on_object=lambda name, row: print(_row(name, row, V), flush=True),
                 pad=QUICK_PAD if quick else (256, 256))
     nstep = vc.episode().phases(cfg.sim.timestep).nstep
+
+    def plain(section):
+        try:
+            return json.loads(json.dumps(dataclasses.asdict(section), default=str))
+        except (TypeError, ValueError):
+            return repr(section)
     r.update({
         "benchmark": "quality",
         "device": _device(backend, vc.threads or None),
@@ -630,6 +659,8 @@ def run(args) -> int:
         "camera_noise": dataclasses.asdict(nz),
         "gripper_m": {"r1": float(g.r1), "r2": float(g.r2), "w": float(g.w)},
         "steps_per_episode": nstep,
+        "git_commit": _commit(),
+        "settings": {k: plain(getattr(cfg, k)) for k in ("camera", "preprocess", "unseen", "search", "verify", "sim")},
     })
     _print_failures(r)
     _print_totals(r)
