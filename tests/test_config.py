@@ -367,8 +367,10 @@ def test_every_yaml_field_of_every_section_round_trips(changed):
         k: data["verify"][k] for k in dataclasses.asdict(ep) if k != "tugs"}
     assert [list(t) for t in ep.tugs] == data["verify"]["tugs"]
     hand = cfg.sim.hand(g)
-    for k in ("open_angle", "mount_length", "pads", "stiffness", "squeeze", "overclose", "distal_ratio", "friction"):
-        assert getattr(hand, k) == data["sim"][k], k
+    from jaxgrasp.sim.gripper import HandConfig
+
+    for f in dataclasses.fields(HandConfig):  # every hand option reaches the hand
+        assert getattr(hand, f.name) == data["sim"][f.name], f.name
     assert (hand.r1, hand.r2, hand.w) == tuple(float(np.float32(data["gripper"][k])) for k in ("r1", "r2", "w"))
     assert cfg.sweep.arrays()[0].tolist() == data["sweep"]["r1"]
 
@@ -418,7 +420,7 @@ def _check_verify_settings(episode, backend, nthread, config):
     assert episode == C.load_config(overrides=_VERIFY_SET).verify.episode()
     assert (episode.settle, episode.contact_window, episode.tugs, episode.lift_height) == (
         0.05, 0.04, ((0.0, 1.0, 0.0),), 0.12)
-    assert episode.approach_time == 0.5  # the others keep their defaults
+    assert episode.approach_time == C.load_config().verify.approach_time  # the others keep their defaults
     assert (config.pads, config.stiffness, config.timestep) == (2, 12.5, 0.001)
 
 
@@ -492,7 +494,7 @@ def test_numbers_in_yaml_and_overrides_parse_as_numbers(tmp_path):
 @pytest.mark.parametrize("text, field, rng", [
     ("verify:\n  contact_window: 0\n", "verify.contact_window", "(0, 1] s"),
     ("verify:\n  waypoints: 0\n", "verify.waypoints", "[1, 100]"),
-    ("sim:\n  open_angle: 10\n", "sim.open_angle", "(30, 90] deg"),
+    ("sim:\n  proximal_share: 0.9\n", "sim.proximal_share", "[0.3, 0.7]"),
     ("sim:\n  base_xy: [1]\n", "sim.base_xy", "a list of 2 numbers in [-10, 10] m"),
     ("unseen:\n  min_boundary_points: 0\n", "unseen.min_boundary_points", "[1, inf)"),
     ("camera:\n  noise:\n    sigma_a: -1\n", "camera.noise.sigma_a", "[0, 0.05] m"),
