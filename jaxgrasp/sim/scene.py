@@ -51,8 +51,7 @@ class SimConfig(HandConfig):
     of :class:`~jaxgrasp.sim.gripper.HandConfig`); the ``sim`` section of a configuration.
 
     Attributes:
-      open_angle, mount_length, pads, stiffness, squeeze, overclose, distal_ratio, friction: the
-        hand's options, see :class:`~jaxgrasp.sim.gripper.HandConfig`.
+      (the hand's options): see :class:`~jaxgrasp.sim.gripper.HandConfig`.
       timestep: physics step [s], in (0, 0.01].
       iterations: constraint-solver iterations (Newton), >= 1.
       ls_iterations: line-search iterations, >= 1.
