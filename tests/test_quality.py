@@ -95,3 +95,18 @@ def test_wilson_and_views():
     assert all(ELEVATION[0] <= v["elevation_deg"] <= ELEVATION[1] and DISTANCE[0] <= v["distance"] <= DISTANCE[1]
                for v in a)
     assert len({v["noise_seed"] for v in a}) == 3
+
+
+def test_get_object_knows_the_development_set():
+    from jaxgrasp.errors import InputError
+    from jaxgrasp.objects import development_names, get_object, object_names
+
+    assert object_names() == development_names()[:5]  # the paper's five, Table I order
+    for name in development_names():
+        obj = get_object(name)
+        assert obj.name == name
+        for part in obj.parts:
+            if part.kind == "mesh" and name not in object_names():  # MJX's cap: <= 20 vertices a face
+                assert len(part.vertices) <= 40, name
+    with pytest.raises(InputError, match="mug"):
+        get_object("no_such_object")

@@ -509,7 +509,7 @@ _SHORT = {"ok": "OK", "perception_failed": "PERC-FAIL", "kernel_failed": "KERN-F
           "physics_failed": "PHYS-FAIL"}
 
 
-_WIDTH = 12  #: characters of a view column
+_WIDTH = 22  #: characters of a view column (the longest outcome names)
 
 
 def _head(V: int) -> str:

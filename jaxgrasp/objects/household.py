@@ -5,9 +5,9 @@ has never seen. These are modelled on the kinds of the YCB object set and everyd
 boxes from 2.8 cm thin to 21 cm tall, cans and cylinders 5-10 cm across (standing and lying),
 bottles with necks, fruit and balls from 4.3 cm, a mug with a handle, a bowl, a tape roll (a
 torus), a banana, tools, tall thin objects and seeded irregular blobs. Every object is a union of
-MuJoCo-friendly convex parts (boxes, capsules, spheres, ellipsoids, convex prisms of at most 48
-vertices), so a non-convex object (the mug's cavity, the bowl, the torus) keeps its cavity in
-physics. Object frame as everywhere in :mod:`jaxgrasp.objects`: z up, resting on z = 0, origin at
+MuJoCo-friendly convex parts (boxes, capsules, spheres, ellipsoids, convex prisms of at most 40
+vertices, at most 20 on a flat face: MJX's polygon cap), so a non-convex object (the mug's
+cavity, the bowl, the torus) keeps its cavity in physics. Object frame as everywhere in :mod:`jaxgrasp.objects`: z up, resting on z = 0, origin at
 the footprint's centre; metres and kilograms.
 
 Masses are those of the real items (full containers where the item is sold full; fruit as
@@ -40,12 +40,12 @@ def _box(name, sx, sy, sz, mass, friction):
     return ObjectModel(name, (Primitive("box", (sx / 2, sy / 2, sz / 2), pos=(0, 0, sz / 2)),), mass, friction)
 
 
-def _can(name, radius, height, mass, friction, sides=24):
+def _can(name, radius, height, mass, friction, sides=20):
     """A standing cylinder (a convex prism of ``sides`` sides)."""
     return ObjectModel(name, (convex_prism(radius, radius, 0.0, height, sides=sides),), mass, friction)
 
 
-def _lying_prism(radius, length, sides=24):
+def _lying_prism(radius, length, sides=20):
     """A cylinder of ``radius`` and ``length`` [m] lying along x on the table (a convex prism)."""
     part = convex_prism(radius, radius, -length / 2, length / 2, sides=sides)
     return Primitive("mesh", pos=(0.0, 0.0, radius), quat=_Y90, vertices=part.vertices, faces=part.faces)
@@ -193,7 +193,7 @@ def rolling_pin():
 
 def _bottle(name, rx, ry, body, shoulder, neck_r, neck_top, cap_r, cap_top, mass, friction):
     parts = [
-        convex_prism(rx, ry, 0.0, body, sides=24),
+        convex_prism(rx, ry, 0.0, body, sides=20),
         Primitive("ellipsoid", (rx, ry, shoulder), pos=(0.0, 0.0, body)),
         convex_prism(neck_r, neck_r, body, neck_top, sides=16),
     ]
@@ -275,7 +275,7 @@ def banana():
 
 def mug():
     """A ceramic mug with a handle: 8 cm across, 9.5 cm tall, 5 mm wall, open cavity, 350 g."""
-    parts = [convex_prism(0.040, 0.040, 0.0, 0.008, sides=24)]  # bottom
+    parts = [convex_prism(0.040, 0.040, 0.0, 0.008, sides=20)]  # bottom
     parts += _ring(0.035, 0.040, 0.008, 0.095, 16)  # wall around the cavity
     parts += _arc_capsules((0.040, 0.0), 0.030, math.radians(-80), math.radians(80), 4, 0.006, 0.050, plane="xz")
     return ObjectModel("mug", tuple(parts), 0.350, 0.5)
@@ -283,7 +283,7 @@ def mug():
 
 def bowl():
     """A plastic bowl: 9 cm floor, 16 cm rim, 5.5 cm tall, flared 4 mm wall, 147 g."""
-    parts = [convex_prism(0.045, 0.045, 0.0, 0.005, sides=24)]  # foot and floor
+    parts = [convex_prism(0.045, 0.045, 0.0, 0.005, sides=20)]  # foot and floor
     parts += _ring(0.041, 0.045, 0.004, 0.055, 20, tilt=math.radians(34))
     return ObjectModel("bowl", tuple(parts), 0.147, 0.45)
 
