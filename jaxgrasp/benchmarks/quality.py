@@ -396,21 +396,17 @@ def figure(cases: list[dict], path, title: str = "") -> Path:
     V = max(sum(c["object"] == o for c in cases) for o in objects)
     labels = OutcomeReason.names() + list(CASE_FAILURES)
     ok_name = OutcomeReason.OK.name.lower()
-    cmap = plt.get_cmap("tab20")
-    colours = {}
-    k = 0
+    # distinct colours for the failure reasons: tab10 without its green (success), then tab20's light ones
+    palette = [c for i, c in enumerate(plt.get_cmap("tab10").colors) if i != 2]
+    palette += [c for i, c in enumerate(plt.get_cmap("tab20").colors) if i % 2 and i != 5]
+    fixed = {ok_name: (0.17, 0.63, 0.17), PERCEPTION_FAILED: (0.15, 0.15, 0.15), KERNEL_FAILED: (0.4, 0.4, 0.4),
+             NO_GRASP: (0.85, 0.85, 0.85), PHYSICS_FAILED: (0.55, 0.0, 0.55)}
+    colours, k = {}, 0
     for name in labels:
-        if name == ok_name:
-            colours[name] = (0.17, 0.63, 0.17, 1.0)
-        elif name in CASE_FAILURES:
-            colours[name] = {PERCEPTION_FAILED: (0.15, 0.15, 0.15, 1.0), KERNEL_FAILED: (0.4, 0.4, 0.4, 1.0),
-                             NO_GRASP: (0.85, 0.85, 0.85, 1.0), PHYSICS_FAILED: (0.55, 0.0, 0.55, 1.0)}[name]
+        if name in fixed:
+            colours[name] = (*fixed[name], 1.0)
         else:
-            c = cmap(k % 20)
-            if abs(c[0] - 0.17) + abs(c[1] - 0.63) + abs(c[2] - 0.17) < 0.2:  # tab20's greens
-                k += 2
-                c = cmap(k % 20)
-            colours[name] = c
+            colours[name] = (*palette[k % len(palette)][:3], 1.0)
             k += 1
     img = np.ones((len(objects), V, 4))
     fig, ax = plt.subplots(figsize=(2.2 + 1.1 * V, 0.8 + 0.24 * len(objects)))
