@@ -22,7 +22,7 @@ from jaxgrasp.sim import (  # noqa: E402
     EpisodeConfig, OutcomeReason, SimConfig, Verifier, build_scene, proxy_object, verify,
 )
 from jaxgrasp.sim import kinematics as K  # noqa: E402
-from jaxgrasp.sim.gripper import HandGeometry, inner_radius  # noqa: E402
+from jaxgrasp.sim.gripper import HandGeometry  # noqa: E402
 from jaxgrasp.sim.ur5 import HOME, JOINT_LIMITS  # noqa: E402
 
 GRIPPER = (0.04, 0.05, 0.04)  # r1, r2, w [m]
@@ -185,32 +185,7 @@ def test_proxy_object_from_cloud():
 # physics
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("gripper", [(0.04, 0.05, 0.04), (0.025, 0.033, 0.02)])
-def test_gripper_closes_to_inner_radius_r1(gripper):
-    """Closing on nothing ends with the pads' inner surfaces at r1 from the grasp axis."""
-    scene = build_scene(obj=standing_capsule(), object_pose=np.eye(4), gripper=gripper)
-    m = scene.model
-    d = mujoco.MjData(m)
-    d.qpos[scene.arm_qadr] = HOME
-    d.ctrl[:6] = HOME
-    for i in range(400):
-        d.ctrl[6] = min(1.0, i / 150)
-        mujoco.mj_step(m, d)
-    Th = np.eye(4)
-    Th[:3, :3] = d.site_xmat[scene.hand_site].reshape(3, 3)
-    Th[:3, 3] = d.site_xpos[scene.hand_site]
-    pads = np.concatenate([scene.groups["left"], scene.groups["right"],
-                           [g for g in scene.groups["palm"] if m.geom(g).name.startswith("palm_pad")]])
-    r = inner_radius(d.geom_xpos[pads], d.geom_xmat[pads], Th, scene.hand.pad_sizes()[0])
-    assert r == pytest.approx(gripper[0], abs=0.001), f"closed inner radius {r:.4f} m vs r1 {gripper[0]} m"
-    # open: the fingers' inner faces clear the r1 circle
-    d2 = mujoco.MjData(m)
-    d2.qpos[scene.arm_qadr] = HOME
-    mujoco.mj_kinematics(m, d2)
-    fingers = np.concatenate([scene.groups["left"], scene.groups["right"]])
-    r_open = inner_radius(d2.geom_xpos[fingers], d2.geom_xmat[fingers], Th, scene.hand.pad_sizes()[0])
-    assert r_open > gripper[0]
+# (closing on nothing: the hand closes past r1 to touching tips, tests/test_hand.py)
 
 
 @pytest.mark.slow
