@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jaxgrasp.objects.household import HOUSEHOLD, development_names, development_set, household_names
-from jaxgrasp.objects.library import OBJECTS
+from jaxgrasp.objects.household import HOUSEHOLD, household_names
+from jaxgrasp.objects.library import OBJECTS, development_names, development_set
 from jaxgrasp.objects.mesh import object_mesh
 
 

@@ -6,8 +6,8 @@ virtual camera (:mod:`.mesh`), users' mesh files (:mod:`.meshfile`), and scenes 
 """
 
 from .base import PRIMITIVE_KINDS, Intrinsics, ObjectModel, Primitive, TableScene
-from .household import HOUSEHOLD, development_names, development_set, household_names
-from .library import OBJECTS, get_object, object_names
+from .household import HOUSEHOLD, household_names
+from .library import OBJECTS, development_names, development_set, get_object, object_names
 from .mesh import object_mesh, primitive_mesh, scene_meshes, table_mesh
 from .meshfile import object_from_mesh, read_mesh, write_mesh
 from .scene import ViewConfig, look_at, make_scene

@@ -15,8 +15,8 @@ weighed); friction is the sliding coefficient against a gripper pad of rubber-li
 set low for smooth plastic, metal and glass (0.4-0.5) and higher for cardboard, fruit and wood
 (0.6-0.7). Everything is deterministic: the blobs are drawn from a seeded generator.
 
-Use :data:`HOUSEHOLD` (name -> factory), :func:`household_names`, or :func:`development_set`
-(the paper's five, then these).
+Use :data:`HOUSEHOLD` (name -> factory), :func:`household_names`, or
+:func:`jaxgrasp.objects.library.development_set` (the paper's five, then these).
 """
 
 from __future__ import annotations
@@ -27,10 +27,9 @@ from typing import Callable
 import numpy as np
 
 from .base import ObjectModel, Primitive
-from .library import OBJECTS as PAPER_OBJECTS
-from .library import convex_prism, quat_axis_angle
+from .mesh import convex_prism, quat_axis_angle
 
-__all__ = ["HOUSEHOLD", "household_names", "development_set", "development_names"]
+__all__ = ["HOUSEHOLD", "household_names"]
 
 _Y90 = quat_axis_angle((0, 1, 0), math.pi / 2)  # part z axis -> object x axis
 
@@ -393,13 +392,3 @@ HOUSEHOLD: dict[str, Callable[[], ObjectModel]] = {
 def household_names() -> list[str]:
     """Names of the household development objects."""
     return list(HOUSEHOLD)
-
-
-def development_names() -> list[str]:
-    """The development set: the paper's five objects, then the household ones."""
-    return list(PAPER_OBJECTS) + household_names()
-
-
-def development_set() -> dict[str, Callable[[], ObjectModel]]:
-    """name -> factory of the whole development set (see :func:`development_names`)."""
-    return {**PAPER_OBJECTS, **HOUSEHOLD}

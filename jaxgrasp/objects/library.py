@@ -25,29 +25,15 @@ from __future__ import annotations
 import math
 from typing import Callable
 
-import numpy as np
-
 from ..errors import InputError
 from .base import ObjectModel, Primitive
-from .mesh import prism_mesh
+from .household import HOUSEHOLD
+from .mesh import convex_prism, quat_axis_angle
 
-__all__ = ["OBJECTS", "get_object", "object_names", "quat_axis_angle", "convex_prism"]
-
-
-def quat_axis_angle(axis, angle: float) -> tuple[float, float, float, float]:
-    """Unit quaternion ``(w, x, y, z)`` of a rotation by ``angle`` [rad] about ``axis``."""
-    a = np.asarray(axis, float)
-    a = a / np.linalg.norm(a)
-    s = math.sin(angle / 2)
-    return (math.cos(angle / 2), a[0] * s, a[1] * s, a[2] * s)
-
-
-def convex_prism(rx: float, ry: float, z0: float, z1: float, sides: int = 20, pos=(0.0, 0.0, 0.0)) -> Primitive:
-    """A ``mesh`` primitive: elliptic prism with semi-axes ``rx``, ``ry`` [m] from height ``z0`` to
-    ``z1`` [m] (``sides`` vertices per cap: ``2 * sides`` in all), stand-in for a cylinder."""
-    t = np.linspace(0, 2 * np.pi, sides, endpoint=False)
-    v, f = prism_mesh(np.c_[rx * np.cos(t), ry * np.sin(t)], z0, z1)
-    return Primitive("mesh", pos=pos, vertices=v, faces=f)
+__all__ = [
+    "OBJECTS", "get_object", "object_names", "development_names", "development_set", "quat_axis_angle",
+    "convex_prism",
+]
 
 
 _Y90 = quat_axis_angle((0, 1, 0), math.pi / 2)  # part z axis -> object x axis
@@ -132,10 +118,19 @@ def object_names() -> list[str]:
 def get_object(name: str) -> ObjectModel:
     """The object ``name``, a fresh :class:`ObjectModel`: one of the paper's five (:data:`OBJECTS`)
     or of the household development set (:data:`jaxgrasp.objects.household.HOUSEHOLD`)."""
-    from .household import development_set  # household builds on this module
-
     key = str(name).strip().lower().replace("-", "_").replace(" ", "_")
     known = development_set()
     if key not in known:
         raise InputError(f"object name: unknown object {name!r}; valid: {', '.join(known)}")
     return known[key]()
+
+
+def development_names() -> list[str]:
+    """The development set: the paper's five objects, then the household ones
+    (:data:`jaxgrasp.objects.household.HOUSEHOLD`)."""
+    return list(OBJECTS) + list(HOUSEHOLD)
+
+
+def development_set() -> dict[str, Callable[[], ObjectModel]]:
+    """name -> factory of the whole development set (see :func:`development_names`)."""
+    return {**OBJECTS, **HOUSEHOLD}

@@ -8,6 +8,8 @@ themselves.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import InputError
@@ -25,6 +27,8 @@ __all__ = [
     "merge_meshes",
     "table_mesh",
     "scene_meshes",
+    "quat_axis_angle",
+    "convex_prism",
     "TABLE_THICKNESS",
 ]
 
@@ -185,3 +189,19 @@ def scene_meshes(scene: TableScene, resolution: int = 32):
     """``(object_mesh, table_mesh)`` of a scene, both in the world frame."""
     v, f = object_mesh(scene.obj, resolution)
     return (transform_points(scene.object_pose, v), f), table_mesh(scene)
+
+
+def quat_axis_angle(axis, angle: float) -> tuple[float, float, float, float]:
+    """Unit quaternion ``(w, x, y, z)`` of a rotation by ``angle`` [rad] about ``axis``."""
+    a = np.asarray(axis, float)
+    a = a / np.linalg.norm(a)
+    s = math.sin(angle / 2)
+    return (math.cos(angle / 2), a[0] * s, a[1] * s, a[2] * s)
+
+
+def convex_prism(rx: float, ry: float, z0: float, z1: float, sides: int = 20, pos=(0.0, 0.0, 0.0)) -> Primitive:
+    """A ``mesh`` primitive: elliptic prism with semi-axes ``rx``, ``ry`` [m] from height ``z0`` to
+    ``z1`` [m] (``sides`` vertices per cap: ``2 * sides`` in all), stand-in for a cylinder."""
+    t = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+    v, f = prism_mesh(np.c_[rx * np.cos(t), ry * np.sin(t)], z0, z1)
+    return Primitive("mesh", pos=pos, vertices=v, faces=f)
