@@ -287,7 +287,7 @@ def test_force_limit_decides_whether_a_heavy_box_slips():
     (strong,) = verify(T[None], heavy, FETCH, episode=QUICK, config=SimConfig(grip_force=100.0, **low_mu),
                        frame="world")
     (default,) = verify(T[None], light, FETCH, episode=QUICK, frame="world")
-    assert not weak.success and weak.reason_name in ("slipped", "dropped"), weak.reason_name
+    assert not weak.success and weak.reason_name in ("slipped", "dropped_in_disturbance"), weak.reason_name
     assert weak.lift < 0.5 * QUICK.lift_height
     assert strong.success, f"100 N: {strong.reason_name}, lift {strong.lift:.3f} m"
     assert default.success, f"default: {default.reason_name}, lift {default.lift:.3f} m"

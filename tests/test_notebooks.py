@@ -71,6 +71,8 @@ def test_03_verify(tmp_path):
     assert r["points"] > 100
     assert r["sigma_deg"] == sorted(r["sigma_deg"])
     assert set(r["success"]) <= {0.0, 1.0}
-    allowed = {"ok", "unreachable", "hit_table", "knocked_over", "missed", "slipped", "dropped", "unstable"}
+    from jaxgrasp.sim import OutcomeReason
+
+    allowed = set(OutcomeReason.names())
     assert set(r["reasons"]) <= allowed
     assert all((s == 1.0) == (why == "ok") for s, why in zip(r["success"], r["reasons"]))

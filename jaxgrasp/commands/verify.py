@@ -50,7 +50,7 @@ def register(subparsers) -> None:
         help="plan, then verify the top-k grasps on a simulated UR5 with an under-actuated gripper",
         description="Run the planner on SOURCE, take the top-k grasps (smallest sigma_s first) and "
                     "simulate each on a UR5 with the gripper the plan used (MuJoCo on CPU, or MJX): "
-                    "approach, close, lift, hold and optional tugs. " + UNITS,
+                    "approach, close, lift, hold, force tugs on the object (the verify section; five directions by default). " + UNITS,
         epilog="Examples: jaxgrasp verify object:water_bottle --top-k 8; "
                "jaxgrasp verify object:spray_bottle --backend mjx --set verify.tugs=[[1,0,0]]; "
                "jaxgrasp verify scan.ply --top-k 4 (any cloud that shows the table: a convex proxy, "
