@@ -11,3 +11,10 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # (tests/test_sharding.py runs the several-device path in its own subprocess).
 if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=1").strip()
+
+# Convex decompositions of mesh files are cached per user; the tests keep theirs in a folder of
+# their own so that they neither read nor write the user's cache.
+if "JAXGRASP_CACHE_DIR" not in os.environ:
+    import tempfile
+
+    os.environ["JAXGRASP_CACHE_DIR"] = tempfile.mkdtemp(prefix="jaxgrasp-test-cache-")

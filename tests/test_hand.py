@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-mujoco = pytest.importorskip("mujoco")
+import mujoco  # a hard dependency: a missing install fails, it does not skip
 
 from jaxgrasp.errors import InputError  # noqa: E402
 from jaxgrasp.objects.base import ObjectModel, Primitive, TableScene  # noqa: E402
@@ -197,7 +197,7 @@ def test_grip_force_limit_in_the_model_and_in_mjx():
     arms = np.array([PULLEY, scene.hand.distal_ratio * PULLEY])
     press = T * arms / (np.asarray(scene.hand.phalanx_lengths) / 2)  # [N] at the middles, springs ignored
     assert 12.0 < press.max() < 12.0 * 1.3, press
-    mjx = pytest.importorskip("mujoco.mjx")
+    from mujoco import mjx
     mx = mjx.put_model(m)
     assert bool(np.asarray(mx.actuator_forcelimited)[a])
     np.testing.assert_allclose(np.asarray(mx.actuator_forcerange)[a], [-T, T])

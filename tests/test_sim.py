@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-mujoco = pytest.importorskip("mujoco")
+import mujoco  # a hard dependency: a missing install fails, it does not skip
 
 from jaxgrasp.errors import InputError  # noqa: E402
 from jaxgrasp.objects.base import ObjectModel, Primitive, TableScene  # noqa: E402
@@ -355,7 +355,6 @@ def _mixed_batch() -> np.ndarray:
 def mjx_agreement():
     """The 64 mixed episodes on MJX, compiled and run once per session (one capsule pad per
     phalanx: the smallest hand model, 38 contacts)."""
-    pytest.importorskip("mujoco.mjx")
     scene = build_scene(obj=edge_box(), object_pose=np.eye(4), gripper=GRIPPER, config=SimConfig(pads=1))
     T = _mixed_batch()
     v = Verifier(scene, AGREE, "mjx", batch=len(T))
@@ -505,7 +504,6 @@ def test_sweep_verify_is_one_physics_batch(monkeypatch):
 def test_verify_many_mjx_two_grippers_one_jit_agrees_with_cpu():
     """MJX: two grippers' stacked models in one jitted vmap (about 30 s of compile on a 2-core
     CPU) agree with the CPU backend on success."""
-    pytest.importorskip("mujoco.mjx")
     from jaxgrasp.sim import verify_many
 
     ts = TableScene(obj=standing_capsule(), object_pose=np.eye(4), camera_pose=None)

@@ -9,13 +9,10 @@ import json
 import numpy as np
 import pytest
 
-pytest.importorskip("open3d")
-pytest.importorskip("mujoco")
-
-from jaxgrasp.cli import main  # noqa: E402
-from jaxgrasp.config import load_config  # noqa: E402
-from jaxgrasp.objects import get_object, make_scene, object_mesh, write_mesh  # noqa: E402
-from jaxgrasp.objects import meshfile  # noqa: E402
+from jaxgrasp.cli import main
+from jaxgrasp.config import load_config
+from jaxgrasp.objects import get_object, make_scene, object_mesh, write_mesh
+from jaxgrasp.objects import meshfile
 
 FAST = ["--top-k", "2", "--normals", "48", "--no-png"]
 
