@@ -19,7 +19,7 @@ def run(args) -> int:
     from ..errors import InputError
     from ..files import save_json_atomic
     from ..kernel import evaluate
-    from .kernel import _device, time_call, workload
+    from .kernel import device_label, time_call, workload
 
     if args.devices != "all":
         raise InputError(f"--devices: only 'all' is supported (every local device count), got {args.devices!r}")
@@ -32,7 +32,7 @@ def run(args) -> int:
     cloud, grip, search, idx = workload(args)
     n, M, G = cloud.num_points, idx.shape[0], grip.shape[0]
     C = G * M * search.num_angles
-    print(f"device {_device()}; cloud {n} points, {cloud.num_unseen} unseen; {M} grasp points x "
+    print(f"device {device_label()}; cloud {n} points, {cloud.num_unseen} unseen; {M} grasp points x "
           f"{search.num_angles} angles x {G} gripper(s) = {C} candidates")
     rows, ref = [], None
     for d in counts:
@@ -52,5 +52,5 @@ def run(args) -> int:
         print(f"  {d:>2} device(s): compile {comp:7.2f} s  steady {med * 1e3:9.1f} ms  "
               f"{rate:14,.0f} candidates/s  efficiency {eff:5.2f}  identical {same}", flush=True)
     if getattr(args, "json", None):
-        save_json_atomic(args.json, {"device": _device(), "candidates": C, "rows": rows})
+        save_json_atomic(args.json, {"device": device_label(), "candidates": C, "rows": rows})
     return 0 if all(r["identical"] for r in rows) else 1

@@ -113,7 +113,9 @@ def time_call(fn, repeats: int):
     return first, statistics.median(times), out
 
 
-def _device() -> str:
+def device_label() -> str:
+    """``platform:device_kind xN`` of the first local device and the device count (benchmark
+    headers)."""
     import jax
 
     d = jax.devices()[0]
@@ -159,7 +161,7 @@ def run(args) -> int:
     kernel_rate = C / steady
     ref_rate = 1.0 / ref_per
     result = {
-        "device": _device(),
+        "device": device_label(),
         "points": n,
         "unseen": cloud.num_unseen,
         "grasp_points": M,
