@@ -45,7 +45,8 @@ def test_quick_quality_benchmark(tmp_path, capsys):
         for e in c["episodes"].values():
             assert e["reason"] in names and e["success"] == (e["reason"] == ok_name)
         p = c["picks"]
-        assert 1 <= len(p["top"]) <= r["selection"]["top"] and len(p["random"]) <= r["selection"]["random"]
+        n_top = len(p["top"])  # a planned case verifies at least its top-1
+        assert n_top >= 1 and n_top <= r["selection"]["top"] and len(p["random"]) <= r["selection"]["random"]
         assert len(set(p["random"])) == len(p["random"]) and len(p["worst"]) <= r["selection"]["worst"]
         ranks = [c["candidates_verified"][str(i)]["rank"] for i in p["top"]]
         assert ranks == list(range(len(ranks)))
