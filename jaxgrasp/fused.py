@@ -76,7 +76,7 @@ def count_fields(tile: int, num_rules: int) -> list[list[tuple[int, int]]]:
     return [[(i, (i - s) * width) for i in range(s, min(s + per, num_rules))] for s in range(0, num_rules, per)]
 
 
-def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org_ref, zc_ref, hit_ref, *,
+def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org_ref, lift_ref, zc_ref, hit_ref, *,
             tile_blocks, block, unseen_in_centre, masks):
     ng, k, g = pl.program_id(0), pl.program_id(1), pl.program_id(2)
     TB = tile_blocks
@@ -108,7 +108,7 @@ def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org
 
     m = zc_ref.shape[0]
     zc = jax.lax.fori_loop(0, (n_in + T - 1) // T, centre_step, jnp.full((m,), -jnp.inf, dtype))
-    z_c = jnp.where(zc > -jnp.inf, zc, 0.0)[:, None]
+    z_c = jnp.where(zc > -jnp.inf, jnp.maximum(zc, lift_ref[...]), 0.0)[:, None]  # raised to the support floor
 
     fields = count_fields(T, len(masks))
     top = (1 << T.bit_length()) - 1  # a field's bits
@@ -136,7 +136,7 @@ def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org
 
 
 @functools.partial(jax.jit, static_argnames=("tile", "block", "unseen_in_centre", "masks", "num_warps", "interpret"))
-def passes(kb, counts, px, py, pz, flags, frame, grip, origin, *, tile, block, unseen_in_centre, masks,
+def passes(kb, counts, px, py, pz, flags, frame, grip, origin, lift, *, tile, block, unseen_in_centre, masks,
            num_warps=FUSED_WARPS, interpret=False):
     """First-contact heights and collision flags of all candidates.
 
@@ -148,13 +148,14 @@ def passes(kb, counts, px, py, pz, flags, frame, grip, origin, *, tile, block, u
       px, py, pz: ``(NP,)`` point coordinates [m] (camera frame) in block order; flags:
         ``(NP,)`` int32, ``FLAG_VALID | FLAG_SEEN`` bits.
       frame: ``(NG, G, K, FRAME_ROWS, m)`` from :func:`frames`; grip: ``(G, 4)`` ``r1, r2, w,
-        eps`` [m]; origin: ``(NG, 3)`` each group's origin [m].
+        eps`` [m]; origin: ``(NG, 3)`` each group's origin [m]; lift: ``(NG, G, K, m)`` the height
+        [m] each centre is raised to at least (ALGORITHM.md 6b; ``-inf``: none).
       tile: points per step (a power of 2, a multiple of ``block``); masks: the point rules'
         masks in bit order (:func:`jaxgrasp.rules.point_rules`; static).
     Returns:
       ``zc (NG, G, K, m)``: the highest first-contact height [m] (``-inf``: no band point), and
       ``hit (NG, G, K, m)`` int32 flag bits: bit ``i`` where some point breaks ``masks[i]``
-      (against the centre ``zc``, or 0 where there is none).
+      (against the centre ``max(zc, lift)``, or 0 where there is none).
     """
     NG, G, K, R, m = frame.shape
     dtype = frame.dtype
@@ -172,12 +173,12 @@ def passes(kb, counts, px, py, pz, flags, frame, grip, origin, *, tile, block, u
         out_shape=(jax.ShapeDtypeStruct((NG, G, K, m), dtype), jax.ShapeDtypeStruct((NG, G, K, m), jnp.int32)),
         grid=(NG, K, G),
         in_specs=[whole, whole, whole, whole, whole, whole,
-                  pl.BlockSpec((None, None, None, R, m), lambda i, k, g: (i, g, k, 0, 0)), whole, whole],
+                  pl.BlockSpec((None, None, None, R, m), lambda i, k, g: (i, g, k, 0, 0)), whole, whole, out_spec],
         out_specs=(out_spec, out_spec),
         compiler_params=params,
         interpret=interpret,
         name="jaxgrasp_passes",
-    )(kb, counts, px, py, pz, flags, frame, grip, origin)
+    )(kb, counts, px, py, pz, flags, frame, grip, origin, lift.astype(dtype))
 
 
 SCORE_ROWS = 20

@@ -14,7 +14,9 @@ one candidate, on arrays of any broadcastable shape, so that the kernel's XLA pa
 * the point rules of :mod:`jaxgrasp.rules` as one int32 of flag bits (:func:`point_bits`,
   :func:`collision_part`);
 * the grasped set and its slices (:func:`grasped_slices`, :func:`slices_part`) and the force
-  balance (:func:`force_balance`).
+  balance (:func:`force_balance`);
+* operability against the support plane (ALGORITHM.md 6b): the lowest point of the hand's
+  volume and the centre height that clears the plane (:func:`support_floor`).
 
 Lengths are metres, angles radians; "camera frame" is the cloud's frame (any translated copy of
 it: the kernel works relative to each group's origin).
@@ -29,7 +31,7 @@ import jax.numpy as jnp
 
 __all__ = [
     "first_axis", "axes", "dot3", "project", "band", "centre_part", "point_bits", "collision_part",
-    "grasped_slices", "Slices", "slices_part", "slope", "force_balance",
+    "grasped_slices", "Slices", "slices_part", "slope", "force_balance", "hand_depth", "support_floor",
 ]
 
 
@@ -211,3 +213,59 @@ def force_balance(acc: Slices, w, ds):
     sigma = jnp.abs(jnp.arctan(slope(x, y_lo, occ)) - jnp.arctan(slope(x, y_hi, occ)))
     width = jnp.where(acc.count > 0, jnp.max(acc.y_hi) - jnp.min(acc.y_lo), 0.0)
     return jnp.where(scored, sigma, jnp.nan), scored, acc.count, width
+
+
+# ------------------------------------------------------------------ operability (6b)
+
+
+def hand_depth(m_u, m_y, m_n, r1, r2, w, behind, wrist_radius, xp=jnp):
+    """How far the hand's volume reaches below its centre along a unit direction ``m`` [m]
+    (ALGORITHM.md 6b): the largest ``-(v . m)`` over the volume's points ``v`` (grasp frame,
+    relative to the centre). The volume:
+
+    * the **finger box** ``|x| <= w/2``, ``|y| <= r2``, ``-sqrt(r2^2 - r1^2) <= z <= r2``: it
+      holds the kernel's fingers' region outside the shadow (below the centre the annulus lies
+      at ``|y| >= r1``, so no lower than ``sqrt(r2^2 - r1^2)``), the approach corridor up to
+      ``r2`` and the palm (inner face at ``z = r1``);
+    * the **wrist column**: a cylinder about the z axis of radius ``wrist_radius`` from
+      ``z = r2`` to ``z = r2 + behind`` (the flange adapter and the arm's last link).
+
+    Args:
+      m_u, m_y, m_n: ``m``'s components along the axis x, the closing direction y and the
+        normal z (any broadcastable shapes).
+      r1, r2, w, behind, wrist_radius: [m], broadcast against them.
+      xp: the array module (``jax.numpy``; ``numpy`` for the reference).
+    Returns:
+      the depth [m] (negative where the whole volume lies above the centre along ``m``).
+    """
+    zb = xp.sqrt(xp.maximum(r2 * r2 - r1 * r1, 0.0))
+    box = -0.5 * (r2 - zb) * m_n + 0.5 * w * xp.abs(m_u) + r2 * xp.abs(m_y) + 0.5 * (r2 + zb) * xp.abs(m_n)
+    lateral = xp.sqrt(xp.maximum(1.0 - m_n * m_n, 0.0))
+    column = -(r2 + 0.5 * behind) * m_n + 0.5 * behind * xp.abs(m_n) + wrist_radius * lateral
+    return xp.maximum(box, column)
+
+
+def support_floor(height, m_u, m_y, m_n, r1, r2, w, clearance, min_elevation_sin, behind, wrist_radius,
+                  xp=jnp):
+    """The lowest centre height along the normal at which the hand clears the support plane,
+    and whether the approach comes from below the allowed cone (ALGORITHM.md 6b).
+
+    Args:
+      height: the grasp point's height above the plane [m] (``m . p + d``).
+      m_u, m_y, m_n: the plane's unit normal (towards the camera side) in the candidate's
+        frame: its components along the axis, the closing direction and the grasp normal.
+      r1, r2, w: gripper [m]; clearance: the gap to keep [m]; min_elevation_sin: sine of the
+        smallest elevation of the approach above the plane; behind, wrist_radius: the wrist
+        column of :func:`hand_depth` [m]. All broadcast.
+      xp: the array module.
+    Returns:
+      ``(floor, below)``: ``floor`` [m] the centre height ``z`` (from the grasp point along its
+      normal, as ``z_c``) from which the hand's lowest point lies ``clearance`` or more above
+      the plane, ``(clearance + depth - height) / m_n``; ``below`` (bool): the approach ``-n``
+      descends at less than the allowed elevation (``m_n < min_elevation_sin``; ``floor`` is
+      ``+inf`` there).
+    """
+    below = m_n < min_elevation_sin
+    depth = hand_depth(m_u, m_y, m_n, r1, r2, w, behind, wrist_radius, xp)
+    floor = (clearance + depth - height) / xp.where(below, 1.0, m_n)
+    return xp.where(below, xp.inf, floor), below

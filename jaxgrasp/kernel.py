@@ -297,8 +297,10 @@ class _GroupOut(NamedTuple):
     tangent bases, the per-angle inner lists for scoring, the origin, and the need."""
 
     has_band: jax.Array
-    z_c: jax.Array
+    z_c: jax.Array  # the centre height [m]: first contact, raised to the support floor ("lift")
     flags: jax.Array
+    floor: jax.Array  # (G, m, K) support floor [m] (-inf: no plane or support off; +inf: below)
+    contact: jax.Array  # (G, m, K) first-contact height [m] (0 without band points)
     u0: jax.Array
     v0: jax.Array
     lists: jax.Array  # (K, angle_inner_capacity / BLOCK)
@@ -345,6 +347,35 @@ def _prepare(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan) ->
     return _Prep(u0, v0, kb, kcount, kcount_in, o, q, n, need)
 
 
+def _support(plane, q, o, n, U, Y, g, search):
+    """Support floor of candidates (ALGORITHM.md 6b, :func:`jaxgrasp.geometry.support_floor`):
+    ``(..., G, m, K)`` [m] for grasp points ``q (..., m, 3)`` relative to the origin ``o (..., 3)``,
+    normals ``n (..., m, 3)``, axes and closing directions ``U, Y (..., G, m, K, 3)``, grippers
+    ``g`` ``(G,)``; ``plane (4,)`` (zeros: none). ``-inf`` without a plane or with
+    ``Search.support == "off"``, ``+inf`` where the approach is below the allowed elevation."""
+    dtype = q.dtype
+    if search.support == "off":
+        return jnp.full(U.shape[:-1], -jnp.inf, dtype)
+    m = plane[:3].astype(dtype)
+    has = jnp.any(plane != 0)
+    height = (geo.dot3(q, m) + geo.dot3(o, m)[..., None] + plane[3].astype(dtype))[..., None, :, None]
+    m_n = geo.dot3(n, m)[..., None, :, None]
+    shape = U.shape[:-1]
+    r1, r2, w = (x.reshape(x.shape + (1, 1)) for x in (g.r1, g.r2, g.w))
+    floor, _ = geo.support_floor(height, geo.dot3(U, m), geo.dot3(Y, m), m_n, r1, r2, w,
+                                 search.support_clearance, math.sin(math.radians(search.min_elevation_deg)),
+                                 search.hand_behind, search.wrist_radius)
+    return jnp.where(has, jnp.broadcast_to(floor, shape), -jnp.inf).astype(dtype)
+
+
+def _lift(search, floor):
+    """The height the centre is raised to (``-inf``: none): the floor with ``Search.support
+    == "lift"`` where the approach is allowed (a finite floor)."""
+    if search.support != "lift":
+        return jnp.full(floor.shape, -jnp.inf, floor.dtype)
+    return jnp.where(jnp.isfinite(floor), floor, -jnp.inf)
+
+
 def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     """Evaluate first contact and collisions of one group of ``m`` nearby grasp points for every
     gripper and angle with XLA passes (:class:`_GroupOut`)."""
@@ -380,7 +411,9 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
 
     zc = _loop(ntiles_in, centre_step, jnp.full((G, m, K), -jnp.inf, dtype), dyn)
     has_band = (zc > -jnp.inf) & row_mask[None, :, None]
-    z_c = jnp.where(has_band, zc, 0.0)
+    floor = _support(cloud.plane, q, o, n, U, Y, g, search)
+    z_c = jnp.where(has_band, jnp.maximum(zc, _lift(search, floor)), 0.0)
+    contact = jnp.where(has_band, zc, 0.0)
 
     masks = tuple(r.mask for r in point_rules(plan.rules))
     coll = jax.vmap(functools.partial(geo.collision_part, masks), (0, 0, None, None, 0, 0, 0, None, None, None, None))
@@ -393,7 +426,7 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
 
     flags = _loop(ntiles, collision_step, jnp.zeros((G, m, K), jnp.int32), dyn)
     live = row_mask[None, :, None]
-    return _GroupOut(has_band, z_c, jnp.where(live, flags, 0), pr.u0, pr.v0, kb[:, : Pk_in // BLOCK],
+    return _GroupOut(has_band, z_c, jnp.where(live, flags, 0), floor, contact, pr.u0, pr.v0, kb[:, : Pk_in // BLOCK],
                      pr.kcount_in, o, pr.need)
 
 
@@ -415,17 +448,20 @@ def _fused_groups(rows, rmask, *, cloud, blk, g, cos, sin, reach, search, plan) 
         pr = jax.vmap(one)(*a)  # (groups_per_chunk, ...)
         U, Y = geo.axes(pr.u0[:, :, :, None], pr.v0[:, :, :, None], cos[:, None], sin[:, None])  # (gpc, G, m, K, 3)
         counts = jnp.stack([jnp.minimum(pr.kcount, Pk), jnp.minimum(pr.kcount_in, Pk_in)], -1).astype(jnp.int32)
+        floor = _support(cloud.plane, pr.q, pr.o, pr.n, U, Y, g, search)  # (gpc, G, m, K)
         zc, hit = fused.passes(pr.kb, counts, px, py, pz, flags, fused.frames(pr.q, pr.n, U, Y), grip, pr.o,
+                               jnp.swapaxes(_lift(search, floor), 2, 3),
                                tile=plan.fused_tile, block=BLOCK, unseen_in_centre=bool(search.unseen_in_centre),
                                masks=masks, num_warps=plan.fused_warps, interpret=fused.interpret())
-        return pr, jnp.swapaxes(zc, 2, 3), jnp.swapaxes(hit, 2, 3)  # (gpc, G, m, K)
+        return pr, jnp.swapaxes(zc, 2, 3), jnp.swapaxes(hit, 2, 3), floor  # (gpc, G, m, K)
 
-    pr, zc, hit = jax.lax.map(chunk, (rows, rmask))
+    pr, zc, hit, floor = jax.lax.map(chunk, (rows, rmask))
     flat = lambda x: x.reshape((-1,) + x.shape[2:])  # (NC, gpc, ...) -> (NG, ...)
-    pr, zc, hit = _Prep(*(flat(x) for x in pr)), flat(zc), flat(hit)
+    pr, zc, hit, floor = _Prep(*(flat(x) for x in pr)), flat(zc), flat(hit), flat(floor)
     live = rmask.reshape(-1, 1, plan.group, 1)  # (NG, 1, m, 1)
     has_band = (zc > -jnp.inf) & live
-    return _GroupOut(has_band, jnp.where(has_band, zc, 0.0), jnp.where(live, hit, 0), pr.u0, pr.v0,
+    z_c = jnp.where(has_band, jnp.maximum(zc, _lift(search, floor)), 0.0)  # as the fused kernel raised it
+    return _GroupOut(has_band, z_c, jnp.where(live, hit, 0), floor, jnp.where(has_band, zc, 0.0), pr.u0, pr.v0,
                      pr.kb[:, :, : Pk_in // BLOCK], pr.kcount_in, pr.o, pr.need)
 
 
@@ -603,20 +639,21 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     rows = rows.reshape(-1, plan.group)
     # Point rules reject where active (Search.corridor for the corridor); their flags are kept.
     rejected = (out.flags & active_bits(plan.rules, search)) != 0
-    to_score = out.has_band & (search.score_all | ~rejected)
+    below, hits = _support_stages(search, out.floor, out.contact, g.r1[None, :, None, None])
+    to_score = out.has_band & (search.score_all | ~(rejected | below | hits))
     q = cloud.points[rows] - out.o[:, None]
     sigma, scored, n_grasped, width, survivors = _score(
         to_score, out.z_c, out.u0, out.v0, cos, sin, out.o, q, cloud.normals[rows], out.lists, out.counts,
         blk, g, eps, search, plan)
     reason = _reasons(plan.rules, search, live=rmask.reshape(-1, 1, plan.group, 1), has_band=out.has_band,
-                      flags=out.flags, scored=scored)
+                      flags=out.flags, scored=scored, below=below, hits=hits)
 
     def merge(x):  # (NG, G, m, ...) -> (G, M, ...)
         x = jnp.moveaxis(x, 1, 0)
         return x.reshape((x.shape[0], -1) + x.shape[3:])
 
     reason, sigma, u0, v0, n_grasped, width = (merge(x) for x in (reason, sigma, out.u0, out.v0, n_grasped, width))
-    has_band, z_c, flags = (merge(x) for x in (out.has_band, out.z_c, out.flags))
+    has_band, z_c, flags, contact = (merge(x) for x in (out.has_band, out.z_c, out.flags, out.contact))
     normal = cloud.normals[idx]
     axis = geo.axes(u0[:, :, None], v0[:, :, None], cos[:, None], sin[:, None])[0]
     z_c = jnp.where(has_band, z_c, jnp.nan)
@@ -625,6 +662,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
         reason=reason,
         flags=jnp.where(has_band, flags, 0),
         z_c=z_c,
+        lift=z_c - contact,
         centre=centre,
         axis=axis,
         normal=normal,
@@ -639,14 +677,34 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     return cands, need
 
 
-def _reasons(rows, search: Search, *, live, has_band, flags, scored):
+def _support_stages(search: Search, floor, contact, r1):
+    """``(below, hits)`` bool, shaped as ``floor``: the approach comes from below the allowed
+    elevation (``floor`` is ``+inf``), and the hand cannot clear the plane (ALGORITHM.md 6b):
+    with ``Search.support == "reject"``, the floor lies above first contact ``contact``; with
+    ``"lift"``, above ``r1`` (the raised centre would leave the grasp point outside the inner
+    circle)."""
+    below = floor == jnp.inf
+    finite = jnp.isfinite(floor)
+    if search.support == "reject":
+        hits = finite & (floor > contact)
+    elif search.support == "lift":
+        hits = finite & (floor > r1)
+    else:
+        hits = jnp.zeros(floor.shape, bool)
+    return below, hits
+
+
+def _reasons(rows, search: Search, *, live, has_band, flags, scored, below=False, hits=False):
     """``Candidates.reason`` (int32): the code of the first rule of ``rows`` (a rule table, in
     precedence order) that each candidate fails, OK where none. Stages: ``live`` (False:
-    padding), ``has_band``, ``scored``; point rules: their bit of ``flags``, where active
-    under ``search``. Broadcastable arrays."""
+    padding), ``below`` (``approach_below``), ``has_band``, ``hits`` (``hits_support``),
+    ``scored``; point rules: their bit of ``flags``, where active under ``search``.
+    ``unreachable`` is never set here (:func:`jaxgrasp.select.ranking`). Broadcastable arrays."""
     bits = {r.name: 1 << i for i, r in enumerate(point_rules(rows))}
+    false = jnp.zeros((), bool)
     stage = {Reason.PADDING: lambda: ~live, Reason.NO_BAND_POINTS: lambda: ~has_band,
-             Reason.TOO_FEW_SLICES: lambda: ~scored}
+             Reason.TOO_FEW_SLICES: lambda: ~scored, Reason.APPROACH_BELOW: lambda: jnp.asarray(below),
+             Reason.HITS_SUPPORT: lambda: jnp.asarray(hits), Reason.UNREACHABLE: lambda: false}
     conds, codes = [], []
     for r in rows:
         if r.code == Reason.OK:

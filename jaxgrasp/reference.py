@@ -24,6 +24,10 @@ Conventions fixed here (the kernel follows them):
   corridor when ``Search.corridor``, registered rules), and for every candidate with band
   points when ``Search.score_all``; otherwise nan, -1 and nan. ``z_c``, centre, axis and the
   flags are reported for every candidate with band points.
+* The support plane (ALGORITHM.md 6b, a cloud's ``plane``): the floor of
+  :func:`jaxgrasp.geometry.support_floor` (the same closed form, in numpy); with
+  ``Search.support == "lift"`` the centre is ``max(first contact, floor)`` and every later step
+  uses it; ``approach_below`` and ``hits_support`` reject in the table's order.
 * The centre is the maximum over all band points (:func:`centre_all_points`), the exact first
   contact of the cloud; :func:`centre_hull` is the paper's convex-hull evaluation: over the hull
   of the band points it is equal to it exactly; over the hull of the whole slab (vertices and
@@ -38,7 +42,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from . import rules
+from . import geometry, rules
 from .errors import InputError
 from .rules import Reason
 from .types import Candidates, Gripper, ObjectCloud, Search
@@ -342,13 +346,40 @@ def slice_fit(gx, gy, w: float, ds: float) -> tuple[float, int]:
 
 def _empty_result(reason: int, z_c: float, centre, axis) -> dict:
     return dict(
-        reason=int(reason), flags=0, collide_fingers=False, collide_corridor=False, z_c=z_c,
+        reason=int(reason), flags=0, collide_fingers=False, collide_corridor=False, z_c=z_c, lift=math.nan,
         centre=centre, axis=axis, n_grasped=-1, width=math.nan, sigma=math.nan,
     )
 
 
+def support_floor(p, R, plane, r1, r2, w, search) -> float:
+    """The support floor [m] of one candidate (grasp point ``p (3,)``, frame ``R`` (columns
+    axis, closing direction, normal), camera frame): :func:`jaxgrasp.geometry.support_floor`
+    in float64; ``-inf`` without a plane (``plane`` None) or with ``Search.support == "off"``,
+    ``+inf`` where the approach is below the allowed elevation."""
+    if plane is None or search.support == "off":
+        return -math.inf
+    m = np.asarray(plane[:3], np.float64)
+    mu, my, mn = (float(R[:, j] @ m) for j in range(3))
+    floor, _ = geometry.support_floor(float(p @ m + plane[3]), mu, my, mn, r1, r2, w, search.support_clearance,
+                                      math.sin(math.radians(search.min_elevation_deg)), search.hand_behind,
+                                      search.wrist_radius, xp=np)
+    return float(floor)
+
+
+def _plane_array(plane):
+    """A validated ``(4,)`` float64 plane ``(m, d)`` (unit ``m``) or None."""
+    if plane is None:
+        return None
+    p = np.asarray(plane, np.float64).ravel()
+    if p.shape == (4,) and not np.any(p != 0):
+        return None
+    if p.shape != (4,) or not np.all(np.isfinite(p)) or not np.linalg.norm(p[:3]) > 1e-12:
+        raise InputError(f"plane: expected (m_x, m_y, m_z, d) with a non-zero normal, got {np.asarray(plane).tolist()}")
+    return p / np.linalg.norm(p[:3])
+
+
 def evaluate_candidate(points, normals, unseen, i, k, r1, r2, w, search=None, *, u0=None,
-                       centre: str = "points") -> dict:
+                       centre: str = "points", plane=None) -> dict:
     """Evaluate one candidate (grasp point ``i``, axis angle ``k``, gripper ``(r1, r2, w)``).
 
     Args:
@@ -362,12 +393,14 @@ def evaluate_candidate(points, normals, unseen, i, k, r1, r2, w, search=None, *,
       u0: optional precomputed :func:`first_axis` for ``(i, r1)`` (a cache; same result).
       centre: ``"points"`` (default): ``z_c`` by :func:`centre_all_points`; ``"hull"``: by
         :func:`centre_hull` over the band points' hull (the same value; slower).
+      plane: ``(4,)`` support plane ``(m, d)`` (unit ``m`` towards the camera, ``m . p + d`` the
+        height above it, as ``ObjectCloud.plane``) or None.
 
     Returns:
       dict with ``reason`` (int reason code: :class:`Reason` or a registered rule's),
       ``flags`` (int: bit ``i`` for point rule ``i`` of :func:`jaxgrasp.rules.point_rules`),
       ``collide_fingers``, ``collide_corridor`` (bool: the first two bits), ``z_c`` [m] (nan
-      without band points), ``centre`` ``(3,)`` [m] and ``axis`` ``(3,)`` (camera frame),
+      without band points; raised by ``lift`` [m]), ``centre`` ``(3,)`` [m] and ``axis`` ``(3,)`` (camera frame),
       ``n_grasped`` (int), ``width`` [m] (0 if empty) and ``sigma`` [rad] (-1, nan and nan where
       not scored; see the module's conventions).
     """
@@ -381,7 +414,7 @@ def evaluate_candidate(points, normals, unseen, i, k, r1, r2, w, search=None, *,
     k = _check_index("k", k, search.num_angles)
     r1, r2, w = _gripper_floats(r1, r2, w)
     _check_centre(centre)
-    return _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre)
+    return _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre, _plane_array(plane))
 
 
 def _check_centre(centre) -> None:
@@ -389,7 +422,7 @@ def _check_centre(centre) -> None:
         raise InputError(f"centre: must be 'points' or 'hull', got {centre!r}")
 
 
-def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points") -> dict:
+def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points", plane=None) -> dict:
     """:func:`evaluate_candidate` on validated float64 inputs."""
     eps = search.eps
 
@@ -410,8 +443,20 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points") -> dict:
         z_c = centre_hull(cset[:, 1], cset[:, 2], r1).z_c
     else:
         z_c = centre_all_points(cset[:, 1], cset[:, 2], r1)
+    floor = support_floor(p, R, plane, r1, r2, w, search)
+    below = floor == math.inf
     if math.isnan(z_c):
-        return _empty_result(Reason.NO_BAND_POINTS, math.nan, np.full(3, math.nan), axis)
+        return _empty_result(Reason.APPROACH_BELOW if below else Reason.NO_BAND_POINTS, math.nan,
+                             np.full(3, math.nan), axis)
+    contact = z_c
+    if search.support == "lift" and math.isfinite(floor):
+        z_c = max(z_c, floor)
+    if not math.isfinite(floor):
+        hits = False
+    elif search.support == "reject":
+        hits = floor > contact
+    else:
+        hits = search.support == "lift" and floor > r1
     centre = p + z_c * n
 
     # section 5: collision (P and U always)
@@ -422,7 +467,8 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points") -> dict:
     fingers = bool(np.any((rho > r1 + eps) & (rho <= r2) & ~shadow))
     ay = np.abs(y)
     corridor = bool(np.any((ay > r1) & (ay <= r2) & (z >= z_c)))
-    hit = {"fingers_collide": fingers, "corridor_collides": corridor}
+    palm = bool(np.any((ay <= r1) & (z > z_c) & (rho > r2)))
+    hit = {"fingers_collide": fingers, "corridor_collides": corridor, "palm_collides": palm}
     every = np.concatenate([qp, qu])
     for rule in rules.point_rules():
         if rule.name not in hit:  # a registered rule: its mask on every point, unpruned
@@ -438,8 +484,12 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points") -> dict:
 
     # the rules in precedence order (padding and band points are settled above)
     reason, rejected = Reason.OK, False
+    stages = {Reason.APPROACH_BELOW: below, Reason.HITS_SUPPORT: hits}
     for rule in rules.table():
         if rule.is_point_rule and hit[rule.name] and rule.active(search):
+            reason, rejected = rule.code, True
+            break
+        if stages.get(rule.code, False):
             reason, rejected = rule.code, True
             break
         if rule.code == Reason.TOO_FEW_SLICES and occupied < 2:
@@ -450,7 +500,7 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points") -> dict:
     flags = sum(1 << i for i, rule in enumerate(rules.point_rules()) if hit[rule.name])
     return dict(
         reason=int(reason), flags=flags, collide_fingers=fingers, collide_corridor=corridor, z_c=float(z_c),
-        centre=centre, axis=axis, n_grasped=n_grasped, width=width, sigma=float(sigma),
+        lift=float(z_c - contact), centre=centre, axis=axis, n_grasped=n_grasped, width=width, sigma=float(sigma),
     )
 
 
@@ -461,6 +511,7 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points") -> dict:
 def _cloud_arrays(cloud):
     if isinstance(cloud, ObjectCloud):
         return cloud.valid_points(), cloud.valid_normals(), cloud.valid_unseen()
+
     if isinstance(cloud, (tuple, list)) and len(cloud) in (2, 3):
         pts = _points_array("points", cloud[0])
         nrm = _points_array("normals", cloud[1])
@@ -488,7 +539,7 @@ def _grippers(gripper) -> list[tuple[float, float, float]]:
     return [_gripper_floats(r1, r2, w)]
 
 
-def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points") -> Candidates:
+def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points", plane="cloud") -> Candidates:
     """Evaluate every candidate with the reference, one at a time.
 
     Args:
@@ -498,6 +549,8 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
       search: :class:`Search` (default ``Search()``); ``K = search.num_angles``.
       indices: ``(M,)`` grasp point indices into the real points (default: all).
       centre: ``"points"`` or ``"hull"`` as in :func:`evaluate_candidate`.
+      plane: the support plane ``(4,)`` or None; ``"cloud"`` (default): an
+        :class:`ObjectCloud`'s own ``plane`` (none for a tuple).
 
     Returns:
       :class:`Candidates` whose leaves are numpy arrays (float64): ``reason`` etc. ``(G, M, K)``,
@@ -507,6 +560,9 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
     search = _check_search(search)
     _check_centre(centre)
     P, Nrm, U = _cloud_arrays(cloud)
+    if isinstance(plane, str) and plane == "cloud":
+        plane = np.asarray(cloud.plane, np.float64) if isinstance(cloud, ObjectCloud) and cloud.has_plane else None
+    plane = _plane_array(plane)
     grippers = _grippers(gripper)
     n = P.shape[0]
     if indices is None:
@@ -522,6 +578,7 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
         reason=np.zeros((G, M, K), np.int32),
         flags=np.zeros((G, M, K), np.int32),
         z_c=np.zeros((G, M, K)),
+        lift=np.zeros((G, M, K)),
         centre=np.zeros((G, M, K, 3)),
         axis=np.zeros((G, M, K, 3)),
         n_grasped=np.zeros((G, M, K), np.int32),
@@ -532,7 +589,7 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
         for m, i in enumerate(idx):
             u0 = first_axis(P, Nrm[i], int(i), r1)
             for k in range(K):
-                res = _candidate(P, Nrm, U, int(i), k, r1, r2, w, search, u0, centre)
+                res = _candidate(P, Nrm, U, int(i), k, r1, r2, w, search, u0, centre, plane)
                 for key, arr in out.items():
                     arr[g, m, k] = res[key]
     gr = np.asarray(grippers, dtype=np.float64).reshape(G, 3)

@@ -12,9 +12,11 @@ mask function that flags the points that break it and whether it rejects under a
 * :meth:`jaxgrasp.types.Candidates.counts`, :meth:`Reason.names` and the figures' colours
   (:mod:`jaxgrasp.viz`).
 
-Built-in rows, in precedence order: ``padding`` (not a real candidate), ``no_band_points``,
-``fingers_collide`` and ``corridor_collides`` (point rules, bits 0 and 1), the registered point
-rules, ``too_few_slices``; ``ok`` is what passes them all.
+Built-in rows, in precedence order: ``padding`` (not a real candidate), ``approach_below`` and
+(after ``no_band_points``) ``hits_support`` (the support plane, ALGORITHM.md 6b), then
+``fingers_collide``, ``palm_collides`` and ``corridor_collides`` (point rules, bits 0, 2 and 1),
+the registered point rules, ``too_few_slices``, and ``unreachable`` (set after the kernel by
+:func:`jaxgrasp.select.ranking` with an arm); ``ok`` is what passes them all.
 
 Adding a rule is one function and one :func:`register` call::
 
@@ -58,6 +60,10 @@ class Reason(enum.IntEnum):
     CORRIDOR_COLLIDES = 3  #: a point lies in the approach corridor (only with Search.corridor)
     TOO_FEW_SLICES = 4  #: fewer than two occupied slices on a side: no force-balance score
     PADDING = 5  #: not a real candidate: the grasp point is padding of the grasp-point axis
+    APPROACH_BELOW = 6  #: the approach descends to the support plane at less than the allowed elevation
+    HITS_SUPPORT = 7  #: the hand's volume would come within the clearance of the support plane
+    PALM_COLLIDES = 8  #: a point lies behind the fingers' annulus over the palm and wrist column
+    UNREACHABLE = 9  #: the arm cannot reach the grasp (IK, joint limits; after the kernel)
 
     @classmethod
     def names(cls) -> list[str]:
@@ -130,6 +136,17 @@ def corridor_collides(qx, qy, c, valid, z_c, r1, r2, w, eps):
     return slab & (aqy > r1) & (aqy <= r2) & (c >= z_c)
 
 
+def palm_collides(qx, qy, c, valid, z_c, r1, r2, w, eps):
+    """Points behind the fingers' annulus over the palm, flange adapter and wrist column:
+    ``|q_y| <= r1``, ``q_z > z_c``, ``rho > r2``, in the slab (ALGORITHM.md 6b). Together with
+    the annulus and the corridor this covers the slab above the centre. First contact keeps
+    every point that takes part in it out of this region (a band point above the centre lies
+    within ``r1`` of it), so it flags unseen points when ``Search.unseen_in_centre`` is off."""
+    slab = valid & (abs(qx) <= 0.5 * w)
+    dz = c - z_c
+    return slab & (abs(qy) <= r1) & (dz > 0) & (qy * qy + dz * dz > r2 * r2)
+
+
 def _corridor_on(search) -> bool:
     return bool(search.corridor)
 
@@ -137,14 +154,22 @@ def _corridor_on(search) -> bool:
 BUILTIN: tuple[Rule, ...] = (
     Rule("padding", Reason.PADDING, "#ffffff", 0.0,
          doc="not a real candidate: the grasp point is padding of the grasp-point axis"),
+    Rule("approach_below", Reason.APPROACH_BELOW, "#8c564b", 5.0,
+         doc="the approach descends to the support plane at less than search.min_elevation_deg"),
     Rule("no_band_points", Reason.NO_BAND_POINTS, "#9e9e9e", 10.0,
          doc="no slab point within r1 of the axis in y: nothing to grasp"),
+    Rule("hits_support", Reason.HITS_SUPPORT, "#e377c2", 15.0,
+         doc="the hand would come within search.support_clearance of the support plane"),
     Rule("fingers_collide", Reason.FINGERS_COLLIDE, "#d62728", 20.0, fingers_collide,
          doc="an object or unseen point lies in the fingers' region C_gripper"),
+    Rule("palm_collides", Reason.PALM_COLLIDES, "#bcbd22", 25.0, palm_collides,
+         doc="a point lies behind the annulus over the palm and wrist column"),
     Rule("corridor_collides", Reason.CORRIDOR_COLLIDES, "#ff7f0e", 30.0, corridor_collides, _corridor_on,
          doc="a point lies in the approach corridor (rejects only with Search.corridor)"),
     Rule("too_few_slices", Reason.TOO_FEW_SLICES, "#9467bd", 100.0,
          doc="fewer than two occupied slices: no force-balance score"),
+    Rule("unreachable", Reason.UNREACHABLE, "#7f7f7f", 110.0,
+         doc="the arm cannot reach the grasp (IK with joint limits; set after the kernel)"),
     Rule("ok", Reason.OK, "#2ca02c", float("inf"), doc="feasible and scored"),
 )
 """The built-in rows (every :class:`Reason`)."""
@@ -196,7 +221,7 @@ def colours() -> dict[int, str]:
 
 def bit(name: str, rows: tuple[Rule, ...] | None = None) -> int:
     """The flag bit of point rule ``name`` (0 for ``fingers_collide``, 1 for
-    ``corridor_collides``, then the registered ones by code)."""
+    ``corridor_collides``, 2 for ``palm_collides``, then the registered ones by code)."""
     for i, r in enumerate(point_rules(rows)):
         if r.name == name:
             return i

@@ -387,7 +387,7 @@ def _render(shape, params, prims, target, pose_w, camera, noise, seed, voxel, un
         table_plane=table, camera_from_world=T_cw, intrinsics=K, points=pts, normals=nrm,
         unseen=uns, boundary=bnd, pixels=np.stack([rows, cols], 1), voxel=voxel, unseen_depth=L,
     )
-    cloud = ObjectCloud.create(pts, nrm, uns, camera=(0.0, 0.0, 0.0))
+    cloud = ObjectCloud.create(pts, nrm, uns, camera=(0.0, 0.0, 0.0), plane=table)
     return cloud, info
 
 

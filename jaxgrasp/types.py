@@ -233,6 +233,19 @@ class Search:
       num_normals: how many grasp points the commands search (None: every point), an evenly
         strided subsample (:func:`jaxgrasp.sources.grasp_indices`). Not part of the kernel's
         identity (excluded from equality and hash): the kernel takes the indices themselves.
+      support: what the support plane (``ObjectCloud.plane``, when the cloud has one) does to a
+        candidate whose hand volume would come within ``support_clearance`` of it
+        (ALGORITHM.md 6b): ``"lift"`` stops the hand higher along the approach, at the first
+        height that clears the plane (the fingers then close from there, as a real hand whose
+        fingertips reach the table does); ``"reject"`` rejects it (``hits_support``);
+        ``"off"`` ignores the plane.
+      support_clearance: the gap the hand keeps to the plane [m], in [0, 0.05].
+      min_elevation_deg: the smallest angle [deg] at which the approach direction may descend
+        towards the plane, in [0, 89] (0: horizontal approaches allowed); flatter or rising
+        approaches are ``approach_below`` (with a plane, unless ``support`` is off).
+      hand_behind: length [m] of the wrist column behind the fingers (from ``z = r2`` along the
+        normal: the flange adapter and the arm's last link), in [0, 1].
+      wrist_radius: radius [m] of that column, in [0, 0.2] (the UR5's wrist link: 38 mm).
     """
 
     angle_step: float = setting(math.radians(10.0), "rad", 0.0, math.pi, lo_open=True,
@@ -252,6 +265,13 @@ class Search:
                                       help="kernel working memory per chunk")
     num_normals: int | None = setting(None, lo=1, kind=int, nullable=True, compare=False,
                                       help="grasp points searched (null: every point)")
+    support: str = setting("lift", kind=str, choices=("lift", "reject", "off"),
+                           help="a hand that would reach the support plane: lift it, reject it, or ignore the plane")
+    support_clearance: float = setting(0.005, "m", 0.0, 0.05, help="gap the hand keeps to the support plane")
+    min_elevation_deg: float = setting(0.0, "deg", 0.0, 89.0,
+                                       help="smallest descent angle of the approach towards the plane")
+    hand_behind: float = setting(0.15, "m", 0.0, 1.0, help="wrist column behind the fingers (flange adapter, last link)")
+    wrist_radius: float = setting(0.038, "m", 0.0, 0.2, help="radius of the wrist column (UR5 wrist: 38 mm)")
 
     def __post_init__(self):
         check(self)
@@ -289,6 +309,10 @@ class ObjectCloud:
       unseen: ``(U, 3)`` unseen points behind the silhouette (ALGORITHM.md section 2).
       unseen_mask: ``(U,)`` bool, True for real unseen points.
       camera: ``(3,)`` camera centre ``o``.
+      plane: ``(4,)`` the support plane ``(m, d)``: unit normal ``m`` towards the camera's side
+        and offset ``d`` [m], so that ``m . p + d`` is a point's height above it (camera
+        frame); all zeros when the cloud has none (a bare object cloud). Perception fills it
+        from its RANSAC table fit; the kernel's support rules use it (ALGORITHM.md 6b).
 
     Build with :meth:`ObjectCloud.create`, which validates, normalises, orients and pads.
     """
@@ -299,6 +323,11 @@ class ObjectCloud:
     unseen: jax.Array
     unseen_mask: jax.Array
     camera: jax.Array
+    plane: jax.Array = None
+
+    def __post_init__(self):
+        if self.plane is None:  # a cloud built without a plane (positional construction)
+            object.__setattr__(self, "plane", jnp.zeros((4,), jnp.asarray(self.points).dtype))
 
     @staticmethod
     def create(
@@ -306,6 +335,7 @@ class ObjectCloud:
         normals,
         unseen=None,
         camera=(0.0, 0.0, 0.0),
+        plane=None,
         *,
         pad: bool = True,
         orient: bool = True,
@@ -318,6 +348,8 @@ class ObjectCloud:
           normals: ``(n, 3)`` normals (any non-zero length; normalised here).
           unseen: ``(u, 3)`` unseen points [m] or None (no unseen part).
           camera: ``(3,)`` camera centre [m].
+          plane: ``(4,)`` support plane ``(a, b, c, d)``, ``a x + b y + c z + d = 0`` in the camera
+            frame (any scale and sign: normalised and oriented towards the camera here), or None.
           pad: pad ``n`` and ``u`` to :func:`bucket_size` (so similar clouds share a compile).
           orient: flip normals that point away from the camera.
           min_points: fewer valid points than this is an error (the search needs >= 3).
@@ -369,7 +401,13 @@ class ObjectCloud:
             jnp.asarray(padded(uns, U)),
             jnp.asarray(umask),
             jnp.asarray(cam),
+            jnp.asarray(support_plane(plane, cam, pts.dtype)),
         )
+
+    @property
+    def has_plane(self) -> bool:
+        """Whether the cloud carries a support plane."""
+        return bool(np.any(np.asarray(self.plane) != 0))
 
     @property
     def num_points(self) -> int:
@@ -403,20 +441,45 @@ class ObjectCloud:
             normals=self.valid_normals(),
             unseen=self.valid_unseen(),
             camera=np.asarray(self.camera),
+            plane=np.asarray(self.plane),
         )
 
     @staticmethod
     def load(path, **kw) -> "ObjectCloud":
-        """Read a cloud written by :meth:`save` (keys points, normals, optional unseen, camera)."""
+        """Read a cloud written by :meth:`save` (keys points, normals, optional unseen, camera,
+        plane: all zeros or absent for none)."""
         from .files import load_npz
 
         d = load_npz(path, required=("points", "normals"))
+        plane = d.get("plane")
+        if plane is not None and not np.any(np.asarray(plane) != 0):
+            plane = None
         return ObjectCloud.create(
-            d["points"], d["normals"], d.get("unseen"), d.get("camera", (0.0, 0.0, 0.0)), **kw
+            d["points"], d["normals"], d.get("unseen"), d.get("camera", (0.0, 0.0, 0.0)), plane, **kw
         )
 
 
-_pytree_dataclass(ObjectCloud, ["points", "normals", "mask", "unseen", "unseen_mask", "camera"])
+def support_plane(plane, camera, dtype=np.float64) -> np.ndarray:
+    """``(4,)`` ``(m, d)``: ``plane`` ``(a, b, c, d)`` [m] (``a x + b y + c z + d = 0``, any
+    scale and sign) normalised, ``m`` towards ``camera`` ``(3,)``; zeros for None. Raises
+    :class:`InputError` for a plane that is not 4 finite numbers with a non-zero normal, or one
+    through the camera."""
+    if plane is None:
+        return np.zeros(4, dtype)
+    p = np.asarray(_float_array("ObjectCloud.plane", plane, ()), np.float64).ravel()
+    norm = np.linalg.norm(p[:3]) if p.shape == (4,) else 0.0
+    if p.shape != (4,) or not norm > 1e-12:
+        raise InputError(f"ObjectCloud.plane: expected 4 finite numbers (a, b, c, d) with a non-zero normal "
+                         f"(a, b, c), got {np.asarray(plane).tolist()}")
+    p = p / norm
+    side = p[:3] @ np.asarray(camera, np.float64) + p[3]
+    if abs(side) < 1e-9:
+        raise InputError("ObjectCloud.plane: the plane passes through the camera centre; "
+                         "it must separate the camera from the table")
+    return (p if side > 0 else -p).astype(dtype)
+
+
+_pytree_dataclass(ObjectCloud, ["points", "normals", "mask", "unseen", "unseen_mask", "camera", "plane"])
 
 
 def _axes_field(axes: str, trailing: str = ""):
@@ -434,12 +497,15 @@ class Candidates:
         :mod:`jaxgrasp.rules`; 0 = OK: feasible and scored).
       flags: ``(G, M, K)`` int32 bits of the point rules (:func:`jaxgrasp.rules.point_rules`):
         bit ``i`` is set where some point of P or U breaks rule ``i`` (0 ``fingers_collide``,
-        1 ``corridor_collides``, then registered rules), whether or not that rule rejects under
+        1 ``corridor_collides``, 2 ``palm_collides``, then registered rules), whether or not that rule rejects under
         the search (the corridor is flagged even when ``Search.corridor`` is off, so both can be
         compared); 0 without band points. See :meth:`flag`, :attr:`collide_fingers`,
         :attr:`collide_corridor`.
       z_c: ``(G, M, K)`` centre height along the normal from the grasp point [m] (nan: no band
-        points).
+        points): first contact (ALGORITHM.md 4), raised by ``lift``.
+      lift: ``(G, M, K)`` how far the centre was raised above first contact so that the hand
+        clears the support plane [m] (``Search.support == "lift"``, ALGORITHM.md 6b; 0 where not
+        raised, nan without band points).
       centre: ``(G, M, K, 3)`` grasp centre ``c = p_i + z_c n_i`` [m], camera frame.
       axis: ``(G, M, K, 3)`` unit cylinder axis ``x = u_k``, camera frame.
       normal: ``(M, 3)`` unit normal ``z = n_i`` of each grasp point (approach is ``-z``),
@@ -465,6 +531,7 @@ class Candidates:
     reason: jax.Array = _axes_field("gmk")
     flags: jax.Array = _axes_field("gmk")
     z_c: jax.Array = _axes_field("gmk")
+    lift: jax.Array = _axes_field("gmk")
     centre: jax.Array = _axes_field("gmk", "3")
     axis: jax.Array = _axes_field("gmk", "3")
     normal: jax.Array = _axes_field("m", "3")

@@ -21,6 +21,8 @@ a GPU machine without open3d).
 from __future__ import annotations
 
 import math
+
+import numpy as np
 import statistics
 import time
 
@@ -71,7 +73,12 @@ def bench_cloud(points: int, seed: int = 0):
     rng = np.random.default_rng(seed)
     p, n, u = cloud.valid_points(), cloud.valid_normals(), cloud.valid_unseen()
     keep = np.sort(rng.choice(len(p), size=min(points, len(p)), replace=False))
-    return ObjectCloud.create(p[keep], n[keep], u, np.asarray(cloud.camera))
+    return ObjectCloud.create(p[keep], n[keep], u, np.asarray(cloud.camera), _plane(cloud))
+
+
+def _plane(cloud):
+    """The cloud's support plane for :meth:`ObjectCloud.create` (None without one)."""
+    return np.asarray(cloud.plane) if cloud.has_plane else None
 
 
 def workload(args):
@@ -88,7 +95,8 @@ def workload(args):
         from ..synthetic import voxel_downsample
 
         cloud = ObjectCloud.create(cloud.valid_points(), cloud.valid_normals(),
-                                   voxel_downsample(cloud.valid_unseen(), args.unseen_voxel), np.asarray(cloud.camera))
+                                   voxel_downsample(cloud.valid_unseen(), args.unseen_voxel), np.asarray(cloud.camera),
+                                   _plane(cloud))
     G = args.grippers
     spread = np.linspace(0.8, 1.2, G) if G > 1 else np.ones(1)
     grip = Gripper(args.r1 * spread, args.r1 * spread + (args.r2 - args.r1), args.width * np.ones(G))

@@ -158,7 +158,7 @@ def _repad(cloud, unseen_minimum: int = 256, points_minimum: int = 256):
     if pts.shape[0] != nrm.shape[0]:
         pad = jnp.zeros((pts.shape[0] - nrm.shape[0], 3), nrm.dtype).at[:, 2].set(1.0)
         nrm = jnp.concatenate([nrm, pad])
-    return ObjectCloud(pts, nrm, mask, uns, umask, cloud.camera)
+    return ObjectCloud(pts, nrm, mask, uns, umask, cloud.camera, cloud.plane)
 
 
 def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256)) -> dict:

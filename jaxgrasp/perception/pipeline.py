@@ -110,7 +110,7 @@ def perceive(raw: RawCloud, config: PreprocessConfig = PreprocessConfig(),
     t1 = time.perf_counter()
     un = unseen_points(pre.points, pre.normals, pre.plane, unseen, config.voxel_size or DEFAULT_STEP, raw.source)
     t2 = time.perf_counter()
-    cloud = ObjectCloud.create(pre.points, pre.normals, un.points, np.zeros(3), min_points=config.min_points)
+    cloud = ObjectCloud.create(pre.points, pre.normals, un.points, np.zeros(3), pre.plane, min_points=config.min_points)
     t3 = time.perf_counter()
     steps = pre.steps + (
         Step("boundary", len(un.boundary), "boundary_radius/boundary_angle_deg", t2 - t1),
