@@ -151,10 +151,15 @@ class Config:
         return self.gripper
 
     def search_value(self, angle_step_deg: float | None = None):
-        """``self.search``, optionally at another axis increment [deg]."""
+        """``self.search``, optionally at another axis increment [deg], with the simulated
+        hand's finger thickness (``sim.finger_thickness``: the one declaration of the hand, so
+        that the kernel's hand volume is the one the physics builds)."""
+        s = self.search
+        if self.sim is not None and s.finger_thickness != self.sim.finger_thickness:
+            s = dataclasses.replace(s, finger_thickness=self.sim.finger_thickness)
         if angle_step_deg is None:
-            return self.search
-        return dataclasses.replace(self.search, angle_step=math.radians(float(angle_step_deg)))
+            return s
+        return dataclasses.replace(s, angle_step=math.radians(float(angle_step_deg)))
 
 
 assert tuple(f.name for f in dataclasses.fields(Config))[:-1] == SECTIONS

@@ -182,18 +182,17 @@ def passes(kb, counts, px, py, pz, flags, frame, grip, origin, lift, *, tile, bl
 
 
 SCORE_ROWS = 20
-"""Columns of a scoring row: ``u (3), y (3), n (3), q.u, q.y, q.n, z_c, r1, w, eps, o (3)``,
-then padding."""
+"""Columns of a scoring row: ``u (3), y (3), n (3), q.u, q.y, q.n, z_c, r1, w, eps, o (3), r2``."""
 
 
 def _slices_kernel(meta_ref, kb_ref, px_ref, py_ref, pz_ref, fl_ref, row_ref, lo_ref, hi_ref, cnt_ref, *,
-                   tile_blocks, block, ds):
+                   tile_blocks, block, ds, finger_thickness):
     c = pl.program_id(0)
     TB = tile_blocks
     T = TB * block
     S = lo_ref.shape[0]
     gr, ki, n_pts = meta_ref[c, 0], meta_ref[c, 1], meta_ref[c, 2]
-    ux, uy, uz, yx, yy, yz, nx, ny, nz, qu, qv, qn, z_c, r1, w, eps, ox, oy, oz = (row_ref[c, j] for j in range(19))
+    ux, uy, uz, yx, yy, yz, nx, ny, nz, qu, qv, qn, z_c, r1, w, eps, ox, oy, oz, r2 = (row_ref[c, j] for j in range(20))
     lane = jax.lax.broadcasted_iota(jnp.int32, (TB, block), 1)
     j = jax.lax.broadcasted_iota(jnp.int32, (S, 1), 0)
     dtype = lo_ref.dtype
@@ -209,7 +208,7 @@ def _slices_kernel(meta_ref, kb_ref, px_ref, py_ref, pz_ref, fl_ref, row_ref, lo
         qy = x * yx + y * yy + z * yz - qv
         c = x * nx + y * ny + z * nz - qn
         ok = ((f & FLAG_VALID) != 0) & ((f & FLAG_SEEN) != 0)
-        grasped, s = grasped_slices(qx, qy, c, ok, z_c, r1, w, eps, ds)
+        grasped, s = grasped_slices(qx, qy, c, ok, z_c, r1, w, eps, ds, r2, finger_thickness)
         member = grasped[None, :] & (s[None, :] == j)  # (S, T)
         qyb = qy[None, :]
         lo = jnp.minimum(lo, jnp.min(jnp.where(member, qyb, inf), axis=1))
@@ -223,8 +222,10 @@ def _slices_kernel(meta_ref, kb_ref, px_ref, py_ref, pz_ref, fl_ref, row_ref, lo
     cnt_ref[0] = cnt
 
 
-@functools.partial(jax.jit, static_argnames=("num_slices", "tile", "block", "ds", "num_warps", "interpret"))
-def slices(meta, kb, px, py, pz, flags, row, *, num_slices, tile, block, ds, num_warps=FUSED_WARPS, interpret=False):
+@functools.partial(jax.jit, static_argnames=("num_slices", "tile", "block", "ds", "finger_thickness", "num_warps",
+                                             "interpret"))
+def slices(meta, kb, px, py, pz, flags, row, *, num_slices, tile, block, ds, finger_thickness=None,
+           num_warps=FUSED_WARPS, interpret=False):
     """Per-slice contact extremes of the grasped set of ``C`` candidates (ALGORITHM.md 6), one
     program per candidate (the maths of :func:`jaxgrasp.geometry.slices_part`).
 
@@ -233,7 +234,8 @@ def slices(meta, kb, px, py, pz, flags, row, *, num_slices, tile, block, ds, num
         (0: nothing), padding.
       kb: ``(NG, K, L)`` int32 block lists; px, py, pz, flags: as :func:`passes`.
       row: ``(C, SCORE_ROWS)`` float, see :data:`SCORE_ROWS` (camera frame, metres).
-      num_slices: S; tile: points per step; ds: slice step [m] (static).
+      num_slices: S; tile: points per step; ds: slice step [m]; finger_thickness: the fingers'
+        reach in the grasped set (:func:`jaxgrasp.geometry.grasped_slices`; None: off) (static).
     Returns:
       ``lo, hi (C, S)`` [m]: the smallest and largest ``q_y`` of the grasped points in each slice
       (``+inf``/``-inf`` where none), and ``count (C,)`` int32 grasped points.
@@ -243,7 +245,8 @@ def slices(meta, kb, px, py, pz, flags, row, *, num_slices, tile, block, ds, num
     dtype = row.dtype
     whole = pl.no_block_spec
     spec = pl.BlockSpec((None, S2), lambda c: (c, 0))
-    kernel = functools.partial(_slices_kernel, tile_blocks=tile // block, block=block, ds=ds)
+    kernel = functools.partial(_slices_kernel, tile_blocks=tile // block, block=block, ds=ds,
+                               finger_thickness=finger_thickness)
     params = None
     if not interpret:
         from jax.experimental.pallas import triton as pltr

@@ -31,7 +31,7 @@ import jax.numpy as jnp
 
 __all__ = [
     "first_axis", "axes", "dot3", "project", "band", "centre_part", "point_bits", "collision_part",
-    "grasped_slices", "Slices", "slices_part", "slope", "force_balance", "hand_depth", "support_floor",
+    "grasped_slices", "Slices", "slices_part", "slope", "force_balance", "object_centre", "open_hand", "in_reach", "hand_depth", "support_floor",
 ]
 
 
@@ -136,12 +136,28 @@ def collision_part(masks: Sequence, x, valid, q, n, u, y, z_c, r1, r2, w, eps):
     return jax.lax.reduce(bits, jnp.int32(0), jax.lax.bitwise_or, (0,))
 
 
-def grasped_slices(qx, qy, c, valid, z_c, r1, w, eps, ds):
+def in_reach(qy, dz, r1, r2, finger_thickness, xp=jnp):
+    """Whether the closing fingers can touch a point at ``(q_y, q_z - z_c)`` [m] (ALGORITHM.md
+    6c): within the finger's length plus its pad radius of the base joint on the point's side,
+    ``(|q_y| - base_y)^2 + (dz - base_z)^2 <= (base_z + reach + t/2)^2`` (:func:`open_hand`). No
+    part of a finger gets farther from its joint, so a contact outside this disc is one the
+    hand cannot make (it closes past it)."""
+    rad, base_y, base_z, reach = open_hand(r1, r2, finger_thickness, xp)
+    dy = xp.abs(qy) - base_y
+    dh = dz - base_z
+    length = base_z + reach + rad
+    return dy * dy + dh * dh <= length * length
+
+
+def grasped_slices(qx, qy, c, valid, z_c, r1, w, eps, ds, r2=None, finger_thickness=None):
     """``(grasped, slice)``: the grasped set (seen points among ``valid`` in the slab within
-    ``r1 + eps`` of the centre) and each point's slice index in ``[0, ceil(w / ds))``
+    ``r1 + eps`` of the centre; with ``finger_thickness``, also within the fingers' reach,
+    :func:`in_reach`, which needs ``r2``) and each point's slice index in ``[0, ceil(w / ds))``
     (ALGORITHM.md 6); local coordinates and lengths [m], any broadcastable shapes."""
     dz = c - z_c
     grasped = valid & (jnp.abs(qx) <= 0.5 * w) & (qy * qy + dz * dz <= (r1 + eps) ** 2)
+    if finger_thickness is not None:
+        grasped = grasped & in_reach(qy, dz, r1, r2, finger_thickness)
     s_g = jnp.ceil(w / ds - 1e-9).astype(jnp.int32)
     return grasped, jnp.clip(jnp.floor((qx + 0.5 * w) / ds).astype(jnp.int32), 0, s_g - 1)
 
@@ -156,19 +172,21 @@ class Slices(NamedTuple):
     count: jax.Array
 
 
-def slices_part(acc: Slices, x, valid, q, n, u, y, z_c, r1, w, eps, ds, scatter=False) -> Slices:
+def slices_part(acc: Slices, x, valid, q, n, u, y, z_c, r1, w, eps, ds, r2=None, *, scatter=False,
+                finger_thickness=None) -> Slices:
     """Fold some points of one candidate into its per-slice extremes (ALGORITHM.md 6).
 
     Args:
       acc: the :class:`Slices` so far; x: ``(T, 3)`` points [m]; valid: ``(T,)`` real object
         points (the grasped set is seen points only); q, n, u, y: the candidate's frame
-        (:func:`project`); z_c, r1, w, eps, ds: centre height, gripper, tolerance, slice step [m].
+        (:func:`project`); z_c, r1, w, eps, ds: centre height, gripper, tolerance, slice step [m];
+      r2, finger_thickness: the fingers' reach (:func:`grasped_slices`; None: not applied).
       scatter: segment min/max (O(T), good on CPUs) or a dense (S, T) masked reduction
         (good on GPUs). Same result.
     """
     S = acc.y_lo.shape[0]
     qx, qy, c = project(x, q, n, u, y)
-    grasped, s = grasped_slices(qx, qy, c, valid, z_c, r1, w, eps, ds)
+    grasped, s = grasped_slices(qx, qy, c, valid, z_c, r1, w, eps, ds, r2, finger_thickness)
     inf = jnp.asarray(jnp.inf, qy.dtype)
     if scatter:
         seg = jnp.where(grasped, s, S)  # non-grasped points go to a dropped segment
@@ -218,35 +236,73 @@ def force_balance(acc: Slices, w, ds):
 # ------------------------------------------------------------------ operability (6b)
 
 
-def hand_depth(m_u, m_y, m_n, r1, r2, w, behind, wrist_radius, xp=jnp):
-    """How far the hand's volume reaches below its centre along a unit direction ``m`` [m]
-    (ALGORITHM.md 6b): the largest ``-(v . m)`` over the volume's points ``v`` (grasp frame,
-    relative to the centre). The volume:
+def object_centre(points, mask, plane, xp=jnp):
+    """An estimate of the object's centre [m] from its seen points (camera frame), for the
+    ranking (ALGORITHM.md 6c): the mean of the real points ``points (N, 3)`` (``mask (N,)``);
+    with a support plane ``(m, d)`` (non-zero ``plane (4,)``), that mean moved along ``m`` to
+    half the highest point's height above the plane (an object resting on a table has its
+    middle there; the seen surface alone is biased towards the camera and the top)."""
+    w = mask.astype(points.dtype)
+    count = xp.maximum(xp.sum(w), 1.0)
+    mean = xp.sum(points * w[:, None], axis=0) / count
+    m, d = plane[:3], plane[3]
+    h = points @ m + d
+    top = xp.max(xp.where(mask, h, -xp.inf))
+    has = xp.any(plane != 0)
+    lifted = mean + (0.5 * top - (mean @ m + d)) * m
+    return xp.where(has, lifted, mean)
 
-    * the **finger box** ``|x| <= w/2``, ``|y| <= r2``, ``-sqrt(r2^2 - r1^2) <= z <= r2``: it
-      holds the kernel's fingers' region outside the shadow (below the centre the annulus lies
-      at ``|y| >= r1``, so no lower than ``sqrt(r2^2 - r1^2)``), the approach corridor up to
-      ``r2`` and the palm (inner face at ``z = r1``);
+
+def open_hand(r1, r2, finger_thickness, xp=jnp):
+    """Sizes of the open hand the physics builds (:class:`jaxgrasp.sim.HandGeometry`), one
+    definition for the kernel and the simulation [m]: ``(pad_radius, base_y, base_z, reach)``.
+
+    The finger is ``t = finger_thickness (r2 - r1)`` thick (pad radius ``t/2``); its base joint
+    sits at ``(|y|, z) = (base_y, base_z)`` with ``base_y = r1 + c + t/2`` (clearance ``c = 0.1
+    (r2 - r1 - t)``) and ``base_z = r1 + t/2``; open, it hangs straight along ``-z`` and its
+    fingertip centre lies ``reach`` below the axis, where its outer surface meets ``0.995 r2``
+    (inside the annulus: ``reach = sqrt((0.995 r2 - t/2)^2 - base_y^2)``)."""
+    t = finger_thickness * (r2 - r1)
+    rad = 0.5 * t
+    base_y = r1 + 0.1 * (r2 - r1 - t) + rad
+    base_z = r1 + rad
+    reach = xp.sqrt(xp.maximum((0.995 * r2 - rad) ** 2 - base_y * base_y, 0.0))
+    return rad, base_y, base_z, reach
+
+
+def hand_depth(m_u, m_y, m_n, r1, r2, w, finger_thickness, behind, wrist_radius, xp=jnp):
+    """How far the open hand reaches below its centre along a unit direction ``m`` [m]
+    (ALGORITHM.md 6b): the largest ``-(v . m)`` over the points ``v`` of its volume (grasp frame,
+    relative to the centre), a union of boxes and a cylinder that holds every solid of the
+    simulated hand (:meth:`jaxgrasp.sim.HandGeometry.shapes`, tested):
+
+    * the two **open fingers** (:func:`open_hand`): boxes ``|x| <= max(w/2, t/2)``,
+      ``|y -+ base_y| <= t/2``, ``-reach - t/2 <= z <= base_z + t/2``;
+    * the **palm**: ``|x| <= max(w/2, t/2)``, ``|y| <= base_y + t/2``, ``r1 <= z <= r1 + t``;
     * the **wrist column**: a cylinder about the z axis of radius ``wrist_radius`` from
       ``z = r2`` to ``z = r2 + behind`` (the flange adapter and the arm's last link).
 
     Args:
       m_u, m_y, m_n: ``m``'s components along the axis x, the closing direction y and the
         normal z (any broadcastable shapes).
-      r1, r2, w, behind, wrist_radius: [m], broadcast against them.
+      r1, r2, w [m], finger_thickness (fraction of ``r2 - r1``), behind, wrist_radius [m]:
+        broadcast against them.
       xp: the array module (``jax.numpy``; ``numpy`` for the reference).
     Returns:
       the depth [m] (negative where the whole volume lies above the centre along ``m``).
     """
-    zb = xp.sqrt(xp.maximum(r2 * r2 - r1 * r1, 0.0))
-    box = -0.5 * (r2 - zb) * m_n + 0.5 * w * xp.abs(m_u) + r2 * xp.abs(m_y) + 0.5 * (r2 + zb) * xp.abs(m_n)
+    rad, base_y, base_z, reach = open_hand(r1, r2, finger_thickness, xp)
+    hx = xp.maximum(0.5 * w, rad) * xp.abs(m_u)
+    finger = (-0.5 * (base_z - reach) * m_n + 0.5 * (base_z + reach + 2 * rad) * xp.abs(m_n)
+              + base_y * xp.abs(m_y) + rad * xp.abs(m_y) + hx)
+    palm = -(r1 + rad) * m_n + rad * xp.abs(m_n) + (base_y + rad) * xp.abs(m_y) + hx
     lateral = xp.sqrt(xp.maximum(1.0 - m_n * m_n, 0.0))
     column = -(r2 + 0.5 * behind) * m_n + 0.5 * behind * xp.abs(m_n) + wrist_radius * lateral
-    return xp.maximum(box, column)
+    return xp.maximum(xp.maximum(finger, palm), column)
 
 
-def support_floor(height, m_u, m_y, m_n, r1, r2, w, clearance, min_elevation_sin, behind, wrist_radius,
-                  xp=jnp):
+def support_floor(height, m_u, m_y, m_n, r1, r2, w, clearance, min_elevation_sin, finger_thickness, behind,
+                  wrist_radius, xp=jnp):
     """The lowest centre height along the normal at which the hand clears the support plane,
     and whether the approach comes from below the allowed cone (ALGORITHM.md 6b).
 
@@ -255,8 +311,8 @@ def support_floor(height, m_u, m_y, m_n, r1, r2, w, clearance, min_elevation_sin
       m_u, m_y, m_n: the plane's unit normal (towards the camera side) in the candidate's
         frame: its components along the axis, the closing direction and the grasp normal.
       r1, r2, w: gripper [m]; clearance: the gap to keep [m]; min_elevation_sin: sine of the
-        smallest elevation of the approach above the plane; behind, wrist_radius: the wrist
-        column of :func:`hand_depth` [m]. All broadcast.
+        smallest elevation of the approach above the plane; finger_thickness, behind,
+        wrist_radius: the hand of :func:`hand_depth`. All broadcast.
       xp: the array module.
     Returns:
       ``(floor, below)``: ``floor`` [m] the centre height ``z`` (from the grasp point along its
@@ -266,6 +322,6 @@ def support_floor(height, m_u, m_y, m_n, r1, r2, w, clearance, min_elevation_sin
       ``+inf`` there).
     """
     below = m_n < min_elevation_sin
-    depth = hand_depth(m_u, m_y, m_n, r1, r2, w, behind, wrist_radius, xp)
+    depth = hand_depth(m_u, m_y, m_n, r1, r2, w, finger_thickness, behind, wrist_radius, xp)
     floor = (clearance + depth - height) / xp.where(below, 1.0, m_n)
     return xp.where(below, xp.inf, floor), below

@@ -364,7 +364,7 @@ def _support(plane, q, o, n, U, Y, g, search):
     r1, r2, w = (x.reshape(x.shape + (1, 1)) for x in (g.r1, g.r2, g.w))
     floor, _ = geo.support_floor(height, geo.dot3(U, m), geo.dot3(Y, m), m_n, r1, r2, w,
                                  search.support_clearance, math.sin(math.radians(search.min_elevation_deg)),
-                                 search.hand_behind, search.wrist_radius)
+                                 search.finger_thickness, search.hand_behind, search.wrist_radius)
     return jnp.where(has, jnp.broadcast_to(floor, shape), -jnp.inf).astype(dtype)
 
 
@@ -490,8 +490,8 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
     static = plan.score_capacity > 0
     order = jnp.nonzero(flat, size=plan.score_capacity if static else round_up(Tc, B), fill_value=Tc)[0]
     z_flat = z_c.reshape(-1)
-    part = jax.vmap(functools.partial(geo.slices_part, scatter=plan.scatter_slices),
-                    (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, None, None))
+    part = jax.vmap(functools.partial(geo.slices_part, scatter=plan.scatter_slices, finger_thickness=_reach_ft(search)),
+                    (0, 0, 0, 0, 0, 0, 0, 0, 0, 0, None, None, 0))
     finish = jax.vmap(geo.force_balance, (0, 0, None))
     inf = jnp.asarray(jnp.inf, dtype)
 
@@ -504,7 +504,7 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
         u, y = geo.axes(a, b, cos[ki][:, None], sin[ki][:, None])
         qq, nn, oo = q[gr, mi], nrm[gr, mi], o[gr]
         own = lists[gr, ki]  # (B, Pk_in / BLOCK)
-        r1, w = g.r1[gi], g.w[gi]
+        r1, r2, w = g.r1[gi], g.r2[gi], g.w[gi]
         if plan.dynamic_tiles:
             cnt = jnp.max(jnp.where(sel < Tc, counts[gr, ki], 0))
             nt = (jnp.minimum(cnt, Pk_in) + T - 1) // T
@@ -515,7 +515,7 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
             ids = jax.lax.dynamic_slice(own, (0 * t, t * TB), (B, TB))
             x = blk.xyz[ids].reshape(B, T, 3) - oo[:, None]
             v = (blk.valid[ids] & blk.seen[ids]).reshape(B, T)
-            return part(acc, x, v, qq, nn, u, y, z_flat[safe], r1, w, eps, ds)
+            return part(acc, x, v, qq, nn, u, y, z_flat[safe], r1, w, eps, ds, r2)
 
         acc0 = geo.Slices(jnp.full((B, S), inf), jnp.full((B, S), -inf), jnp.zeros((B,), jnp.int32))
         return finish(_loop(nt, step, acc0, plan.dynamic_tiles), w, ds)
@@ -540,6 +540,12 @@ def _score(to_score, z_c, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, ep
     return tuple(x.reshape(NG, G, m, K) for x in out) + (count,)
 
 
+def _reach_ft(search: Search):
+    """The finger thickness of the fingers' reach in the grasped set (None: the paper's grasped
+    set, ``Search.reach_contacts`` off)."""
+    return float(search.finger_thickness) if search.reach_contacts else None
+
+
 def _fused_score(sel, Tc, z_flat, u0, v0, cos, sin, o, q, nrm, lists, counts, blk, g, eps, search, plan):
     """:func:`_score`'s batches as one fused Pallas kernel, a program per candidate
     (:func:`jaxgrasp.fused.slices`), then the force balance. ``sel (C,)``: flat candidate
@@ -555,7 +561,7 @@ def _fused_score(sel, Tc, z_flat, u0, v0, cos, sin, o, q, nrm, lists, counts, bl
     qq, nn, oo = q[gr, mi], nrm[gr, mi], o[gr]
     r1, w = g.r1[gi], g.w[gi]
     rest = jnp.stack([z_flat[safe], r1, w, jnp.broadcast_to(eps, r1.shape)], -1)
-    row = jnp.concatenate([fused.frame_rows(qq, nn, u, y), rest, oo], -1)  # (C, 19)
+    row = jnp.concatenate([fused.frame_rows(qq, nn, u, y), rest, oo, g.r2[gi][:, None]], -1)  # (C, 20)
     row = jnp.pad(row, [(0, 0), (0, fused.SCORE_ROWS - row.shape[-1])])
     Pk_in = plan.angle_caps()[1]
     npts = jnp.where(sel < Tc, jnp.minimum(counts[gr, ki], Pk_in), 0)
@@ -564,7 +570,8 @@ def _fused_score(sel, Tc, z_flat, u0, v0, cos, sin, o, q, nrm, lists, counts, bl
     ds = float(search.slice_step)
     lo, hi, cnt = fused.slices(meta, lists, px, py, pz, flags, row.astype(dtype),
                                num_slices=plan.num_slices, tile=plan.fused_tile, block=BLOCK, ds=ds,
-                               num_warps=plan.fused_warps, interpret=fused.interpret())
+                               finger_thickness=_reach_ft(search), num_warps=plan.fused_warps,
+                               interpret=fused.interpret())
     return jax.vmap(geo.force_balance, (0, 0, None))(geo.Slices(lo, hi, cnt), w, jnp.asarray(ds, dtype))
 
 
@@ -671,6 +678,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
         sigma=sigma,
         point_index=idx.astype(jnp.int32),
         angles=angles,
+        object_centre=geo.object_centre(cloud.points, cloud.mask, cloud.plane.astype(dtype)),
         gripper=g,
     )
     need = jnp.concatenate([jnp.max(out.need, axis=0), survivors[None]])

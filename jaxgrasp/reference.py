@@ -361,8 +361,8 @@ def support_floor(p, R, plane, r1, r2, w, search) -> float:
     m = np.asarray(plane[:3], np.float64)
     mu, my, mn = (float(R[:, j] @ m) for j in range(3))
     floor, _ = geometry.support_floor(float(p @ m + plane[3]), mu, my, mn, r1, r2, w, search.support_clearance,
-                                      math.sin(math.radians(search.min_elevation_deg)), search.hand_behind,
-                                      search.wrist_radius, xp=np)
+                                      math.sin(math.radians(search.min_elevation_deg)), search.finger_thickness,
+                                      search.hand_behind, search.wrist_radius, xp=np)
     return float(floor)
 
 
@@ -477,7 +477,10 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points", plane=No
 
     # section 6: grasped set (P only) and force balance
     rho_p = np.sqrt(sp[:, 1] ** 2 + (sp[:, 2] - z_c) ** 2)
-    g = sp[rho_p <= r1 + eps]
+    keep = rho_p <= r1 + eps
+    if search.reach_contacts:  # the fingers' reach (ALGORITHM.md 6c)
+        keep &= geometry.in_reach(sp[:, 1], sp[:, 2] - z_c, r1, r2, search.finger_thickness, xp=np)
+    g = sp[keep]
     n_grasped = int(g.shape[0])
     width = float(g[:, 1].max() - g[:, 1].min()) if n_grasped else 0.0
     sigma, occupied = slice_fit(g[:, 0], g[:, 1], w, search.slice_step)
@@ -598,5 +601,6 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
         normal=Nrm[idx].copy(),
         point_index=idx.astype(np.int32),
         angles=search.angles,
+        object_centre=geometry.object_centre(P, np.ones(len(P), bool), np.zeros(4) if plane is None else plane, xp=np),
         gripper=Gripper(gr[:, 0], gr[:, 1], gr[:, 2]),
     )

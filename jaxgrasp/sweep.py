@@ -595,7 +595,7 @@ def sweep_config(cloud: ObjectCloud, cfg, **kw) -> SweepResult:
 
     args = dict(
         grippers=cfg.sweep.grippers(), angle_steps_deg=cfg.sweep.angle_steps_deg,
-        search=cfg.search, indices=grasp_indices(cloud, cfg.search.num_normals), verify=cfg.sweep.verify,
+        search=cfg.search_value(), indices=grasp_indices(cloud, cfg.search.num_normals), verify=cfg.sweep.verify,
         verify_options=cfg.verify,
     )
     args.update(kw)

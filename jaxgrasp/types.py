@@ -243,6 +243,17 @@ class Search:
       min_elevation_deg: the smallest angle [deg] at which the approach direction may descend
         towards the plane, in [0, 89] (0: horizontal approaches allowed); flatter or rising
         approaches are ``approach_below`` (with a plane, unless ``support`` is off).
+      finger_thickness: the simulated hand's finger thickness as a fraction of ``r2 - r1``, in
+        (0, 1] (``sim.finger_thickness``; a configuration copies it here so that the kernel's
+        hand volume is the simulated hand's, :func:`jaxgrasp.geometry.hand_depth`).
+      reach_contacts: whether the grasped set (force balance, ``n_grasped``, ``width``) keeps
+        only points the closing fingers can reach (:func:`jaxgrasp.geometry.in_reach`,
+        ALGORITHM.md 6c; default True); False: the paper's grasped set (``rho <= r1``).
+      rank: how :func:`jaxgrasp.select.ranking` orders the feasible candidates (ALGORITHM.md
+        6c): ``"paper"`` the smallest ``sigma_s`` first; ``"centred"`` (default) those within
+        ``rank_sigma_tol_deg`` of the smallest ``sigma_s`` first, nearest the object's centre
+        (``Candidates.object_centre``) first. Not part of the kernel's identity.
+      rank_sigma_tol_deg: that tolerance [deg], in [0, 180].
       hand_behind: length [m] of the wrist column behind the fingers (from ``z = r2`` along the
         normal: the flange adapter and the arm's last link), in [0, 1].
       wrist_radius: radius [m] of that column, in [0, 0.2] (the UR5's wrist link: 38 mm).
@@ -270,6 +281,13 @@ class Search:
     support_clearance: float = setting(0.005, "m", 0.0, 0.05, help="gap the hand keeps to the support plane")
     min_elevation_deg: float = setting(0.0, "deg", 0.0, 89.0,
                                        help="smallest descent angle of the approach towards the plane")
+    reach_contacts: bool = setting(True, kind=bool, help="grasped set: only points the closing fingers can reach")
+    rank: str = setting("centred", kind=str, choices=("centred", "paper"), compare=False,
+                        help="ranking of feasible grasps: centred (near-best sigma, nearest the object centre) or paper")
+    rank_sigma_tol_deg: float = setting(5.0, "deg", 0.0, 180.0, compare=False,
+                                        help="sigma_s tolerance of the centred ranking")
+    finger_thickness: float = setting(0.5, "", 0.0, 1.0, lo_open=True,
+                                      help="finger thickness / (r2 - r1) of the hand volume (copied from sim.finger_thickness)")
     hand_behind: float = setting(0.15, "m", 0.0, 1.0, help="wrist column behind the fingers (flange adapter, last link)")
     wrist_radius: float = setting(0.038, "m", 0.0, 0.2, help="radius of the wrist column (UR5 wrist: 38 mm)")
 
@@ -517,6 +535,8 @@ class Candidates:
       sigma: ``(G, M, K)`` force-balance angle ``sigma_s`` [rad] (nan where not scored).
       point_index: ``(M,)`` int32 index of each grasp point into ``ObjectCloud.points``.
       angles: ``(K,)`` axis angles [rad].
+      object_centre: ``(3,)`` the object's estimated centre [m], camera frame
+        (:func:`jaxgrasp.geometry.object_centre`; the ranking's reference point).
       gripper: the :class:`Gripper` evaluated, shape ``(G,)`` [m].
 
     Each field declares its leading axes (``dataclasses.fields(Candidates)[i].metadata["axes"]``);
@@ -540,6 +560,7 @@ class Candidates:
     sigma: jax.Array = _axes_field("gmk")
     point_index: jax.Array = _axes_field("m")
     angles: jax.Array = _axes_field("k")
+    object_centre: jax.Array = _axes_field("", "3")
     gripper: Gripper = _axes_field("g")
 
     @property

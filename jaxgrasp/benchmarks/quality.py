@@ -171,7 +171,7 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
     from ..kernel import evaluate
     from ..objects import make_scene
     from ..perception import cloud_from_scene
-    from ..select import ranking, to_grasp
+    from ..select import ranking, reachable_ranking, to_grasp
     from ..sources import grasp_indices
     from ..sweep import count_compiles
 
@@ -218,18 +218,25 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
         case.update(status=KERNEL_FAILED, stage="kernel", error=f"{type(exc).__name__}: {exc}")
         return case
     G, M, K = cands.shape
-    order = ranking(cands)
+    arm = _arm(cfg, scene)
+    feasible = ranking(cands, search)
+    # The arm's reachability (ALGORITHM.md 6b): each selection walks its own order (ranking,
+    # random permutation, reversed ranking) through the IK until it has its reachable picks, so
+    # top, random and worst are all drawn from the kernel-feasible, reachable candidates.
+    t3 = time.perf_counter()
+    top, cands = reachable_ranking(cands, arm, TOP, order=feasible)
+    rand, cands = reachable_ranking(cands, arm, RANDOM, order=rng.permutation(feasible))
+    worst, cands = reachable_ranking(cands, arm, WORST, order=feasible[::-1])
+    timing["reach_s"] += time.perf_counter() - t3
     counts = cands.counts()
-    case.update(grasp_points=int(M), angles=int(K), candidates=int(G * M * K), feasible=int(order.size),
+    case.update(grasp_points=int(M), angles=int(K), candidates=int(G * M * K), feasible=int(feasible.size),
                 reasons_kernel={k: int(v) for k, v in counts.items()})
-    if not order.size:
-        case.update(status=NO_GRASP, stage="selection", error="no feasible candidate")
+    if not top.size:
+        case.update(status=NO_GRASP, stage="selection",
+                    error="no feasible candidate" if not feasible.size else "no reachable feasible candidate")
         return case
-    picks = {
-        "top": [int(i) for i in order[:TOP]],
-        "random": [int(i) for i in rng.choice(order, size=min(RANDOM, order.size), replace=False)],
-        "worst": [int(i) for i in order[::-1][:WORST]],
-    }
+    picks = {"top": [int(i) for i in top], "random": [int(i) for i in rand], "worst": [int(i) for i in worst]}
+    order = feasible
     rank = {int(f): r for r, f in enumerate(order)}
     uniq = list(dict.fromkeys(i for sel in picks.values() for i in sel))
     grasps = {i: to_grasp(cands, i) for i in uniq}
@@ -244,6 +251,22 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
 
 
 # ----------------------------------------------------------------------------------- physics
+
+
+def _sim_config(cfg, scene):
+    """The ``sim`` settings of the benchmark's physics: the UR5 at ``sim.base_distance`` from
+    the object along the default camera azimuth (the robot stays put while the views move)."""
+    robot = math.radians(cfg.camera.azimuth_deg)
+    xy = np.asarray(scene.object_pose)[:2, 3] + cfg.sim.base_distance * np.array([math.cos(robot), math.sin(robot)])
+    return dataclasses.replace(cfg.sim, base_xy=(float(xy[0]), float(xy[1])))
+
+
+def _arm(cfg, scene):
+    """The planner's :class:`jaxgrasp.reach.Arm`: the physics scene's placement."""
+    from ..reach import arm_for_cloud
+
+    return arm_for_cloud(scene.camera_pose, np.asarray(scene.object_pose)[:3, 3], _sim_config(cfg, scene),
+                         cfg.verify.episode(), scene.table_z)
 
 
 def _simulate_object(cases: list[dict], cfg, backend: str, timing: dict) -> None:
@@ -263,10 +286,8 @@ def _simulate_object(cases: list[dict], cfg, backend: str, timing: dict) -> None
     g = cfg.gripper_value()
     gripper = (float(np.asarray(g.r1).reshape(-1)[0]), float(np.asarray(g.r2).reshape(-1)[0]),
                float(np.asarray(g.w).reshape(-1)[0]))
-    robot = math.radians(cfg.camera.azimuth_deg)
     scene = todo[0]["_scene"]
-    xy = np.asarray(scene.object_pose)[:2, 3] + cfg.sim.base_distance * np.array([math.cos(robot), math.sin(robot)])
-    sim_cfg = dataclasses.replace(cfg.sim, base_xy=(float(xy[0]), float(xy[1])))
+    sim_cfg = _sim_config(cfg, scene)
     opts = cfg.verify.options()
     if backend:
         opts["backend"] = backend
@@ -461,7 +482,7 @@ def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT
     from ..objects import get_object
 
     backend = backend or cfg.verify.backend
-    timing = {"perception_s": 0.0, "kernel_compiles": 0, "kernel_compile_s": 0.0, "kernel_steady_s": [],
+    timing = {"perception_s": 0.0, "reach_s": 0.0, "kernel_compiles": 0, "kernel_compile_s": 0.0, "kernel_steady_s": [],
               "physics_plan_s": 0.0, "physics_compile_s": 0.0, "physics_sim_s": 0.0, "physics_calls": 0,
               "episodes_simulated": 0, "steps_simulated": 0, "fallbacks": []}
     cases: list[dict] = []

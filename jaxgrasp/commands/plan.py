@@ -80,7 +80,7 @@ def record_dict(rec: dict, cfg) -> dict:
     import numpy as np
 
     res, cands, grasp = rec["perception"], rec["candidates"], rec["grasp"]
-    g, s = cfg.gripper, cfg.search
+    g, s = cfg.gripper, cfg.search_value()
     out = {
         "source": rec["label"],
         "config_sources": [str(x) for x in cfg.sources],

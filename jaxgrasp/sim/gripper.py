@@ -186,38 +186,43 @@ class HandGeometry(HandConfig):
 
     # -- sizes [m] ------------------------------------------------------------------------------
 
+    @functools.cached_property
+    def _open(self) -> tuple[float, float, float, float]:
+        # the one definition the kernel's hand volume uses too (jaxgrasp.geometry.open_hand)
+        from ..geometry import open_hand
+
+        return tuple(float(v) for v in open_hand(self.r1, self.r2, self.finger_thickness, xp=np))
+
     @property
     def thickness(self) -> float:
         """Finger and palm thickness [m]: ``finger_thickness * (r2 - r1)``."""
-        return self.finger_thickness * (self.r2 - self.r1)
+        return 2.0 * self._open[0]
 
     @property
     def pad_radius(self) -> float:
         """Radius of every pad capsule [m]: half the thickness."""
-        return self.thickness / 2
+        return self._open[0]
 
     @property
     def clearance(self) -> float:
         """Gap between the open finger's inner face and ``r1`` [m]."""
-        return 0.1 * (self.r2 - self.r1 - self.thickness)
+        return self.base_y - self.pad_radius - self.r1
 
     @property
     def base_y(self) -> float:
         """``|y|`` of the finger base joints and of the open fingers' centre lines [m]."""
-        return self.r1 + self.clearance + self.pad_radius
+        return self._open[1]
 
     @property
     def base_z(self) -> float:
         """``z`` of the finger base joints (= the palm pads' centre line) [m]."""
-        return self.r1 + self.pad_radius
+        return self._open[2]
 
     @property
     def finger_length(self) -> float:
         """Finger length, base joint to fingertip centre [m]: the open fingertip's outer
         surface reaches ``rho = r2`` below the axis (99.5 %, so it stays inside)."""
-        rad, y = self.pad_radius, self.base_y
-        reach = math.sqrt(max((0.995 * self.r2 - rad) ** 2 - y * y, 0.0))
-        return self.base_z + reach
+        return self.base_z + self._open[3]
 
     @property
     def phalanx_lengths(self) -> tuple[float, float]:

@@ -1,0 +1,242 @@
+"""Operability (ALGORITHM.md 6b): the support plane, the palm, the arm's reach, the ranking."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import numpy as np
+import pytest
+
+from jaxgrasp import geometry, kernel, reference, synthetic
+from jaxgrasp.errors import InputError
+from jaxgrasp.reach import arm_for_cloud, mark_unreachable, reachable
+from jaxgrasp.select import ranking
+from jaxgrasp.sim.gripper import HandGeometry
+from jaxgrasp.types import Gripper, ObjectCloud, Reason, Search
+
+from test_kernel import CAP, _compare
+
+N_TEST = 1400
+
+
+def _with_plane(cloud32, plane, rng, n=N_TEST):
+    p, nrm, u = cloud32.valid_points(), cloud32.valid_normals(), cloud32.valid_unseen()
+    keep = rng.choice(len(p), size=min(len(p), n), replace=False)
+    ukeep = rng.choice(len(u), size=min(len(u), n), replace=False)
+    return ObjectCloud.create(np.asarray(p[keep], np.float64), np.asarray(nrm[keep], np.float64),
+                              np.asarray(u[ukeep], np.float64), plane=plane)
+
+
+@pytest.fixture(scope="module")
+def x64():
+    with jax.enable_x64(True):
+        yield
+
+
+@pytest.fixture(params=["xla", "fused"])
+def passes(request, monkeypatch):
+    for backend in ("cpu", "gpu"):
+        monkeypatch.setitem(kernel.FUSED, backend, 64 if request.param == "fused" else 0)
+    monkeypatch.setattr(kernel, "_PLANS", {})
+    return request.param
+
+
+def test_kernel_equals_reference_with_a_support_plane(x64, passes):
+    """Clouds on a table (low box, standing and lying cylinders), both support modes, the palm
+    rule active (unseen points not in first contact), float64: reasons identical, z_c, lift,
+    centre, sigma and the object centre within 1e-5."""
+    rng = np.random.default_rng(11)
+    grippers = Gripper(np.array([0.03, 0.045]), np.array([0.042, 0.06]), np.array([0.02, 0.035]))
+    seen = set()
+    for name, (c32, info) in [("low_box", synthetic.box(size=(0.08, 0.05, 0.03), yaw_deg=20.0)),
+                              ("standing", synthetic.cylinder(radius=0.03, length=0.12, standing=True)),
+                              ("lying", synthetic.cylinder(radius=0.02, length=0.16))]:
+        cloud = _with_plane(c32, info.table_plane, rng)
+        assert cloud.has_plane
+        idx = rng.choice(cloud.num_points, size=6, replace=False)
+        for search in (Search.from_degrees(20.0, score_all=True, neighbour_capacity=CAP, support="lift"),
+                       Search.from_degrees(30.0, unseen_in_centre=False, neighbour_capacity=CAP, support="reject",
+                                           min_elevation_deg=20.0)):
+            kc = kernel.evaluate(cloud, grippers, search, indices=idx)
+            rc = reference.evaluate(cloud, grippers, search, indices=idx)
+            _compare(kc, rc, f"{name} {search.support}", search.score_all)
+            np.testing.assert_allclose(np.asarray(kc.lift), rc.lift, rtol=1e-5, atol=1e-9)
+            np.testing.assert_allclose(np.asarray(kc.object_centre), rc.object_centre, atol=1e-9)
+            np.testing.assert_array_equal(np.asarray(kc.flags), rc.flags)
+            seen |= set(np.unique(np.asarray(kc.reason)).tolist())
+            if search.support == "lift":
+                assert np.nanmax(np.asarray(kc.lift)) > 0.01  # some candidates were raised
+    assert {Reason.OK, Reason.HITS_SUPPORT, Reason.APPROACH_BELOW, Reason.FINGERS_COLLIDE} <= seen
+
+
+def _low_box():
+    cloud, info = synthetic.box(size=(0.07, 0.06, 0.03), yaw_deg=10.0)
+    return cloud, info
+
+
+def _top_indices(cloud, info, k=8):
+    """Grasp points on the top face of the box (normal within 10 deg of the plane's)."""
+    m = np.asarray(info.table_plane[:3])
+    up = np.nonzero(cloud.valid_normals() @ m > math.cos(math.radians(10)))[0]
+    return up[:: max(1, len(up) // k)][:k]
+
+
+def test_a_hand_that_would_dip_into_the_table_is_hits_support_or_lifted():
+    """Top-down candidates on a box 3 cm tall: the open fingers (reaching about 35 mm below the
+    centre) would enter the table at first contact. ``reject``: every one is ``hits_support``;
+    ``lift``: none is, each is raised to exactly the height where the hand clears the plane by
+    the clearance; without the plane neither happens."""
+    cloud, info = _low_box()
+    idx = _top_indices(cloud, info)
+    g = Gripper(0.04, 0.06, 0.05)
+    rej = kernel.evaluate(cloud, g, Search(support="reject"), indices=idx)
+    assert np.all(np.asarray(rej.reason) == Reason.HITS_SUPPORT)
+    lift = kernel.evaluate(cloud, g, Search(support="lift"), indices=idx)
+    r = np.asarray(lift.reason)
+    assert not np.any(r == Reason.HITS_SUPPORT)
+    assert np.all(np.asarray(lift.lift) > 0.005)
+    # the raised hand's lowest point is the clearance above the plane
+    m = np.asarray(info.table_plane[:3], float)
+    d = float(info.table_plane[3])
+    rad, base_y, base_z, reach = geometry.open_hand(0.04, 0.06, 0.5, xp=np)
+    centre = np.asarray(lift.centre, float)[0]
+    normal = np.asarray(lift.normal, float)
+    axis = np.asarray(lift.axis, float)[0]
+    closing = np.cross(normal[:, None, :], axis)
+    depth = geometry.hand_depth(axis @ m, closing @ m, (normal @ m)[:, None], 0.04, 0.06, 0.05, 0.5, 0.15, 0.038, xp=np)
+    np.testing.assert_allclose(centre @ m + d - depth, Search().support_clearance, atol=2e-5)
+    # straight down, the lowest point is the fingertips': reach + pad radius below the centre
+    assert geometry.hand_depth(0.0, 0.0, 1.0, 0.04, 0.06, 0.05, 0.5, 0.15, 0.038, xp=np) == pytest.approx(reach + rad)
+    bare = ObjectCloud.create(cloud.valid_points(), cloud.valid_normals(), cloud.valid_unseen())
+    off = kernel.evaluate(bare, g, Search(support="reject"), indices=idx)
+    assert not np.any(np.asarray(off.reason) == Reason.HITS_SUPPORT)
+    assert np.all(np.asarray(off.lift)[np.isfinite(np.asarray(off.lift))] == 0)
+
+
+def test_approach_from_below_the_cone_is_rejected():
+    """Side points of the box (horizontal normals) are ``approach_below`` once the smallest
+    elevation is 30 deg, and allowed (another reason or OK) at 0 deg."""
+    cloud, info = _low_box()
+    m = np.asarray(info.table_plane[:3])
+    side = np.nonzero(np.abs(cloud.valid_normals() @ m) < 0.2)[0][:8]
+    g = Gripper(0.04, 0.06, 0.05)
+    steep = kernel.evaluate(cloud, g, Search(min_elevation_deg=30.0), indices=side)
+    assert np.all(np.asarray(steep.reason) == Reason.APPROACH_BELOW)
+    flat = kernel.evaluate(cloud, g, Search(min_elevation_deg=0.0), indices=side)
+    assert not np.any(np.asarray(flat.reason) == Reason.APPROACH_BELOW)
+
+
+def test_points_over_the_palm_are_palm_collides():
+    """With unseen points out of first contact, unseen points right behind the palm (over the
+    centre along the normal, beyond r2) reject the grasp as ``palm_collides``; first contact
+    keeps object points out of that region by construction (no flag without them)."""
+    cloud, info = synthetic.cylinder(radius=0.02, length=0.16)
+    p, n = cloud.valid_points(), cloud.valid_normals()
+    i = int(np.argmax(n @ (-p[0] / np.linalg.norm(p[0]))))  # a point facing the camera
+    g = Gripper(0.04, 0.06, 0.05)
+    s = Search(unseen_in_centre=False, corridor=False)
+    base = kernel.evaluate(ObjectCloud.create(p, n), g, s, indices=np.array([i]))
+    assert not np.any(np.asarray(base.flag("palm_collides")))
+    z = np.asarray(base.z_c)[0, 0]
+    above = p[i] + (np.nanmax(z) + 0.07) * n[i]  # 7 cm beyond the highest centre: beyond r2 = 6 cm
+    blob = above + np.random.default_rng(0).normal(scale=0.002, size=(20, 3))
+    hit = kernel.evaluate(ObjectCloud.create(p, n, blob), g, s, indices=np.array([i]))
+    r = np.asarray(hit.reason)[0, 0]
+    assert np.any(r == Reason.PALM_COLLIDES)
+    ref = reference.evaluate(ObjectCloud.create(p, n, blob), g, s, indices=np.array([i]))
+    np.testing.assert_array_equal(np.asarray(hit.reason), ref.reason)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_every_solid_of_the_open_hand_lies_inside_the_kernels_hand_volume(seed):
+    """For 2000 random directions m, no corner of any open-hand box (:meth:`HandGeometry.shapes`,
+    palm and phalanges; capsules by their ends and radius) reaches further along -m than
+    :func:`jaxgrasp.geometry.hand_depth`, for several grippers."""
+    rng = np.random.default_rng(seed)
+    for r1, r2, w in ((0.04, 0.06, 0.05), (0.03, 0.05, 0.03), (0.05, 0.065, 0.02)):
+        hand = HandGeometry.from_gripper((r1, r2, w))
+        dirs = rng.normal(size=(2000, 3))
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        lowest = np.full(len(dirs), -np.inf)
+        for sh in hand.shapes("open", wrist=False):
+            if sh.kind == "box":
+                signs = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], float)
+                corners = sh.centre + (signs * np.asarray(sh.size)) @ sh.rotation.T
+                lowest = np.maximum(lowest, np.max(-(corners @ dirs.T), axis=0))
+            else:
+                ends = sh.segment()
+                lowest = np.maximum(lowest, np.max(-(ends @ dirs.T), axis=0) + sh.size[0])
+        depth = geometry.hand_depth(dirs[:, 0], dirs[:, 1], dirs[:, 2], r1, r2, w, hand.finger_thickness,
+                                    0.15, 0.038, xp=np)
+        assert np.all(lowest <= depth + 1e-9), float(np.max(lowest - depth))
+
+
+def test_the_search_copies_the_simulated_hands_finger_thickness():
+    from jaxgrasp.config import load_config
+
+    cfg = load_config("default", overrides=["sim.finger_thickness=0.3"])
+    assert cfg.search_value().finger_thickness == pytest.approx(0.3)
+
+
+def test_unreachable_pose_behind_the_base():
+    """A grasp 1.2 m behind the UR5's base is unreachable, one 45 cm in front (where the scene
+    puts objects) is reachable; :func:`mark_unreachable` turns the first into ``unreachable``."""
+    Twc = np.eye(4)
+    Twc[:3, :3] = np.array([[0, -1, 0], [-1, 0, 0], [0, 0, -1]], float)  # camera looking down
+    Twc[:3, 3] = [0.0, 0.0, 0.6]
+    arm = arm_for_cloud(Twc, [0.0, 0.0, 0.0])  # base 45 cm from the object towards the camera
+    near = np.eye(4)
+    near[:3, :3] = Twc[:3, :3].T @ np.diag([1.0, -1.0, -1.0])  # approach straight down (world z up)
+    near[:3, 3] = np.linalg.inv(Twc)[:3, :3] @ np.array([0.0, 0.0, 0.08]) + np.linalg.inv(Twc)[:3, 3]
+    base_xy = arm.base_pose[:2, 3]
+    far = near.copy()
+    away = base_xy / max(np.linalg.norm(base_xy), 1e-9)
+    far_world = np.array([*(base_xy + 1.2 * away), 0.08])
+    far[:3, 3] = np.linalg.inv(Twc)[:3, :3] @ far_world + np.linalg.inv(Twc)[:3, 3]
+    ok = reachable(np.stack([near, far]), (0.04, 0.06, 0.05), arm)
+    assert ok.tolist() == [True, False]
+
+
+def test_mark_unreachable_sets_the_reason_and_keeps_the_rest():
+    cloud, info = synthetic.cylinder(radius=0.03, length=0.12, standing=True)
+    c = kernel.evaluate(cloud, Gripper(0.04, 0.06, 0.05), Search(), indices=np.arange(0, cloud.num_points, 40))
+    order = ranking(c)
+    assert order.size >= 2
+    Twc = np.linalg.inv(info.camera_from_world)
+    far = arm_for_cloud(Twc, [5.0, 5.0, 0.0])  # the base 45 cm from a point 7 m away
+    marked, ok = mark_unreachable(c, order[:2], far)
+    assert not ok.any()
+    r = np.asarray(marked.reason).ravel()
+    assert np.all(r[order[:2]] == Reason.UNREACHABLE)
+    assert np.array_equal(np.delete(r, order[:2]), np.delete(np.asarray(c.reason).ravel(), order[:2]))
+    assert marked.counts()["unreachable"] == 2
+
+
+def test_centred_ranking_prefers_near_best_sigma_nearest_the_centre():
+    """The default ranking puts a candidate within the sigma tolerance and nearest the object
+    centre first; ``rank="paper"`` keeps the smallest sigma first."""
+    cloud, _ = synthetic.cylinder(radius=0.03, length=0.12, standing=True)
+    c = kernel.evaluate(cloud, Gripper(0.04, 0.06, 0.05), Search(), indices=np.arange(0, cloud.num_points, 10))
+    paper = ranking(c, Search(rank="paper"))
+    cen = ranking(c, Search())
+    sigma = np.asarray(c.sigma, float).ravel()
+    assert sigma[paper[0]] == np.nanmin(sigma[paper])
+    centre = np.asarray(c.centre, float).reshape(-1, 3)
+    dist = np.linalg.norm(centre - np.asarray(c.object_centre, float), axis=1)
+    near = sigma[paper] <= sigma[paper].min() + math.radians(Search().rank_sigma_tol_deg)
+    assert dist[cen[0]] == pytest.approx(dist[paper][near].min())
+    assert sorted(cen.tolist()) == sorted(paper.tolist())
+
+
+def test_bad_plane_is_a_clear_error():
+    p = np.random.default_rng(0).normal(size=(10, 3)) + [0, 0, 0.5]
+    n = np.tile([0.0, 0.0, -1.0], (10, 1))
+    with pytest.raises(InputError, match="ObjectCloud.plane"):
+        ObjectCloud.create(p, n, plane=[0.0, 0.0, 0.0, 1.0])
+    with pytest.raises(InputError, match="ObjectCloud.plane"):
+        ObjectCloud.create(p, n, plane=[0.0, 1.0])
+    with pytest.raises(InputError, match="passes through the camera"):
+        ObjectCloud.create(p, n, plane=[0.0, 0.0, 1.0, 0.0])
+    c = ObjectCloud.create(p, n, plane=[0.0, 0.0, 2.0, -1.4])  # z = 0.7 beyond the points
+    np.testing.assert_allclose(np.asarray(c.plane), [0, 0, -1, 0.7], atol=1e-6)  # oriented to the camera
