@@ -90,18 +90,22 @@ def mark_unreachable(c, flat_indices, arm: Arm):
     """``(candidates, ok)``: ``c`` with the reason ``unreachable`` where the feasible candidates
     ``flat_indices`` (into the flattened ``(G, M, K)`` axes) cannot be reached, and ``(n,)``
     bool which of them can. Host numpy; one IK batch per gripper."""
-    from .select import to_grasp
-
     idx = np.asarray(flat_indices, np.int64).ravel()
     ok = np.zeros(idx.size, bool)
     if idx.size == 0:
         return c, ok
     G, M, K = c.shape
-    g_of = idx // (M * K)
+    g_of, rest = np.divmod(idx, M * K)
+    m_of = rest // K
+    axis = np.asarray(c.axis, np.float64).reshape(-1, 3)[idx]
+    z = np.asarray(c.normal, np.float64)[m_of]
+    poses = np.tile(np.eye(4), (idx.size, 1, 1))
+    poses[:, :3, 0], poses[:, :3, 1], poses[:, :3, 2] = axis, np.cross(z, axis), z
+    poses[:, :3, 3] = np.asarray(c.centre, np.float64).reshape(-1, 3)[idx]
+    grip = [np.asarray(getattr(c.gripper, k), np.float64).reshape(-1) for k in ("r1", "r2", "w")]
     for g in np.unique(g_of):
         sel = np.nonzero(g_of == g)[0]
-        grasps = [to_grasp(c, int(i)) for i in idx[sel]]
-        ok[sel] = reachable(np.stack([gr.pose for gr in grasps]), grasps[0].gripper, arm)
+        ok[sel] = reachable(poses[sel], tuple(float(v[g]) for v in grip), arm)
     reason = np.array(c.reason, copy=True)
     flat = reason.reshape(-1)
     bad = idx[~ok]

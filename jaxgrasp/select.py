@@ -22,7 +22,35 @@ from .errors import InputError
 from .rules import Reason
 from .types import Candidates, Grasp, Search
 
-__all__ = ["best", "top_k", "best_per_gripper", "to_grasp", "ranking", "reachable_ranking"]
+__all__ = ["best", "top_k", "best_per_gripper", "to_grasp", "ranking", "reachable_ranking", "object_centre",
+           "NEAR_UNSEEN"]
+
+NEAR_UNSEEN = 0.05
+"""[m] unseen points within this distance of a seen point count towards :func:`object_centre`
+(measured on the 42 development objects, one view each: median horizontal error 4.0 mm, 90th
+percentile 16 mm; seen points alone 18 / 25 mm, every unseen point 17 / 44 mm)."""
+
+
+def object_centre(cloud) -> np.ndarray:
+    """``(3,)`` an estimate of the object's centre [m], camera frame, for the ranking
+    (ALGORITHM.md 6c): the mean of the seen points and of the unseen points within
+    :data:`NEAR_UNSEEN` of a seen point (the hidden back of the object, not the far end of the
+    shadow rays); with a support plane, moved along its normal to half the highest seen point's
+    height above it. ``cloud``: an :class:`jaxgrasp.ObjectCloud`."""
+    from scipy.spatial import cKDTree
+
+    P = np.asarray(cloud.valid_points(), np.float64)
+    U = np.asarray(cloud.valid_unseen(), np.float64)
+    if len(U):
+        d, _ = cKDTree(P).query(U, distance_upper_bound=NEAR_UNSEEN)
+        U = U[np.isfinite(d)]
+    mean = np.concatenate([P, U]).mean(0)
+    plane = np.asarray(cloud.plane, np.float64)
+    if np.any(plane != 0):
+        m, d0 = plane[:3], plane[3]
+        top = float(np.max(P @ m + d0))
+        mean = mean + (0.5 * top - (mean @ m + d0)) * m
+    return mean
 
 
 def _rule(search) -> tuple[str, float]:
@@ -32,10 +60,12 @@ def _rule(search) -> tuple[str, float]:
     return search.rank, float(np.radians(search.rank_sigma_tol_deg))
 
 
-def ranking(c: Candidates, search: Search | None = None) -> np.ndarray:
+def ranking(c: Candidates, search: Search | None = None, centre=None) -> np.ndarray:
     """Flattened ``(g, m, k)`` indices of every feasible candidate, best first, by the rule
     ``search.rank`` (module docstring; default ``Search()``'s). Shape ``(F,)`` for ``F``
-    feasible candidates."""
+    feasible candidates. ``centre``: ``(3,)`` the object's centre for ``"centred"`` [m],
+    camera frame (:func:`object_centre` of the cloud; default ``c.object_centre``, the seen
+    points' estimate of the kernel)."""
     rank, tol = _rule(search)
     reason = np.asarray(c.reason).ravel()
     sigma = np.asarray(c.sigma, dtype=np.float64).ravel()
@@ -44,14 +74,15 @@ def ranking(c: Candidates, search: Search | None = None) -> np.ndarray:
     if rank == "paper" or not feasible.size:
         return feasible[np.lexsort((feasible, s))]
     G, M, K = c.shape
-    centre = np.asarray(c.centre, np.float64).reshape(-1, 3)[feasible]
-    dist = np.linalg.norm(centre - np.asarray(c.object_centre, np.float64)[None], axis=1)
+    centre_c = np.asarray(c.centre, np.float64).reshape(-1, 3)[feasible]
+    ref = np.asarray(c.object_centre if centre is None else centre, np.float64).reshape(3)
+    dist = np.linalg.norm(centre_c - ref[None], axis=1)
     tier = s > s.min() + tol
     return feasible[np.lexsort((feasible, s, dist, tier))]
 
 
 def reachable_ranking(c: Candidates, arm, k: int | None = None, chunk: int = 64, order=None,
-                      search: Search | None = None):
+                      search: Search | None = None, centre=None):
     """``(order, candidates)``: the first ``k`` (default: every) feasible candidates of
     ``order`` (default :func:`ranking` by ``search``) that ``arm`` (a :class:`jaxgrasp.reach.Arm`) can reach,
     best first, and ``c`` with the reason ``unreachable`` on those found unreachable on the
@@ -61,7 +92,7 @@ def reachable_ranking(c: Candidates, arm, k: int | None = None, chunk: int = 64,
 
     if k is not None and (isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1):
         raise InputError(f"k: must be an integer >= 1 or None, got {k!r}")
-    order = ranking(c, search) if order is None else np.asarray(order, np.int64)
+    order = ranking(c, search, centre) if order is None else np.asarray(order, np.int64)
     found: list[np.ndarray] = []
     n = 0
     for start in range(0, order.size, chunk):
@@ -101,29 +132,31 @@ def to_grasp(c: Candidates, flat_index: int) -> Grasp:
     )
 
 
-def best(c: Candidates, arm=None, search: Search | None = None) -> Grasp | None:
+def best(c: Candidates, arm=None, search: Search | None = None, centre=None) -> Grasp | None:
     """The best feasible grasp over every gripper, grasp point and angle by the ranking of
     ``search`` (:func:`ranking`); None if none is. With ``arm`` (a :class:`jaxgrasp.reach.Arm`):
-    the best one the arm can reach."""
-    order = ranking(c, search) if arm is None else reachable_ranking(c, arm, 1, search=search)[0]
+    the best one the arm can reach. ``centre``: see :func:`ranking`."""
+    order = ranking(c, search, centre) if arm is None else reachable_ranking(c, arm, 1, search=search,
+                                                                              centre=centre)[0]
     return to_grasp(c, int(order[0])) if order.size else None
 
 
-def top_k(c: Candidates, k: int, arm=None, search: Search | None = None) -> list[Grasp]:
+def top_k(c: Candidates, k: int, arm=None, search: Search | None = None, centre=None) -> list[Grasp]:
     """The ``k`` best feasible grasps (fewer if fewer are feasible), best first by the ranking
     of ``search``; with ``arm``, the ``k`` best reachable ones."""
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
         raise InputError(f"k: must be an integer >= 1, got {k!r}")
-    order = ranking(c, search)[:k] if arm is None else reachable_ranking(c, arm, k, search=search)[0]
+    order = (ranking(c, search, centre)[:k] if arm is None
+             else reachable_ranking(c, arm, k, search=search, centre=centre)[0])
     return [to_grasp(c, int(i)) for i in order]
 
 
-def best_per_gripper(c: Candidates, search: Search | None = None) -> list[Grasp | None]:
+def best_per_gripper(c: Candidates, search: Search | None = None, centre=None) -> list[Grasp | None]:
     """For each gripper ``g`` of a sweep (``G`` of them), its best feasible grasp (None where it
     has none): the rule of :func:`best` within each gripper, ``index`` into the whole ``c``."""
     G = c.shape[0]
     per = c.size // max(G, 1)
-    order = ranking(c, search)
+    order = ranking(c, search, centre)
     out: list[Grasp | None] = [None] * G
     if order.size:
         g_of = order // per

@@ -65,6 +65,29 @@ class LoadedCloud:
             return np.linalg.inv(np.asarray(self.info.camera_from_world, float))
         return None
 
+    def arm(self, cfg=None):
+        """The :class:`jaxgrasp.reach.Arm` for this cloud (ALGORITHM.md 6b): the UR5 placed as
+        the physics places it (``sim.base_distance`` from the object towards the camera, on the
+        table), in the world of :attr:`world_pose`; None when the world is unknown (a saved
+        ObjectCloud without a plane: then reachability is not checked). The library scene's
+        own object pose places the base; otherwise the object's centre estimate
+        (:func:`jaxgrasp.select.object_centre`) projected on the table."""
+        from .reach import arm_for_cloud
+        from .select import object_centre
+
+        Twc = self.world_pose
+        if Twc is None:
+            return None
+        sim = None if cfg is None else cfg.sim
+        episode = None if cfg is None else cfg.verify.episode()
+        table_z = float(self.scene.table_z) if self.scene is not None else 0.0
+        if self.scene is not None:
+            obj = np.asarray(self.scene.object_pose, float)[:3, 3]
+        else:
+            obj = Twc[:3, :3] @ object_centre(self.cloud) + Twc[:3, 3]
+            obj[2] = table_z
+        return arm_for_cloud(Twc, obj, sim, episode, table_z)
+
 
 def load_object_cloud(source, cfg=None) -> LoadedCloud:
     """The :class:`LoadedCloud` of ``source`` (see the module docstring for the kinds).

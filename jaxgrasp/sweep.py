@@ -48,7 +48,7 @@ from .errors import InputError, SimulationError
 from .files import atomic_write, load_npz, save_npz_atomic
 from .settings import check, fail, setting
 from .rules import Reason
-from .select import best_per_gripper
+from .select import best_per_gripper, object_centre
 from .types import Candidates, Gripper, ObjectCloud, Search
 
 __all__ = [
@@ -370,6 +370,7 @@ def sweep(
             kept[grp.base_deg] = parts[0] if len(parts) == 1 else Candidates.concatenate(parts, "g")
 
     codes = [int(r.code) for r in rules.by_code()]
+    centre = object_centre(cloud)
     rows: dict[float, tuple] = {}
     for grp, parts, t_group in per_group:
         n_rows = len(grp.members) * G
@@ -380,7 +381,7 @@ def sweep(
                 r = np.asarray(sub.reason)
                 shape = r.shape
                 counts.append({code: (r == code).sum(axis=(1, 2)) for code in codes})
-                for gr in best_per_gripper(sub):  # gripper index: into the whole sweep
+                for gr in best_per_gripper(sub, search, centre):  # gripper index: into the whole sweep
                     if gr is not None and lo:
                         gr = dataclasses.replace(gr, index=(gr.index[0] + lo,) + tuple(gr.index[1:]))
                     best.append(gr)

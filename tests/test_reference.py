@@ -376,11 +376,12 @@ def test_evaluate_shapes_and_consistency():
     np.testing.assert_allclose(C.angles, np.arange(4) * math.radians(45))
     P, N, U = cloud.valid_points(), cloud.valid_normals(), cloud.valid_unseen()
     g, m, k = 1, 2, 3
-    r = ref.evaluate_candidate(P, N, U, 200, k, 0.045, 0.055, 0.03, s)
+    r = ref.evaluate_candidate(P, N, U, 200, k, 0.045, 0.055, 0.03, s, plane=np.asarray(cloud.plane))
     assert r["reason"] == C.reason[g, m, k]
     assert r["z_c"] == pytest.approx(C.z_c[g, m, k], abs=1e-7)
     np.testing.assert_allclose(C.centre[g, m, k], P[200] + C.z_c[g, m, k] * N[200], atol=1e-7)
-    assert set(C.counts()) == {"ok", "no_band_points", "fingers_collide", "corridor_collides", "too_few_slices"}
+    assert set(C.counts()) == {"ok", "no_band_points", "fingers_collide", "corridor_collides", "too_few_slices",
+                               "approach_below", "hits_support", "palm_collides", "unreachable"}
     # the grasp point lies in its own band: NO_BAND_POINTS cannot occur for a real grasp point
     assert not np.any(C.reason == Reason.NO_BAND_POINTS)
     # tuples and default indices

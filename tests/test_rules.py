@@ -59,16 +59,18 @@ GRIPPERS = dict(r1=np.array([0.03, 0.045]), r2=np.array([0.045, 0.065]), w=np.ar
 
 def test_builtin_table():
     assert Reason.names() == ["ok", "no_band_points", "fingers_collide", "corridor_collides", "too_few_slices",
-                              "padding"]
-    assert [r.name for r in rules.table()] == ["padding", "no_band_points", "fingers_collide", "corridor_collides",
-                                               "too_few_slices", "ok"]
-    assert [r.name for r in rules.point_rules()] == ["fingers_collide", "corridor_collides"]
+                              "padding", "approach_below", "hits_support", "palm_collides", "unreachable"]
+    assert [r.name for r in rules.table()] == ["padding", "approach_below", "no_band_points", "hits_support",
+                                               "fingers_collide", "palm_collides", "corridor_collides",
+                                               "too_few_slices", "unreachable", "ok"]
+    assert [r.name for r in rules.point_rules()] == ["fingers_collide", "corridor_collides", "palm_collides"]
     assert rules.bit("fingers_collide") == 0 and rules.bit("corridor_collides") == 1
+    assert rules.bit("palm_collides") == 2
     assert rules.by_name("corridor_collides").active(Search(corridor=False)) is False
 
 
 def test_registered_rule_in_kernel_reference_and_counts(deep, passes):
-    assert deep.code == 6 and rules.bit("deep_inside") == 2
+    assert deep.code == 10 and rules.bit("deep_inside") == 3
     with jax.enable_x64(True):
         cloud, idx = _cloud()
         g = Gripper(**GRIPPERS)
@@ -111,12 +113,12 @@ def test_count_fields_pack_without_overlap():
 
 
 def test_many_rules_in_several_packed_sums(passes):
-    """Six point rules: the fused kernel (tiles of 64 points) packs their counts into two sums;
+    """Seven point rules: the fused kernel (tiles of 64 points) packs their counts into two sums;
     flags equal the reference's bit for bit."""
     with contextlib.ExitStack() as stack:
         for i, k in enumerate((0.2, 0.3, 0.4, 0.5)):
             stack.enter_context(rules.registered(f"within_{i}", _within(k), colour=COLOUR))
-        assert len(rules.point_rules()) == 6
+        assert len(rules.point_rules()) == 7
         with jax.enable_x64(True):
             cloud, idx = _cloud()
             g = Gripper(**GRIPPERS)
@@ -126,7 +128,7 @@ def test_many_rules_in_several_packed_sums(passes):
         np.testing.assert_array_equal(np.asarray(kc.reason), rc.reason)
         np.testing.assert_array_equal(np.asarray(kc.flags), rc.flags)
         seen = np.bitwise_or.reduce(np.asarray(kc.flags).ravel())
-        assert seen >> 2 == 0b1111  # every registered rule fired somewhere
+        assert seen >> 3 == 0b1111  # every registered rule fired somewhere (bits 3-6)
 
 
 def test_registration_recompiles_and_unregistration_restores():
@@ -163,10 +165,11 @@ def test_sweep_table_and_figures_read_the_table(deep):
     assert "n_deep_inside" in t
     assert viz.REASON_COLOURS[deep.code] == COLOUR and deep.code in list(viz.REASON_COLOURS)
     # a grasp point's "furthest test": the registered rule comes after fingers, before slices
-    reason = np.array([[[2, 6], [6, 4], [5, 5], [6, 0]]], np.int32)
+    D = deep.code
+    reason = np.array([[[2, D], [D, 4], [5, 5], [D, 0]]], np.int32)
     from types import SimpleNamespace
 
-    np.testing.assert_array_equal(viz.point_reasons(SimpleNamespace(reason=reason), 0), [6, 4, 5, 0])
+    np.testing.assert_array_equal(viz.point_reasons(SimpleNamespace(reason=reason), 0), [D, 4, 5, 0])
     fig = viz.reason_bar_figure({"ok": 1, "fingers_collide": 2, "deep_inside": 3})
     labels = [t.get_text() for t in fig.axes[0].get_yticklabels()]
     assert labels == ["ok", "fingers_collide", "deep_inside"]
@@ -184,5 +187,5 @@ def test_register_checks_its_arguments(deep):
     with pytest.raises(InputError, match="not a registered rule"):
         rules.unregister("fingers_collide")
     with rules.registered("later", deep_inside, colour=COLOUR) as later:
-        assert later.code == 7 and later.precedence > deep.precedence
+        assert later.code == 11 and later.precedence > deep.precedence
         assert [r.name for r in rules.point_rules()][-2:] == ["deep_inside", "later"]

@@ -1,4 +1,5 @@
-"""Selection: best (ties to the lowest index), top-k, best per gripper."""
+"""Selection: best (ties to the lowest index), top-k, best per gripper; the paper's rule and the
+centred default (more in tests/test_support.py)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,8 @@ from jaxgrasp import kernel, select, synthetic
 from jaxgrasp.errors import InputError
 from jaxgrasp.types import Gripper, Reason, Search
 
+PAPER = Search(rank="paper")
+
 
 @pytest.fixture(scope="module")
 def cands():
@@ -21,7 +24,7 @@ def cands():
 
 
 def test_best_is_smallest_feasible_sigma(cands):
-    b = select.best(cands)
+    b = select.best(cands, search=PAPER)
     sig = np.where(np.asarray(cands.reason) == Reason.OK, np.asarray(cands.sigma), np.inf)
     assert b is not None and b.sigma == pytest.approx(float(sig.min()))
     g, m, k = b.index
@@ -35,13 +38,19 @@ def test_ties_go_to_lowest_index(cands):
     sigma = np.where(reason == Reason.OK, 0.5, np.nan)  # every feasible candidate ties
     tied = dataclasses.replace(cands, sigma=jnp.asarray(sigma))
     first = int(np.flatnonzero(reason.ravel() == Reason.OK)[0])
-    assert select.best(tied).index == tuple(int(v) for v in np.unravel_index(first, reason.shape))
+    assert select.best(tied, search=PAPER).index == tuple(int(v) for v in np.unravel_index(first, reason.shape))
+    # the centred rule breaks the tie by the distance to the object centre, then by index
+    dist = np.linalg.norm(np.asarray(cands.centre).reshape(-1, 3) - np.asarray(cands.object_centre), axis=1)
+    dist = np.where(reason.ravel() == Reason.OK, dist, np.inf)
+    assert select.best(tied).index == tuple(int(v) for v in np.unravel_index(int(np.argmin(dist)), reason.shape))
 
 
 def test_top_k_sorted_and_bounded(cands):
-    top = select.top_k(cands, 5)
+    top = select.top_k(cands, 5, search=PAPER)
     assert len(top) == 5
     assert [t.sigma for t in top] == sorted(t.sigma for t in top)
+    assert [t.index for t in select.top_k(cands, 5)] == [select.to_grasp(cands, int(i)).index
+                                                         for i in select.ranking(cands)[:5]]
     n_ok = int((np.asarray(cands.reason) == Reason.OK).sum())
     assert len(select.top_k(cands, 10**6)) == n_ok
     with pytest.raises(InputError, match="k: must be an integer >= 1"):

@@ -171,7 +171,7 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
     from ..kernel import evaluate
     from ..objects import make_scene
     from ..perception import cloud_from_scene
-    from ..select import ranking, reachable_ranking, to_grasp
+    from ..select import object_centre, ranking, reachable_ranking, to_grasp
     from ..sources import grasp_indices
     from ..sweep import count_compiles
 
@@ -219,7 +219,8 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
         return case
     G, M, K = cands.shape
     arm = _arm(cfg, scene)
-    feasible = ranking(cands, search)
+    centre = object_centre(cloud)
+    feasible = ranking(cands, search, centre)
     # The arm's reachability (ALGORITHM.md 6b): each selection walks its own order (ranking,
     # random permutation, reversed ranking) through the IK until it has its reachable picks, so
     # top, random and worst are all drawn from the kernel-feasible, reachable candidates.
@@ -242,7 +243,8 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
     grasps = {i: to_grasp(cands, i) for i in uniq}
     case["candidates_verified"] = {
         str(i): {"rank": rank[i], "sigma_deg": float(np.degrees(grasps[i].sigma)), "width_m": float(grasps[i].width),
-                 "n_grasped": int(grasps[i].n_grasped),
+                 "n_grasped": int(grasps[i].n_grasped), "lift_m": float(np.asarray(cands.lift).ravel()[i]),
+                 "centre_distance_m": float(np.linalg.norm(grasps[i].pose[:3, 3] - centre)),
                  "pose_world": np.round(scene.camera_to_world(grasps[i].pose), 6).tolist()} for i in uniq}
     case["picks"] = picks
     case["_poses"] = {i: scene.camera_to_world(grasps[i].pose) for i in uniq}

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..files import save_json_atomic
     from ..kernel import evaluate
-    from ..select import best, top_k
+    from ..select import best, object_centre, top_k
     from ..sources import grasp_indices, load_object_cloud
 
     if args.top_k is not None and args.top_k < 1:
@@ -75,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     cands = evaluate(cloud, gripper, search, indices)
     jax.block_until_ready(cands.reason)
     t2 = time.perf_counter()
-    grasp = best(cands)
+    arm, centre = got.arm(cfg), object_centre(cloud)
+    grasp = best(cands, arm, search, centre)
     t3 = time.perf_counter()
 
     G, M, K = cands.shape
@@ -113,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             from ..sim import verify
 
-            grasps = top_k(cands, k)
+            grasps = top_k(cands, k, arm, search, centre)
             t4 = time.perf_counter()
             outcomes = verify(grasps, scene, config=cfg.sim, **dict(vc.options(), backend=backend))
             t5 = time.perf_counter()

@@ -52,7 +52,7 @@ def plan(source: str, cfg, num_normals: int | None = None) -> dict:
     import jax
 
     from ..kernel import evaluate
-    from ..select import best
+    from ..select import best, object_centre
     from ..sources import grasp_indices, load_object_cloud
     from . import check_normals
 
@@ -66,11 +66,12 @@ def plan(source: str, cfg, num_normals: int | None = None) -> dict:
     cands = evaluate(cloud, gripper, search, indices)
     jax.block_until_ready(cands.reason)
     t2 = time.perf_counter()
-    grasp = best(cands)
+    arm = got.arm(cfg)
+    grasp = best(cands, arm, search, object_centre(cloud))
     t3 = time.perf_counter()
     return {
         "label": label, "perception": res, "cloud": cloud, "scene": scene, "candidates": cands,
-        "grasp": grasp, "indices": indices,
+        "grasp": grasp, "indices": indices, "arm": arm, "centre": object_centre(cloud),
         "seconds": {"perception": t1 - t0, "kernel": t2 - t1, "select": t3 - t2, "total": t3 - t0},
     }
 

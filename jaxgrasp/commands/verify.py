@@ -294,7 +294,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"mesh {args.mesh}: {len(d.parts)} convex part(s) ({d.method}"
               f"{', cached' if d.cached else ''}, {d.seconds:.2f} s), mass {mesh[0].obj.mass:.3f} kg")
     rec = plan(args.source, cfg, args.normals)
-    grasps = top_k(rec["candidates"], k)
+    grasps = top_k(rec["candidates"], k, rec["arm"], cfg.search_value(), rec["centre"])
     print(f"jaxgrasp verify {args.source}: {len(grasps)} grasp(s) on backend {backend}")
     if not grasps:
         print("no feasible grasp to verify")
