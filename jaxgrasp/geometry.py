@@ -318,10 +318,15 @@ def support_floor(height, m_u, m_y, m_n, r1, r2, w, clearance, min_elevation_sin
       ``(floor, below)``: ``floor`` [m] the centre height ``z`` (from the grasp point along its
       normal, as ``z_c``) from which the hand's lowest point lies ``clearance`` or more above
       the plane, ``(clearance + depth - height) / m_n``; ``below`` (bool): the approach ``-n``
-      descends at less than the allowed elevation (``m_n < min_elevation_sin``; ``floor`` is
-      ``+inf`` there).
+      descends at less than the allowed elevation (``m_n < min_elevation_sin -``
+      :data:`ELEVATION_TOL`; ``floor`` is ``+inf`` there).
     """
-    below = m_n < min_elevation_sin
+    below = m_n < min_elevation_sin - ELEVATION_TOL
     depth = hand_depth(m_u, m_y, m_n, r1, r2, w, finger_thickness, behind, wrist_radius, xp)
-    floor = (clearance + depth - height) / xp.where(below, 1.0, m_n)
+    floor = (clearance + depth - height) / xp.where(below, 1.0, xp.maximum(m_n, 1e-9))
     return xp.where(below, xp.inf, floor), below
+
+
+ELEVATION_TOL = 1e-6
+"""Approaches within this (as a sine) of the smallest elevation are allowed: a horizontal
+normal is horizontal in float32 and float64 alike (the floor then divides by at least 1e-9)."""

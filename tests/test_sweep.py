@@ -68,7 +68,10 @@ def test_single_gripper_calls_share_one_compile(singles):
     assert compiles == 1, f"16 single grippers (same static sizes) compiled {compiles} times"
 
 
-def test_sweep_equals_16_single_calls(swept, singles):
+def test_sweep_equals_16_single_calls(swept, singles, cloud):
+    from jaxgrasp.select import best, object_centre
+
+    centre = object_centre(cloud)
     res, _ = swept
     t = res.table
     n_feasible = 0
@@ -89,7 +92,7 @@ def test_sweep_equals_16_single_calls(swept, singles):
             n_feasible += int(ok.sum())
             if ok.any():
                 sig = np.asarray(one.sigma)[0]
-                m, k = np.unravel_index(np.argmin(np.where(ok, sig, np.inf)), ok.shape)
+                _, m, k = best(one, search=SEARCH, centre=centre).index  # the ranking a single call uses
                 assert t["best_sigma"][row] == pytest.approx(float(sig[m, k]), abs=1e-5)
                 assert t["best_point_index"][row] == int(np.asarray(one.point_index)[m])
                 assert t["best_angle_deg"][row] == pytest.approx(math.degrees(float(one.angles[k])), abs=1e-4)

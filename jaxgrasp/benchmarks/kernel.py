@@ -162,7 +162,7 @@ def run(args) -> int:
         g, m, k = np.unravel_index(f, (G, M, K))
         r1, r2, w = (float(grip.r1[g]), float(grip.r2[g]), float(grip.w[g]))
         t0 = time.perf_counter()
-        res = reference.evaluate_candidate(P, Nr, U, int(idx[m]), int(k), r1, r2, w, search)
+        res = reference.evaluate_candidate(P, Nr, U, int(idx[m]), int(k), r1, r2, w, search, plane=_plane(cloud))
         ref_times.append(time.perf_counter() - t0)
         mismatches += int(res["reason"] != reason[g, m, k])
     ref_per = statistics.median(ref_times)
