@@ -347,6 +347,21 @@ def _prepare(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan) ->
     return _Prep(u0, v0, kb, kcount, kcount_in, o, q, n, need)
 
 
+def _never(qx, qy, c, valid, z_c, r1, r2, w, eps):
+    """A point rule's mask that flags nothing (constant: the compilers fold it away)."""
+    return jnp.zeros(jnp.broadcast_shapes(jnp.shape(qx), jnp.shape(valid)), bool)
+
+
+def _masks(rows, search: Search) -> tuple:
+    """The point rules' masks in bit order, with ``palm_collides`` as :func:`_never` when every
+    point takes part in first contact (``Search.unseen_in_centre``): then no point can lie
+    behind the annulus over the palm (a band point above the centre is within ``r1`` of it,
+    ALGORITHM.md 6b), so its flag is 0 by construction and the test is skipped (the reference
+    evaluates it; the tests compare the flags)."""
+    return tuple(_never if (r.name == "palm_collides" and search.unseen_in_centre) else r.mask
+                 for r in point_rules(rows))
+
+
 def _support(plane, q, o, n, U, Y, g, search):
     """Support floor of candidates (ALGORITHM.md 6b, :func:`jaxgrasp.geometry.support_floor`):
     ``(..., G, m, K)`` [m] for grasp points ``q (..., m, 3)`` relative to the origin ``o (..., 3)``,
@@ -415,7 +430,7 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     z_c = jnp.where(has_band, jnp.maximum(zc, _lift(search, floor)), 0.0)
     contact = jnp.where(has_band, zc, 0.0)
 
-    masks = tuple(r.mask for r in point_rules(plan.rules))
+    masks = _masks(plan.rules, search)
     coll = jax.vmap(functools.partial(geo.collision_part, masks), (0, 0, None, None, 0, 0, 0, None, None, None, None))
     coll = jax.vmap(coll, (None, None, 0, 0, 0, 0, 0, None, None, None, None))
     coll = jax.vmap(coll, (None, None, None, None, 0, 0, 0, 0, 0, 0, None))
@@ -442,7 +457,7 @@ def _fused_groups(rows, rmask, *, cloud, blk, g, cos, sin, reach, search, plan) 
     px, py, pz, flags = _flat_points(blk)
     eps = jnp.asarray(search.eps, dtype)
     grip = jnp.stack([g.r1, g.r2, g.w, jnp.broadcast_to(eps, g.r1.shape)], -1).astype(dtype)
-    masks = tuple(r.mask for r in point_rules(plan.rules))
+    masks = _masks(plan.rules, search)
 
     def chunk(a):
         pr = jax.vmap(one)(*a)  # (groups_per_chunk, ...)
@@ -646,7 +661,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     rows = rows.reshape(-1, plan.group)
     # Point rules reject where active (Search.corridor for the corridor); their flags are kept.
     rejected = (out.flags & active_bits(plan.rules, search)) != 0
-    below, hits = _support_stages(search, out.floor, out.contact, g.r1[None, :, None, None])
+    below, hits = _support_stages(search, out.floor, out.contact)
     to_score = out.has_band & (search.score_all | ~(rejected | below | hits))
     q = cloud.points[rows] - out.o[:, None]
     sigma, scored, n_grasped, width, survivors = _score(
@@ -685,18 +700,17 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
     return cands, need
 
 
-def _support_stages(search: Search, floor, contact, r1):
+def _support_stages(search: Search, floor, contact):
     """``(below, hits)`` bool, shaped as ``floor``: the approach comes from below the allowed
     elevation (``floor`` is ``+inf``), and the hand cannot clear the plane (ALGORITHM.md 6b):
     with ``Search.support == "reject"``, the floor lies above first contact ``contact``; with
-    ``"lift"``, above ``r1`` (the raised centre would leave the grasp point outside the inner
-    circle)."""
+    ``"lift"``, more than ``Search.max_lift`` above it."""
     below = floor == jnp.inf
     finite = jnp.isfinite(floor)
     if search.support == "reject":
         hits = finite & (floor > contact)
     elif search.support == "lift":
-        hits = finite & (floor > r1)
+        hits = finite & (floor - contact > search.max_lift)
     else:
         hits = jnp.zeros(floor.shape, bool)
     return below, hits

@@ -456,7 +456,7 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points", plane=No
     elif search.support == "reject":
         hits = floor > contact
     else:
-        hits = search.support == "lift" and floor > r1
+        hits = search.support == "lift" and floor - contact > search.max_lift
     centre = p + z_c * n
 
     # section 5: collision (P and U always)

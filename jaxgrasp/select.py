@@ -5,9 +5,12 @@ The ranking (ALGORITHM.md 6c, ``Search.rank``) orders the feasible (reason OK) c
 * ``"paper"``: ascending ``sigma_s``, ties to the lowest flattened ``(g, m, k)`` index
   (ALGORITHM.md 6);
 * ``"centred"`` (default): the candidates whose ``sigma_s`` lies within
-  ``Search.rank_sigma_tol_deg`` of the smallest come first; among them (and then among the
-  rest) the grasp centre nearest the object's estimated centre (``Candidates.object_centre``)
-  first, then ascending ``sigma_s``, then the lowest index.
+  ``Search.rank_sigma_tol_deg`` of the smallest and that grasp at least
+  ``Search.rank_min_grasped`` of the largest grasped count come first; within each of the
+  two tiers, approaches that are neither near-horizontal nor near-vertical (elevation above
+  the table strictly inside ``Search.rank_oblique_deg``, when the cloud has a plane) go last;
+  then the grasp centre nearest the object's estimated centre (:func:`object_centre`) first,
+  then ascending ``sigma_s``, then the lowest index.
 
 With an arm (:class:`jaxgrasp.reach.Arm`) :func:`best` and :func:`top_k` return the best
 *reachable* ones (:func:`reachable_ranking`). Everything is deterministic. Poses are built in
@@ -16,6 +19,8 @@ float64 from the candidates' axis, normal and centre (camera frame, metres).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .errors import InputError
@@ -23,7 +28,7 @@ from .rules import Reason
 from .types import Candidates, Grasp, Search
 
 __all__ = ["best", "top_k", "best_per_gripper", "to_grasp", "ranking", "reachable_ranking", "object_centre",
-           "NEAR_UNSEEN"]
+           "reference", "Reference", "NEAR_UNSEEN"]
 
 NEAR_UNSEEN = 0.05
 """[m] unseen points within this distance of a seen point count towards :func:`object_centre`
@@ -57,16 +62,33 @@ def _rule(search) -> tuple[str, float]:
     search = Search() if search is None else search
     if not isinstance(search, Search):
         raise InputError(f"search: must be a jaxgrasp.Search or None, got {type(search).__name__}")
-    return search.rank, float(np.radians(search.rank_sigma_tol_deg))
+    return (search.rank, float(np.radians(search.rank_sigma_tol_deg)), float(search.rank_min_grasped),
+            tuple(float(v) for v in search.rank_oblique_deg))
+
+
+class Reference(NamedTuple):
+    """What the centred ranking measures a candidate against (camera frame): the object's
+    centre ``(3,)`` [m] and the table's up direction ``(3,)`` (unit; None without a plane)."""
+
+    centre: np.ndarray
+    up: np.ndarray | None = None
+
+
+def reference(cloud) -> Reference:
+    """The :class:`Reference` of an :class:`jaxgrasp.ObjectCloud`: :func:`object_centre` and
+    the support plane's normal (None when the cloud has none)."""
+    plane = np.asarray(cloud.plane, np.float64)
+    return Reference(object_centre(cloud), plane[:3].copy() if np.any(plane != 0) else None)
 
 
 def ranking(c: Candidates, search: Search | None = None, centre=None) -> np.ndarray:
     """Flattened ``(g, m, k)`` indices of every feasible candidate, best first, by the rule
     ``search.rank`` (module docstring; default ``Search()``'s). Shape ``(F,)`` for ``F``
-    feasible candidates. ``centre``: ``(3,)`` the object's centre for ``"centred"`` [m],
-    camera frame (:func:`object_centre` of the cloud; default ``c.object_centre``, the seen
-    points' estimate of the kernel)."""
-    rank, tol = _rule(search)
+    feasible candidates. ``centre``: what ``"centred"`` measures against: a
+    :class:`Reference` (:func:`reference` of the cloud: centre and the table's up direction),
+    or the object's centre ``(3,)`` [m] alone (camera frame), or None: ``c.object_centre``
+    (the kernel's estimate from the seen points) and no up direction."""
+    rank, tol, frac, (lo, hi) = _rule(search)
     reason = np.asarray(c.reason).ravel()
     sigma = np.asarray(c.sigma, dtype=np.float64).ravel()
     feasible = np.nonzero((reason == Reason.OK) & np.isfinite(sigma))[0]
@@ -74,11 +96,19 @@ def ranking(c: Candidates, search: Search | None = None, centre=None) -> np.ndar
     if rank == "paper" or not feasible.size:
         return feasible[np.lexsort((feasible, s))]
     G, M, K = c.shape
+    ref = centre if isinstance(centre, Reference) else Reference(c.object_centre if centre is None else centre)
     centre_c = np.asarray(c.centre, np.float64).reshape(-1, 3)[feasible]
-    ref = np.asarray(c.object_centre if centre is None else centre, np.float64).reshape(3)
-    dist = np.linalg.norm(centre_c - ref[None], axis=1)
-    tier = s > s.min() + tol
-    return feasible[np.lexsort((feasible, s, dist, tier))]
+    dist = np.linalg.norm(centre_c - np.asarray(ref.centre, np.float64).reshape(1, 3), axis=1)
+    n = np.asarray(c.n_grasped).ravel()[feasible]
+    tier = (s > s.min() + tol) | (n < frac * n.max())
+    if ref.up is None:
+        oblique = np.zeros(feasible.size, bool)
+    else:  # the approach's elevation above the table: asin(n . up) (approach along -n)
+        m_of = (feasible % (M * K)) // K
+        elev = np.degrees(np.arcsin(np.clip(np.asarray(c.normal, np.float64)[m_of] @ np.asarray(ref.up, np.float64),
+                                            -1.0, 1.0)))
+        oblique = (elev > lo) & (elev < hi)
+    return feasible[np.lexsort((feasible, s, dist, oblique, tier))]
 
 
 def reachable_ranking(c: Candidates, arm, k: int | None = None, chunk: int = 64, order=None,
@@ -156,11 +186,9 @@ def best_per_gripper(c: Candidates, search: Search | None = None, centre=None) -
     has none): the rule of :func:`best` within each gripper, ``index`` into the whole ``c``."""
     G = c.shape[0]
     per = c.size // max(G, 1)
-    order = ranking(c, search, centre)
     out: list[Grasp | None] = [None] * G
-    if order.size:
-        g_of = order // per
-        _, first = np.unique(g_of, return_index=True)  # the first (best) of each gripper
-        for j in first:
-            out[int(g_of[j])] = to_grasp(c, int(order[j]))
+    for g in range(G):  # each gripper ranked on its own (the tiers are relative to its candidates)
+        order = ranking(c[g], search, centre)
+        if order.size:
+            out[g] = to_grasp(c, g * per + int(order[0]))
     return out

@@ -48,7 +48,7 @@ from .errors import InputError, SimulationError
 from .files import atomic_write, load_npz, save_npz_atomic
 from .settings import check, fail, setting
 from .rules import Reason
-from .select import best_per_gripper, object_centre
+from .select import best_per_gripper, reference
 from .types import Candidates, Gripper, ObjectCloud, Search
 
 __all__ = [
@@ -370,7 +370,7 @@ def sweep(
             kept[grp.base_deg] = parts[0] if len(parts) == 1 else Candidates.concatenate(parts, "g")
 
     codes = [int(r.code) for r in rules.by_code()]
-    centre = object_centre(cloud)
+    centre = reference(cloud)
     rows: dict[float, tuple] = {}
     for grp, parts, t_group in per_group:
         n_rows = len(grp.members) * G

@@ -240,6 +240,11 @@ class Search:
         fingertips reach the table does); ``"reject"`` rejects it (``hits_support``);
         ``"off"`` ignores the plane.
       support_clearance: the gap the hand keeps to the plane [m], in [0, 0.05].
+      max_lift: the most the hand may be raised above first contact with ``support == "lift"``
+        [m], in [0, 0.5]; a candidate that needs more is ``hits_support`` (measured on the
+        benchmark, 10 random feasible candidates x 126 cases: raised by 4 cm or more, 0 of 579
+        held; by 2-4 cm, 8 %; a centred top-down grasp on a box 2.8 cm tall, raised 28-43 mm,
+        held).
       min_elevation_deg: the smallest angle [deg] at which the approach direction may descend
         towards the plane, in [0, 89] (0: horizontal approaches allowed); flatter or rising
         approaches are ``approach_below`` (with a plane, unless ``support`` is off).
@@ -254,6 +259,11 @@ class Search:
         ``rank_sigma_tol_deg`` of the smallest ``sigma_s`` first, nearest the object's centre
         (``Candidates.object_centre``) first. Not part of the kernel's identity.
       rank_sigma_tol_deg: that tolerance [deg], in [0, 180].
+      rank_min_grasped: with ``"centred"``, candidates that grasp fewer points than this
+        fraction of the most any feasible candidate grasps go after the others, in [0, 1].
+      rank_oblique_deg: with ``"centred"`` and a plane, approaches whose elevation above the
+        table lies strictly between these two angles [deg] (in [0, 90]) go after the others
+        within their tier (measured: 2-6 % held against 16-83 % horizontal, 11-39 % top-down).
       hand_behind: length [m] of the wrist column behind the fingers (from ``z = r2`` along the
         normal: the flange adapter and the arm's last link), in [0, 1].
       wrist_radius: radius [m] of that column, in [0, 0.2] (the UR5's wrist link: 38 mm).
@@ -279,6 +289,7 @@ class Search:
     support: str = setting("lift", kind=str, choices=("lift", "reject", "off"),
                            help="a hand that would reach the support plane: lift it, reject it, or ignore the plane")
     support_clearance: float = setting(0.005, "m", 0.0, 0.05, help="gap the hand keeps to the support plane")
+    max_lift: float = setting(0.04, "m", 0.0, 0.5, help="most the hand may be raised above first contact (lift)")
     min_elevation_deg: float = setting(0.0, "deg", 0.0, 89.0,
                                        help="smallest descent angle of the approach towards the plane")
     reach_contacts: bool = setting(True, kind=bool, help="grasped set: only points the closing fingers can reach")
@@ -286,6 +297,10 @@ class Search:
                         help="ranking of feasible grasps: centred (near-best sigma, nearest the object centre) or paper")
     rank_sigma_tol_deg: float = setting(5.0, "deg", 0.0, 180.0, compare=False,
                                         help="sigma_s tolerance of the centred ranking")
+    rank_min_grasped: float = setting(0.25, "", 0.0, 1.0, compare=False,
+                                      help="centred ranking: fraction of the largest grasped count a first-tier grasp needs")
+    rank_oblique_deg: tuple = setting((15.0, 65.0), "deg", 0.0, 90.0, kind=list, item=float, length=2, compare=False,
+                                      help="centred ranking: approach elevations strictly between these go last")
     finger_thickness: float = setting(0.5, "", 0.0, 1.0, lo_open=True,
                                       help="finger thickness / (r2 - r1) of the hand volume (copied from sim.finger_thickness)")
     hand_behind: float = setting(0.15, "m", 0.0, 1.0, help="wrist column behind the fingers (flange adapter, last link)")

@@ -136,7 +136,10 @@ def _most_parallel(c, direction, g=0):
 
 
 def test_lying_cylinder_side_grasp_parallel_axis():
+    """The paper's geometry without the table (its plane dropped: ALGORITHM.md 6b would put the
+    fingers below it; tests/test_support.py covers that)."""
     cloud, info = synthetic.cylinder(radius=0.03, length=0.2)
+    cloud = ObjectCloud.create(cloud.valid_points(), cloud.valid_normals(), cloud.valid_unseen())
     # camera-facing points near the middle of the cylinder
     p, n = cloud.valid_points(), cloud.valid_normals()
     along = (p - info.centre) @ info.axis

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import nbformat
 import pytest
+
+from jaxgrasp.types import Search
 from nbclient import NotebookClient
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
@@ -48,10 +50,10 @@ def test_01_quickstart(tmp_path):
     assert r["candidates"] == 300 * 12 == sum(c.values())
     assert c["ok"] > 0 and c["fingers_collide"] > 0
     # a 3 cm cylinder and an r1 = 4 cm gripper: the best grasp holds it along its axis, balanced
-    assert r["best_sigma_deg"] < 1.0
+    # (the default ranking takes grasps within rank_sigma_tol_deg of the smallest sigma_s)
+    assert r["best_sigma_deg"] < 1.0 + Search().rank_sigma_tol_deg
     assert r["axis_alignment"] > 0.9
-    assert r["top5_sigma"] == sorted(r["top5_sigma"])
-    assert math.degrees(r["top5_sigma"][0]) <= r["best_sigma_deg"] + 1e-9
+    assert math.degrees(r["top5_sigma"][0]) == pytest.approx(r["best_sigma_deg"], abs=1e-9)  # top-5 starts at the best
 
 
 def test_02_sweep(tmp_path):
@@ -69,7 +71,7 @@ def test_03_verify(tmp_path):
     r = _run("03_verify.ipynb", tmp_path)
     assert r["n_grasps"] == r["n_outcomes"] == 6
     assert r["points"] > 100
-    assert r["sigma_deg"] == sorted(r["sigma_deg"])
+    assert all(math.isfinite(v) and 0 <= v <= 180 for v in r["sigma_deg"])  # in the default (centred) order
     assert set(r["success"]) <= {0.0, 1.0}
     from jaxgrasp.sim import OutcomeReason
 

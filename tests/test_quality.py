@@ -49,7 +49,9 @@ def test_quick_quality_benchmark(tmp_path, capsys):
         assert n_top >= 1 and n_top <= r["selection"]["top"] and len(p["random"]) <= r["selection"]["random"]
         assert len(set(p["random"])) == len(p["random"]) and len(p["worst"]) <= r["selection"]["worst"]
         ranks = [c["candidates_verified"][str(i)]["rank"] for i in p["top"]]
-        assert ranks == list(range(len(ranks)))
+        # the top picks follow the ranking, skipping only the ones the arm cannot reach
+        assert ranks == sorted(set(ranks))
+        assert ranks[-1] - (len(ranks) - 1) <= c["reasons_kernel"]["unreachable"]
         assert c["top1"] == c["episodes"][str(p["top"][0])]["reason"]
         for sel in ("top", "random", "worst"):
             assert c[sel]["n"] == len(p[sel]) == len(c[sel]["reasons"])

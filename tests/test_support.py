@@ -240,3 +240,37 @@ def test_bad_plane_is_a_clear_error():
         ObjectCloud.create(p, n, plane=[0.0, 0.0, 1.0, 0.0])
     c = ObjectCloud.create(p, n, plane=[0.0, 0.0, 2.0, -1.4])  # z = 0.7 beyond the points
     np.testing.assert_allclose(np.asarray(c.plane), [0, 0, -1, 0.7], atol=1e-6)  # oriented to the camera
+
+
+def test_a_hand_raised_more_than_max_lift_is_hits_support():
+    """``lift`` raises top-down candidates on the low box by 5-40 mm; with ``max_lift`` below
+    that every one of them is ``hits_support``, and the kernel agrees with the reference."""
+    cloud, info = _low_box()
+    idx = _top_indices(cloud, info, k=4)
+    g = Gripper(0.04, 0.06, 0.05)
+    lifted = kernel.evaluate(cloud, g, Search(), indices=idx)
+    need = np.asarray(lifted.lift)
+    assert np.all(need > 0.005) and np.all(need <= Search().max_lift)
+    tight = Search(max_lift=0.004)
+    c = kernel.evaluate(cloud, g, tight, indices=idx)
+    assert np.all(np.asarray(c.reason) == Reason.HITS_SUPPORT)
+    r = reference.evaluate(cloud, g, tight, indices=idx)
+    np.testing.assert_array_equal(np.asarray(c.reason), r.reason)
+
+
+def test_centred_ranking_puts_oblique_approaches_after_aligned_ones():
+    """With the table's up direction (:func:`jaxgrasp.select.reference`), within the first tier
+    every approach whose elevation lies inside ``rank_oblique_deg`` comes after every other."""
+    from jaxgrasp.select import Reference, reference
+
+    cloud, info = synthetic.sphere(radius=0.035)
+    c = kernel.evaluate(cloud, Gripper(0.04, 0.06, 0.05), Search(), indices=np.arange(0, cloud.num_points, 5))
+    ref = reference(cloud)
+    assert isinstance(ref, Reference) and ref.up is not None
+    np.testing.assert_allclose(ref.up, np.asarray(cloud.plane)[:3])
+    order = ranking(c, Search(rank_min_grasped=0.0, rank_sigma_tol_deg=180.0), ref)  # one tier
+    G, M, K = c.shape
+    elev = np.degrees(np.arcsin(np.asarray(c.normal, float)[(order % (M * K)) // K] @ ref.up))
+    oblique = (elev > 15.0) & (elev < 65.0)
+    assert oblique.any() and (~oblique).any()
+    assert np.all(np.diff(oblique.astype(int)) >= 0)  # aligned first, then oblique

@@ -69,9 +69,9 @@ def test_single_gripper_calls_share_one_compile(singles):
 
 
 def test_sweep_equals_16_single_calls(swept, singles, cloud):
-    from jaxgrasp.select import best, object_centre
+    from jaxgrasp.select import best, reference
 
-    centre = object_centre(cloud)
+    centre = reference(cloud)
     res, _ = swept
     t = res.table
     n_feasible = 0

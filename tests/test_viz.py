@@ -45,10 +45,11 @@ def cands(cloud):
     sigma = np.where(reason == 0, 0.01, np.nan)
     return Candidates(
         reason=jnp.asarray(reason), flags=jnp.asarray((reason == 2) * 1 + (reason == 3) * 2, jnp.int32),
-        z_c=jnp.full((G, M, K), 0.01),
+        z_c=jnp.full((G, M, K), 0.01), lift=jnp.zeros((G, M, K)),
         centre=jnp.asarray(centre), axis=jnp.asarray(axis), normal=jnp.asarray(normal),
         n_grasped=jnp.full((G, M, K), 5, jnp.int32), width=jnp.full((G, M, K), 0.05),
         sigma=jnp.asarray(sigma), point_index=jnp.asarray(idx), angles=jnp.asarray(ang),
+        object_centre=jnp.asarray(np.asarray(cloud.points)[idx].mean(0)),
         gripper=Gripper([R1, 0.04], [R2, 0.06], [W, 0.03]),
     )
 
@@ -122,7 +123,8 @@ def test_reason_bars(cands):
     fig = viz.reason_bar_figure(cands, g=0)
     ax = fig.axes[0]
     bars = {t.get_text(): p.get_width() for t, p in zip(ax.get_yticklabels(), ax.patches)}
-    assert bars == {"ok": 1, "no_band_points": 4, "fingers_collide": 8, "corridor_collides": 1, "too_few_slices": 1}
+    assert bars == {"ok": 1, "no_band_points": 4, "fingers_collide": 8, "corridor_collides": 1, "too_few_slices": 1,
+                    "approach_below": 0, "hits_support": 0, "palm_collides": 0, "unreachable": 0}
     table = {"n_ok": np.array([2, 3]), "n_fingers_collide": np.array([5, 5]), "n_no_band_points": np.array([0, 1])}
     ax2 = viz.reason_bar_figure(table).axes[0]
     assert [p.get_width() for p in ax2.patches] == [5, 1, 10]

@@ -171,7 +171,7 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
     from ..kernel import evaluate
     from ..objects import make_scene
     from ..perception import cloud_from_scene
-    from ..select import object_centre, ranking, reachable_ranking, to_grasp
+    from ..select import reference, ranking, reachable_ranking, to_grasp
     from ..sources import grasp_indices
     from ..sweep import count_compiles
 
@@ -219,8 +219,9 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
         return case
     G, M, K = cands.shape
     arm = _arm(cfg, scene)
-    centre = object_centre(cloud)
-    feasible = ranking(cands, search, centre)
+    ref = reference(cloud)
+    centre = ref.centre
+    feasible = ranking(cands, search, ref)
     # The arm's reachability (ALGORITHM.md 6b): each selection walks its own order (ranking,
     # random permutation, reversed ranking) through the IK until it has its reachable picks, so
     # top, random and worst are all drawn from the kernel-feasible, reachable candidates.

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..files import save_json_atomic
     from ..kernel import evaluate
-    from ..select import best, object_centre, top_k
+    from ..select import best, reference, top_k
     from ..sources import grasp_indices, load_object_cloud
 
     if args.top_k is not None and args.top_k < 1:
@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     cands = evaluate(cloud, gripper, search, indices)
     jax.block_until_ready(cands.reason)
     t2 = time.perf_counter()
-    arm, centre = got.arm(cfg), object_centre(cloud)
+    arm, centre = got.arm(cfg), reference(cloud)
     grasp = best(cands, arm, search, centre)
     t3 = time.perf_counter()
 

@@ -52,7 +52,7 @@ def plan(source: str, cfg, num_normals: int | None = None) -> dict:
     import jax
 
     from ..kernel import evaluate
-    from ..select import best, object_centre
+    from ..select import best, reference
     from ..sources import grasp_indices, load_object_cloud
     from . import check_normals
 
@@ -67,11 +67,11 @@ def plan(source: str, cfg, num_normals: int | None = None) -> dict:
     jax.block_until_ready(cands.reason)
     t2 = time.perf_counter()
     arm = got.arm(cfg)
-    grasp = best(cands, arm, search, object_centre(cloud))
+    grasp = best(cands, arm, search, reference(cloud))
     t3 = time.perf_counter()
     return {
         "label": label, "perception": res, "cloud": cloud, "scene": scene, "candidates": cands,
-        "grasp": grasp, "indices": indices, "arm": arm, "centre": object_centre(cloud),
+        "grasp": grasp, "indices": indices, "arm": arm, "centre": reference(cloud),
         "seconds": {"perception": t1 - t0, "kernel": t2 - t1, "select": t3 - t2, "total": t3 - t0},
     }
 
