@@ -17,6 +17,18 @@ search:
   neighbour_capacity: null      # static cap on points per grasp point (null: derived, exact)
   memory_budget_mb: 256.0       # [MiB] kernel working memory per chunk
   num_normals: null             # grasp points searched (null: every point)
+  # operability (jaxgrasp/ALGORITHM.md 6b-6c); the hand's finger thickness comes from sim
+  support: lift                 # hand reaching the table plane: lift (raise it to clear), reject, off
+  support_clearance: 0.005      # [m] gap the hand keeps to the table, in [0, 0.05]
+  max_lift: 0.04                # [m] most the hand may be raised above first contact, in [0, 0.5]
+  min_elevation_deg: 0.0        # [deg] flattest descent of the approach towards the table, in [0, 89]
+  hand_behind: 0.15             # [m] wrist column behind the fingers (adapter + last link), in [0, 1]
+  wrist_radius: 0.038           # [m] its radius (UR5 wrist link), in [0, 0.2]
+  reach_contacts: true          # grasped set: only points the closing fingers can reach
+  rank: centred                 # centred (near-best sigma, nearest the object centre) or paper (smallest sigma)
+  rank_sigma_tol_deg: 5.0       # [deg] sigma tolerance of the centred ranking's first tier
+  rank_min_grasped: 0.25        # first tier: at least this share of the largest grasped count
+  rank_oblique_deg: [15.0, 65.0] # [deg] approach elevations strictly between these go last
 
 camera:                         # virtual depth camera (jaxgrasp.perception.CameraConfig)
   distance: 0.6                 # [m] camera centre to the object's bounding-box centre
