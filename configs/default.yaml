@@ -21,7 +21,7 @@ search:
   support: lift                 # hand reaching the table plane: lift (raise it to clear), reject, off
   support_clearance: 0.005      # [m] gap the hand keeps to the table, in [0, 0.05]
   max_lift: 0.04                # [m] most the hand may be raised above first contact, in [0, 0.5]
-  min_elevation_deg: 0.0        # [deg] flattest descent of the approach towards the table, in [0, 89]
+  min_elevation_deg: -10.0      # [deg] flattest descent of the approach (negative: rising), in [-45, 89]
   hand_behind: 0.15             # [m] wrist column behind the fingers (adapter + last link), in [0, 1]
   wrist_radius: 0.038           # [m] its radius (UR5 wrist link), in [0, 0.2]
   reach_contacts: true          # grasped set: only points the closing fingers can reach

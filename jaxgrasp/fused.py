@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 from jax.experimental import pallas as pl
 
-from .geometry import band, dot3, grasped_slices
+from .geometry import band, dot3, grasped_slices, raised
 from .plans import FUSED_WARPS
 
 FRAME_ROWS = 16
@@ -77,7 +77,7 @@ def count_fields(tile: int, num_rules: int) -> list[list[tuple[int, int]]]:
 
 
 def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org_ref, lift_ref, zc_ref, hit_ref, *,
-            tile_blocks, block, unseen_in_centre, masks):
+            tile_blocks, block, unseen_in_centre, masks, max_lift):
     ng, k, g = pl.program_id(0), pl.program_id(1), pl.program_id(2)
     TB = tile_blocks
     T = TB * block
@@ -108,7 +108,7 @@ def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org
 
     m = zc_ref.shape[0]
     zc = jax.lax.fori_loop(0, (n_in + T - 1) // T, centre_step, jnp.full((m,), -jnp.inf, dtype))
-    z_c = jnp.where(zc > -jnp.inf, jnp.maximum(zc, lift_ref[...]), 0.0)[:, None]  # raised to the support floor
+    z_c = jnp.where(zc > -jnp.inf, raised(zc, lift_ref[...], max_lift), 0.0)[:, None]  # the support rule
 
     fields = count_fields(T, len(masks))
     top = (1 << T.bit_length()) - 1  # a field's bits
@@ -135,9 +135,10 @@ def _kernel(kb_ref, cnt_ref, px_ref, py_ref, pz_ref, fl_ref, fr_ref, gr_ref, org
     hit_ref[...] = hit
 
 
-@functools.partial(jax.jit, static_argnames=("tile", "block", "unseen_in_centre", "masks", "num_warps", "interpret"))
+@functools.partial(jax.jit, static_argnames=("tile", "block", "unseen_in_centre", "masks", "max_lift", "num_warps",
+                                             "interpret"))
 def passes(kb, counts, px, py, pz, flags, frame, grip, origin, lift, *, tile, block, unseen_in_centre, masks,
-           num_warps=FUSED_WARPS, interpret=False):
+           max_lift=float("inf"), num_warps=FUSED_WARPS, interpret=False):
     """First-contact heights and collision flags of all candidates.
 
     Args:
@@ -149,20 +150,21 @@ def passes(kb, counts, px, py, pz, flags, frame, grip, origin, lift, *, tile, bl
         ``(NP,)`` int32, ``FLAG_VALID | FLAG_SEEN`` bits.
       frame: ``(NG, G, K, FRAME_ROWS, m)`` from :func:`frames`; grip: ``(G, 4)`` ``r1, r2, w,
         eps`` [m]; origin: ``(NG, 3)`` each group's origin [m]; lift: ``(NG, G, K, m)`` the height
-        [m] each centre is raised to at least (ALGORITHM.md 6b; ``-inf``: none).
+        [m] each centre is raised to (ALGORITHM.md 6b; ``-inf``: none), where that is at most
+        ``max_lift`` [m] (static) above first contact (:func:`jaxgrasp.geometry.raised`).
       tile: points per step (a power of 2, a multiple of ``block``); masks: the point rules'
         masks in bit order (:func:`jaxgrasp.rules.point_rules`; static).
     Returns:
       ``zc (NG, G, K, m)``: the highest first-contact height [m] (``-inf``: no band point), and
       ``hit (NG, G, K, m)`` int32 flag bits: bit ``i`` where some point breaks ``masks[i]``
-      (against the centre ``max(zc, lift)``, or 0 where there is none).
+      (against the raised centre, or 0 where there is none).
     """
     NG, G, K, R, m = frame.shape
     dtype = frame.dtype
     whole = pl.no_block_spec
     out_spec = pl.BlockSpec((None, None, None, m), lambda i, k, g: (i, g, k, 0))
     kernel = functools.partial(_kernel, tile_blocks=tile // block, block=block, unseen_in_centre=unseen_in_centre,
-                               masks=tuple(masks))
+                               masks=tuple(masks), max_lift=float(max_lift))
     params = None
     if not interpret:
         from jax.experimental.pallas import triton as pltr

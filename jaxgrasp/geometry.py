@@ -31,7 +31,7 @@ import jax.numpy as jnp
 
 __all__ = [
     "first_axis", "axes", "dot3", "project", "band", "centre_part", "point_bits", "collision_part",
-    "grasped_slices", "Slices", "slices_part", "slope", "force_balance", "object_centre", "open_hand", "in_reach", "hand_depth", "support_floor",
+    "grasped_slices", "Slices", "slices_part", "slope", "force_balance", "object_centre", "open_hand", "in_reach", "raised", "hand_depth", "support_floor",
 ]
 
 
@@ -268,6 +268,14 @@ def open_hand(r1, r2, finger_thickness, xp=jnp):
     base_z = r1 + rad
     reach = xp.sqrt(xp.maximum((0.995 * r2 - rad) ** 2 - base_y * base_y, 0.0))
     return rad, base_y, base_z, reach
+
+
+def raised(contact, lift, max_lift, xp=jnp):
+    """The centre height after the support rule (ALGORITHM.md 6b): ``lift`` (the floor, or
+    ``-inf`` for none) where it lies at most ``max_lift`` above first contact ``contact`` [m],
+    else ``contact`` (a hand that would have to rise further is ``hits_support`` and stays at
+    first contact)."""
+    return xp.where(lift - contact <= max_lift, xp.maximum(contact, lift), contact)
 
 
 def hand_depth(m_u, m_y, m_n, r1, r2, w, finger_thickness, behind, wrist_radius, xp=jnp):

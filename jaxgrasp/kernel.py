@@ -427,7 +427,7 @@ def _group(rows, row_mask, *, cloud, blk, g, cos, sin, reach, search, plan):
     zc = _loop(ntiles_in, centre_step, jnp.full((G, m, K), -jnp.inf, dtype), dyn)
     has_band = (zc > -jnp.inf) & row_mask[None, :, None]
     floor = _support(cloud.plane, q, o, n, U, Y, g, search)
-    z_c = jnp.where(has_band, jnp.maximum(zc, _lift(search, floor)), 0.0)
+    z_c = jnp.where(has_band, geo.raised(zc, _lift(search, floor), search.max_lift), 0.0)
     contact = jnp.where(has_band, zc, 0.0)
 
     masks = _masks(plan.rules, search)
@@ -467,7 +467,8 @@ def _fused_groups(rows, rmask, *, cloud, blk, g, cos, sin, reach, search, plan) 
         zc, hit = fused.passes(pr.kb, counts, px, py, pz, flags, fused.frames(pr.q, pr.n, U, Y), grip, pr.o,
                                jnp.swapaxes(_lift(search, floor), 2, 3),
                                tile=plan.fused_tile, block=BLOCK, unseen_in_centre=bool(search.unseen_in_centre),
-                               masks=masks, num_warps=plan.fused_warps, interpret=fused.interpret())
+                               masks=masks, max_lift=float(search.max_lift), num_warps=plan.fused_warps,
+                               interpret=fused.interpret())
         return pr, jnp.swapaxes(zc, 2, 3), jnp.swapaxes(hit, 2, 3), floor  # (gpc, G, m, K)
 
     pr, zc, hit, floor = jax.lax.map(chunk, (rows, rmask))
@@ -475,7 +476,7 @@ def _fused_groups(rows, rmask, *, cloud, blk, g, cos, sin, reach, search, plan) 
     pr, zc, hit, floor = _Prep(*(flat(x) for x in pr)), flat(zc), flat(hit), flat(floor)
     live = rmask.reshape(-1, 1, plan.group, 1)  # (NG, 1, m, 1)
     has_band = (zc > -jnp.inf) & live
-    z_c = jnp.where(has_band, jnp.maximum(zc, _lift(search, floor)), 0.0)  # as the fused kernel raised it
+    z_c = jnp.where(has_band, geo.raised(zc, _lift(search, floor), search.max_lift), 0.0)  # as the fused kernel did
     return _GroupOut(has_band, z_c, jnp.where(live, hit, 0), floor, jnp.where(has_band, zc, 0.0), pr.u0, pr.v0,
                      pr.kb[:, :, : Pk_in // BLOCK], pr.kcount_in, pr.o, pr.need)
 

@@ -449,7 +449,7 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points", plane=No
         return _empty_result(Reason.APPROACH_BELOW if below else Reason.NO_BAND_POINTS, math.nan,
                              np.full(3, math.nan), axis)
     contact = z_c
-    if search.support == "lift" and math.isfinite(floor):
+    if search.support == "lift" and math.isfinite(floor) and floor - contact <= search.max_lift:
         z_c = max(z_c, floor)
     if not math.isfinite(floor):
         hits = False

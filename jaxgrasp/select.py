@@ -27,7 +27,7 @@ from .errors import InputError
 from .rules import Reason
 from .types import Candidates, Grasp, Search
 
-__all__ = ["best", "top_k", "best_per_gripper", "to_grasp", "ranking", "reachable_ranking", "object_centre",
+__all__ = ["best", "top_k", "choose", "best_per_gripper", "to_grasp", "ranking", "reachable_ranking", "object_centre",
            "reference", "Reference", "NEAR_UNSEEN"]
 
 NEAR_UNSEEN = 0.05
@@ -179,6 +179,18 @@ def top_k(c: Candidates, k: int, arm=None, search: Search | None = None, centre=
     order = (ranking(c, search, centre)[:k] if arm is None
              else reachable_ranking(c, arm, k, search=search, centre=centre)[0])
     return [to_grasp(c, int(i)) for i in order]
+
+
+def choose(c: Candidates, k: int = 1, arm=None, search: Search | None = None, centre=None):
+    """``(grasps, candidates)``: the :func:`top_k` grasps and ``c`` with the reason
+    ``unreachable`` on the candidates found unreachable on the way (``c`` itself without an
+    arm), so that ``counts()`` reports them."""
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+        raise InputError(f"k: must be an integer >= 1, got {k!r}")
+    if arm is None:
+        return [to_grasp(c, int(i)) for i in ranking(c, search, centre)[:k]], c
+    order, marked = reachable_ranking(c, arm, k, search=search, centre=centre)
+    return [to_grasp(marked, int(i)) for i in order], marked
 
 
 def best_per_gripper(c: Candidates, search: Search | None = None, centre=None) -> list[Grasp | None]:

@@ -246,8 +246,11 @@ class Search:
         held; by 2-4 cm, 8 %; a centred top-down grasp on a box 2.8 cm tall, raised 28-43 mm,
         held).
       min_elevation_deg: the smallest angle [deg] at which the approach direction may descend
-        towards the plane, in [0, 89] (0: horizontal approaches allowed); flatter or rising
-        approaches are ``approach_below`` (with a plane, unless ``support`` is off).
+        towards the plane, in [-45, 89] (0: horizontal; default -10: rising by up to 10 deg
+        allowed, so that side grasps whose estimated normals tilt a little downwards are kept);
+        flatter or rising approaches are ``approach_below`` (with a plane, unless ``support`` is
+        off). A rising approach cannot be lifted clear of the plane: it is ``hits_support``
+        where the hand at first contact does not clear it.
       finger_thickness: the simulated hand's finger thickness as a fraction of ``r2 - r1``, in
         (0, 1] (``sim.finger_thickness``; a configuration copies it here so that the kernel's
         hand volume is the simulated hand's, :func:`jaxgrasp.geometry.hand_depth`).
@@ -290,7 +293,7 @@ class Search:
                            help="a hand that would reach the support plane: lift it, reject it, or ignore the plane")
     support_clearance: float = setting(0.005, "m", 0.0, 0.05, help="gap the hand keeps to the support plane")
     max_lift: float = setting(0.04, "m", 0.0, 0.5, help="most the hand may be raised above first contact (lift)")
-    min_elevation_deg: float = setting(0.0, "deg", 0.0, 89.0,
+    min_elevation_deg: float = setting(-10.0, "deg", -45.0, 89.0,
                                        help="smallest descent angle of the approach towards the plane")
     reach_contacts: bool = setting(True, kind=bool, help="grasped set: only points the closing fingers can reach")
     rank: str = setting("centred", kind=str, choices=("centred", "paper"), compare=False,

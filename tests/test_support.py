@@ -274,3 +274,23 @@ def test_centred_ranking_puts_oblique_approaches_after_aligned_ones():
     oblique = (elev > 15.0) & (elev < 65.0)
     assert oblique.any() and (~oblique).any()
     assert np.all(np.diff(oblique.astype(int)) >= 0)  # aligned first, then oblique
+
+
+def test_a_hand_that_cannot_rise_clear_stays_at_first_contact():
+    """Side points of the 3 cm box (horizontal normals: raising the hand along them does not
+    lift it): the hand at first contact reaches into the table, so every such candidate is
+    ``hits_support``, reported at its first contact (lift 0, a centre within reach), and the
+    kernel agrees with the reference."""
+    cloud, info = _low_box()
+    m = np.asarray(info.table_plane[:3])
+    side = np.nonzero(np.abs(cloud.valid_normals() @ m) < 0.05)[0][:6]
+    g = Gripper(0.04, 0.06, 0.05)
+    c = kernel.evaluate(cloud, g, Search(), indices=side)
+    assert np.all(np.asarray(c.reason) == Reason.HITS_SUPPORT)
+    lift = np.asarray(c.lift)
+    assert np.all(lift[np.isfinite(lift)] == 0)
+    z = np.asarray(c.z_c)
+    assert np.all(np.abs(z[np.isfinite(z)]) <= 0.04 + 1e-6)  # first contact: within r1 of the grasp point
+    r = reference.evaluate(cloud, g, Search(), indices=side)
+    np.testing.assert_array_equal(np.asarray(c.reason), r.reason)
+    np.testing.assert_allclose(z, r.z_c, rtol=1e-5, atol=1e-6)  # float32 kernel, float64 reference

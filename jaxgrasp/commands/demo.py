@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InputError
     from ..files import save_json_atomic
     from ..kernel import evaluate
-    from ..select import best, reference, top_k
+    from ..select import choose, reference
     from ..sources import grasp_indices, load_object_cloud
 
     if args.top_k is not None and args.top_k < 1:
@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
     jax.block_until_ready(cands.reason)
     t2 = time.perf_counter()
     arm, centre = got.arm(cfg), reference(cloud)
-    grasp = best(cands, arm, search, centre)
+    chosen, cands = choose(cands, k if args.verify else 1, arm, search, centre)  # counts() include unreachable
+    grasp = chosen[0] if chosen else None
     t3 = time.perf_counter()
 
     G, M, K = cands.shape
@@ -114,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             from ..sim import verify
 
-            grasps = top_k(cands, k, arm, search, centre)
+            grasps = chosen
             t4 = time.perf_counter()
             outcomes = verify(grasps, scene, config=cfg.sim, **dict(vc.options(), backend=backend))
             t5 = time.perf_counter()

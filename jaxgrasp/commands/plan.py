@@ -25,7 +25,7 @@ def register(subparsers) -> None:
         help="plan a grasp on one point cloud or depth image (perception + kernel + selection)",
         description="Read a cloud or depth image, run the perception pipeline (voxel, distance "
                     "filter, table plane, largest cluster, normals, unseen part), evaluate every "
-                    "candidate grasp and pick the best (smallest force-balance angle). " + UNITS,
+                    "candidate grasp and pick the best (the ranking of search.rank, reachable by the arm). " + UNITS,
         epilog="Examples: jaxgrasp plan scan.ply --preset grippers/lacquey_fetch; "
                "jaxgrasp plan depth.png --set search.num_normals=1000; jaxgrasp plan object:spray_bottle",
     )
@@ -52,7 +52,7 @@ def plan(source: str, cfg, num_normals: int | None = None) -> dict:
     import jax
 
     from ..kernel import evaluate
-    from ..select import best, reference
+    from ..select import choose, reference
     from ..sources import grasp_indices, load_object_cloud
     from . import check_normals
 
@@ -67,7 +67,8 @@ def plan(source: str, cfg, num_normals: int | None = None) -> dict:
     jax.block_until_ready(cands.reason)
     t2 = time.perf_counter()
     arm = got.arm(cfg)
-    grasp = best(cands, arm, search, reference(cloud))
+    chosen, cands = choose(cands, 1, arm, search, reference(cloud))  # counts() then include unreachable
+    grasp = chosen[0] if chosen else None
     t3 = time.perf_counter()
     return {
         "label": label, "perception": res, "cloud": cloud, "scene": scene, "candidates": cands,
