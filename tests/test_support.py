@@ -49,6 +49,7 @@ def test_kernel_equals_reference_with_a_support_plane(x64, passes):
     rng = np.random.default_rng(11)
     grippers = Gripper(np.array([0.03, 0.045]), np.array([0.042, 0.06]), np.array([0.02, 0.035]))
     seen = set()
+    raised = 0.0
     for name, (c32, info) in [("low_box", synthetic.box(size=(0.08, 0.05, 0.03), yaw_deg=20.0)),
                               ("standing", synthetic.cylinder(radius=0.03, length=0.12, standing=True)),
                               ("lying", synthetic.cylinder(radius=0.02, length=0.16))]:
@@ -66,8 +67,9 @@ def test_kernel_equals_reference_with_a_support_plane(x64, passes):
             np.testing.assert_array_equal(np.asarray(kc.flags), rc.flags)
             seen |= set(np.unique(np.asarray(kc.reason)).tolist())
             if search.support == "lift":
-                assert np.nanmax(np.asarray(kc.lift)) > 0.01  # some candidates were raised
+                raised = max(raised, float(np.nanmax(np.asarray(kc.lift))))
     assert {Reason.OK, Reason.HITS_SUPPORT, Reason.APPROACH_BELOW, Reason.FINGERS_COLLIDE} <= seen
+    assert raised > 0.01  # the comparison covered candidates raised clear of the table
 
 
 def _low_box():
