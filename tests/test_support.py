@@ -15,7 +15,7 @@ from jaxgrasp.select import ranking
 from jaxgrasp.sim.gripper import HandGeometry
 from jaxgrasp.types import Gripper, ObjectCloud, Reason, Search
 
-from test_kernel import CAP, _compare
+from test_kernel import CAP, _compare, passes, x64  # noqa: F401 - the shared fixtures
 
 N_TEST = 1400
 
@@ -26,20 +26,6 @@ def _with_plane(cloud32, plane, rng, n=N_TEST):
     ukeep = rng.choice(len(u), size=min(len(u), n), replace=False)
     return ObjectCloud.create(np.asarray(p[keep], np.float64), np.asarray(nrm[keep], np.float64),
                               np.asarray(u[ukeep], np.float64), plane=plane)
-
-
-@pytest.fixture(scope="module")
-def x64():
-    with jax.enable_x64(True):
-        yield
-
-
-@pytest.fixture(params=["xla", "fused"])
-def passes(request, monkeypatch):
-    for backend in ("cpu", "gpu"):
-        monkeypatch.setitem(kernel.FUSED, backend, 64 if request.param == "fused" else 0)
-    monkeypatch.setattr(kernel, "_PLANS", {})
-    return request.param
 
 
 def test_kernel_equals_reference_with_a_support_plane(x64, passes):
