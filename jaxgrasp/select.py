@@ -166,19 +166,14 @@ def best(c: Candidates, arm=None, search: Search | None = None, centre=None) -> 
     """The best feasible grasp over every gripper, grasp point and angle by the ranking of
     ``search`` (:func:`ranking`); None if none is. With ``arm`` (a :class:`jaxgrasp.reach.Arm`):
     the best one the arm can reach. ``centre``: see :func:`ranking`."""
-    order = ranking(c, search, centre) if arm is None else reachable_ranking(c, arm, 1, search=search,
-                                                                              centre=centre)[0]
-    return to_grasp(c, int(order[0])) if order.size else None
+    grasps, _ = choose(c, 1, arm, search, centre)
+    return grasps[0] if grasps else None
 
 
 def top_k(c: Candidates, k: int, arm=None, search: Search | None = None, centre=None) -> list[Grasp]:
     """The ``k`` best feasible grasps (fewer if fewer are feasible), best first by the ranking
-    of ``search``; with ``arm``, the ``k`` best reachable ones."""
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-        raise InputError(f"k: must be an integer >= 1, got {k!r}")
-    order = (ranking(c, search, centre)[:k] if arm is None
-             else reachable_ranking(c, arm, k, search=search, centre=centre)[0])
-    return [to_grasp(c, int(i)) for i in order]
+    of ``search``; with ``arm``, the ``k`` best reachable ones (:func:`choose`)."""
+    return choose(c, k, arm, search, centre)[0]
 
 
 def choose(c: Candidates, k: int = 1, arm=None, search: Search | None = None, centre=None):
