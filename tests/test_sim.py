@@ -272,6 +272,61 @@ def test_failure_reasons_table_and_knocked_over():
     assert b.displacement > 0.03 or b.tilt_deg > 20
 
 
+def _approach_track(scene, T, lead):
+    """Hand-site positions over the default approach (C MuJoCo, no object contact: the grasp is
+    1 m from the object) and the straight line they should follow: (positions (n, 3), start,
+    end) [m]."""
+    from jaxgrasp.sim.episode import controls, plan_episodes
+
+    ep = EpisodeConfig()
+    plan = plan_episodes(T[None], scene, ep)
+    assert plan.ok[0]
+    ph = ep.phases(scene.config.timestep)
+    u = controls(plan, ph, scene.hand.close_command, lead=lead)[0]
+    m = scene.model
+    d = mujoco.MjData(m)
+    d.qpos[scene.arm_qadr] = plan.q0[0]
+    d.ctrl[:] = u[0]
+    mujoco.mj_forward(m, d)
+    start = d.site_xpos[scene.hand_site].copy()
+    pos = []
+    for k in range(ph.bounds["approach"] + ph.tick * 5):
+        d.ctrl[:] = u[k]
+        mujoco.mj_step(m, d)
+        pos.append(d.site_xpos[scene.hand_site].copy())
+    return np.asarray(pos), start, T[:3, 3]
+
+
+@pytest.mark.slow
+def test_arm_follows_the_straight_approach():
+    """The arm controller (joint servos with velocity feed-forward, ``controls``) keeps the hand on
+    the straight approach line of the default protocol (10 cm in 0.48 s): at most 2 mm off it and
+    3 mm behind the planned point at any step, at the grasp pose within 1 mm once the approach
+    ends. Without the feed-forward (``lead=0``) the servos' velocity term makes the hand lag its
+    path by more than 4 mm. (Before, a passive joint damping above the torque limit capped the
+    base joint at 0.5 rad/s: the hand fell 3-4 cm behind and off the line, knocking cans over.)"""
+    scene = build_scene(obj=standing_capsule(), object_pose=np.eye(4), gripper=GRIPPER)
+    # a horizontal side approach that turns the base joint (the slowest servo)
+    T = grasp_pose((0, 0, 1), (0.6, -0.8, 0.0), (0.25, 0.05, 0.10))
+    ep = EpisodeConfig()
+    ph = ep.phases(scene.config.timestep)
+
+    def track(lead):
+        pos, a, b = _approach_track(scene, T, lead)
+        line = (b - a) / np.linalg.norm(b - a)
+        rel = pos - a
+        along = rel @ line
+        off = np.linalg.norm(rel - along[:, None] * line, axis=1)
+        t = (np.arange(len(pos)) + 1) * ph.dt - ph.bounds["settle"] * ph.dt
+        planned = np.clip(t / ep.approach_time, 0.0, 1.0) * np.linalg.norm(b - a)
+        return off.max(), (planned - along).max(), np.linalg.norm(pos[-1] - b)
+
+    off, lag, end = track(None)
+    assert off < 0.002 and lag < 0.003 and end < 0.001, (off, lag, end)
+    off0, lag0, _ = track(np.zeros(6))
+    assert lag0 > 0.004, lag0
+
+
 def edge_box() -> ObjectModel:
     """A 7 x 10 x 5 cm box lying on the table (long side along world y), 0.2 kg."""
     return ObjectModel("box", (Primitive("box", (0.035, 0.05, 0.025), pos=(0, 0, 0.025)),), mass=0.2)

@@ -40,7 +40,7 @@ import numpy as np
 
 from ..settings import DIRECTIONS, check, setting
 from . import kinematics
-from .ur5 import HOME, JOINT_LIMITS
+from .ur5 import HOME, JOINT_LIMITS, SERVO_LEAD
 
 __all__ = [
     "EpisodeConfig", "OutcomeReason", "Outcome", "EpisodePlan", "Phases", "plan_episodes", "controls",
@@ -372,16 +372,26 @@ def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray]
     )
 
 
-def controls(plan: EpisodePlan, phases: Phases, close_command: float = 1.0, dtype=np.float64) -> np.ndarray:
+def controls(plan: EpisodePlan, phases: Phases, close_command: float = 1.0, dtype=np.float64,
+             lead: Optional[np.ndarray] = None) -> np.ndarray:
     """Control sequences ``(B, nstep, 7)``: 6 arm joint targets [rad] and the grip command
     (plan's grip 0..1 scaled by ``close_command``, see :attr:`HandGeometry.close_command`), for
-    step ``k`` at time ``k * dt`` (linear interpolation between knots)."""
+    step ``k`` at time ``k * dt``.
+
+    The planned joint path is the linear interpolation between knots; each arm target leads it
+    by ``lead`` ``(6,)`` [s] (default :data:`jaxgrasp.sim.ur5.SERVO_LEAD`, the servos' ``kv / kp``)
+    times the planned joint velocity: velocity feed-forward, so the servos' velocity term does
+    not make the arm lag its path (without it the arm fell 3-4 cm behind and off the straight
+    approach line, pushing objects before the fingers closed)."""
     t = np.arange(phases.nstep) * phases.dt
     i = np.clip(np.searchsorted(plan.times, t, side="right") - 1, 0, len(plan.times) - 2)
     span = plan.times[i + 1] - plan.times[i]
     w = np.where(span > 0, (t - plan.times[i]) / np.where(span > 0, span, 1.0), 1.0)
     w = np.clip(w, 0.0, 1.0)
     arm = plan.knots[:, i] * (1 - w)[None, :, None] + plan.knots[:, i + 1] * w[None, :, None]
+    inside = (span > 0) & (t < plan.times[-1])
+    vel = (plan.knots[:, i + 1] - plan.knots[:, i]) / np.where(inside, span, np.inf)[None, :, None]
+    arm = arm + vel * np.asarray(SERVO_LEAD if lead is None else lead, float)[None, None, :]
     grip = (plan.grip[i] * (1 - w) + plan.grip[i + 1] * w) * close_command
     out = np.concatenate([arm, np.broadcast_to(grip[None, :, None], arm.shape[:2] + (1,))], axis=2)
     return out.astype(dtype)

@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-__all__ = ["DH", "JOINT_LIMITS", "HOME", "LINK_MASSES", "TORQUE_LIMITS", "arm_mjcf", "JOINT_NAMES"]
+__all__ = ["DH", "JOINT_LIMITS", "HOME", "LINK_MASSES", "TORQUE_LIMITS", "SERVO_LEAD", "arm_mjcf", "JOINT_NAMES"]
 
 #: (d [m], a [m], alpha [rad]) per joint, UR5 CB3.
 DH = (
@@ -47,9 +47,19 @@ LINK_MASSES = (4.0, 3.7, 8.393, 2.275, 1.219, 1.219, 0.1879)
 #: joint torque limits [N m].
 TORQUE_LIMITS = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
 
-#: position-servo gains [N m / rad] and joint damping [N m s / rad].
+#: joint servo (the arm controller): position gains [N m / rad] and velocity gains [N m s / rad]
+#: of MuJoCo ``position`` actuators (``kp``, ``kv``: torque ``kp (ctrl - q) - kv qdot``, clipped to
+#: :data:`TORQUE_LIMITS`). The controller adds velocity feed-forward
+#: (:func:`jaxgrasp.sim.episode.controls` leads the target by :data:`SERVO_LEAD` times the planned
+#: joint velocity), so at a constant planned velocity the ``kv`` term is cancelled and the joint
+#: follows its target without lag.
 _KP = (12000.0, 12000.0, 8000.0, 2500.0, 2500.0, 1500.0)
-_DAMPING = (300.0, 300.0, 200.0, 40.0, 40.0, 25.0)
+_KV = (300.0, 300.0, 200.0, 40.0, 40.0, 25.0)
+#: passive joint damping [N m s / rad] (the gearbox's viscous friction: small; the servo's ``kv``
+#: damps the arm).
+_DAMPING = (2.0, 2.0, 1.5, 0.5, 0.5, 0.3)
+#: ``(6,)`` feed-forward lead [s] of the joint targets: ``kv / kp`` per joint.
+SERVO_LEAD = np.array(_KV) / np.array(_KP)
 _ARMATURE = (0.6, 0.6, 0.4, 0.1, 0.1, 0.05)
 
 # capsule per link in the link body's coordinates: (from, to, radius) [m], None: visual only.
@@ -131,7 +141,7 @@ def arm_mjcf(collide: tuple[int, int] = (8, 1), gravcomp: bool = True) -> tuple[
     for i in range(6):
         lo, hi = JOINT_LIMITS[i]
         acts.append(
-            f'<position name="act_{JOINT_NAMES[i]}" joint="{JOINT_NAMES[i]}" kp="{_KP[i]}" '
+            f'<position name="act_{JOINT_NAMES[i]}" joint="{JOINT_NAMES[i]}" kp="{_KP[i]}" kv="{_KV[i]}" '
             f'ctrlrange="{lo:.9g} {hi:.9g}" forcerange="{-TORQUE_LIMITS[i]} {TORQUE_LIMITS[i]}"/>'
         )
     return "\n".join(lines), "\n".join(acts)
