@@ -49,18 +49,33 @@ camera:                         # virtual depth camera (jaxgrasp.perception.Came
     dropout_start_deg: 88.0     # [deg] returns start to drop at this incidence angle
     dropout_end_deg: 88.0       # [deg] and all drop beyond this one (equal: a hard threshold; 90: none)
     seed: 0
+    direction: ray              # noise along the viewing rays (real sensors) or isotropic
+    flying_fraction: 0.0        # probability of a flying (mixed-depth) pixel at a depth edge
+    flying_edge: 0.02           # [m] depth span of a 3x3 neighbourhood that makes an edge
+    hole_fraction: 0.0          # fraction of the image lost in holes
+    hole_size: 8                # [px] typical hole diameter
+    quantization: 0.0           # [1/m] depth step = quantization z^2 (disparity sensors; 0: off)
 
 preprocess:                     # ALGORITHM.md section 1 (jaxgrasp.perception.PreprocessConfig)
   voxel_size: 0.002             # [m] voxel down-sampling (0: off)
   d_min: 0.1                    # [m] distance filter: keep camera distances in [d_min, d_max]
   d_max: 1.5                    # [m] (the arm's reach)
   remove_table: true            # fit and remove the support plane
-  plane_distance: 0.005         # [m] RANSAC table-plane inlier distance
+  plane_distance: 0.005         # [m] RANSAC table-plane inlier distance, and the narrowest table band
+  plane_sigmas: 3.5             # table band in depth-noise sigmas estimated from the table (0: plane_distance)
+  plane_distance_max: 0.02      # [m] widest table band
+  max_depth_noise: 0.0045       # [m] a cloud noisier than this (along the rays) is refused
   plane_ransac_n: 3
   plane_iterations: 200
   plane_max_tilt_deg: 30.0      # [deg] plane normal vs world up, when the camera pose is known
   cluster_eps: 0.01             # [m] Euclidean clustering distance
   cluster_min_points: 10
+  outlier_neighbors: 20         # statistical outlier removal: neighbours (0: off)
+  outlier_std: 2.5              # and threshold [std]
+  max_table_fraction: 0.5       # a cluster with more of its points at the table is refused
+  max_object_size: 0.6          # [m] a larger cluster (1-99 % box diagonal) is refused
+  border_px: 2                  # [px] a cluster reaching the image border is refused (0: no check)
+  max_border_fraction: 0.01     # share of the cluster allowed at the border
   normal_radius: 0.01           # [m] normal estimation radius
   normal_max_nn: 30
   min_points: 50                # fewest points a step may leave

@@ -90,7 +90,8 @@ def test_voxel_step_thins_and_keeps_object(pre, rendering):
 
 def test_distance_filter_drops_far_table(rendering, scene, mesh_distance):
     obj_far = np.linalg.norm(rendering.object_points, axis=1).max()
-    cfg = dataclasses.replace(PRE, d_max=float(obj_far) + 0.01, remove_table=False)
+    cfg = dataclasses.replace(PRE, d_max=float(obj_far) + 0.01, remove_table=False,
+                              max_object_size=10.0)  # the cluster here is the table: only the filter is tested
     out = preprocess(rendering.points, cfg, scene.camera_pose, keep_stages=True)
     kept = out.stages["distance_filter"]
     assert np.linalg.norm(kept, axis=1).max() <= obj_far + 0.01 + 1e-9
@@ -98,7 +99,7 @@ def test_distance_filter_drops_far_table(rendering, scene, mesh_distance):
     assert _coverage(rendering.object_points, kept) > 0.98
 
 
-@pytest.mark.parametrize("step", ["table_plane", "far_side", "largest_cluster", "normals"])
+@pytest.mark.parametrize("step", ["table_plane", "far_side", "outliers", "largest_cluster", "normals"])
 def test_step_keeps_object_drops_table(pre, rendering, mesh_distance, step):
     kept = pre.stages[step]
     assert _on_object(mesh_distance, kept) >= 0.95
@@ -146,7 +147,7 @@ def test_normals_point_towards_camera(result, mesh_distance):
 
 def test_steps_report_counts(result):
     names = [s.name for s in result.steps]
-    assert names == ["input", "voxel_down_sample", "distance_filter", "table_plane", "far_side",
+    assert names == ["input", "voxel_down_sample", "distance_filter", "table_plane", "far_side", "outliers",
                      "largest_cluster", "normals", "boundary", "unseen"]
     counts = result.counts()
     assert counts["normals"] == result.cloud.num_points == len(result.points)

@@ -5,7 +5,8 @@ seeded camera views of it, the whole path a user runs:
 
 1. **render** the object on the table with the virtual depth camera, with the sensor model on
    (:data:`NOISE`: ``sigma(z) = 0.5 mm + 2.8 mm/m^2 z^2``, i.e. 1.5 mm at 0.6 m, returns
-   dropping out from 75 deg incidence, all gone at 88 deg; its own noise seed per view);
+   dropping out from 75 deg incidence, all gone at 88 deg; its own noise seed per view; a preset
+   with a ``camera.noise`` section, e.g. ``--preset camera/structured_light``, replaces it);
 2. **perception** (voxel, distance filter, RANSAC table, clustering, normals, unseen part), the
    configuration's ``preprocess`` and ``unseen`` sections;
 3. **kernel** on ``--normals`` grasp points (evenly strided) x every axis angle, the
@@ -610,6 +611,17 @@ def _commit():
         return None
 
 
+def _noise_overrides(presets) -> list[str]:
+    """:data:`NOISE`, unless a preset sets the camera's sensor model (e.g. ``--preset
+    camera/structured_light``): then the preset's."""
+    from ..config import load_yaml, resolve_preset
+
+    for name in presets:
+        if "noise" in (load_yaml(resolve_preset(name)).get("camera") or {}):
+            return []
+    return list(NOISE)
+
+
 def run(args) -> int:
     """``jaxgrasp bench --quality`` entry point."""
     from ..config import load_config
@@ -619,7 +631,7 @@ def run(args) -> int:
 
     quick = bool(getattr(args, "quick", False))
     presets = list(getattr(args, "preset", None) or [])
-    overrides = NOISE + list(getattr(args, "overrides", None) or [])
+    overrides = _noise_overrides(presets) + list(getattr(args, "overrides", None) or [])
     cfg = load_config(*presets, overrides=overrides)
     if getattr(args, "objects", None):
         names = [n.strip() for n in args.objects.split(",") if n.strip()]

@@ -1,5 +1,5 @@
 """``jaxgrasp bench``: kernel vs reference (default), or ``--table1``, ``--sweep``, ``--verify``,
-``--devices``, ``--quality`` (see each mode's module in :mod:`jaxgrasp.benchmarks`)."""
+``--devices``, ``--quality``, ``--perception`` (see each mode's module in :mod:`jaxgrasp.benchmarks`)."""
 
 from __future__ import annotations
 
@@ -12,13 +12,15 @@ _MODES = {  # flag -> module of jaxgrasp.benchmarks
     "devices": "devices",
     "quality": "quality",
     "quick": "quality",
+    "perception": "perception",
 }
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "bench",
-        help="benchmarks: kernel vs reference (default), --table1, --sweep, --verify, --devices, --quality",
+        help="benchmarks: kernel vs reference (default), --table1, --sweep, --verify, --devices, --quality, "
+             "--perception",
         description="Benchmarks print the device, the sizes, compile and steady-state time apart, "
         "and a ratio against a reference measured in the same run. Lengths in metres, angles in degrees.",
     )

@@ -2,9 +2,24 @@
 
 One ray per pixel centre from the camera origin, direction ``((u - cx)/fx, (v - cy)/fy, 1)`` in
 the camera frame (OpenCV: x right, y down, z forward), so the hit distance along the ray is the
-depth ``z``. Optional sensor model (:class:`CameraNoise`): Gaussian depth noise with standard
-deviation ``sigma(z) = sigma_a + sigma_b z^2`` (structured-light / stereo sensors) and dropout of
-returns at grazing angles. Deterministic for a given ``CameraNoise.seed``.
+depth ``z``. Optional sensor model (:class:`CameraNoise`), every artefact seeded (the same seed
+gives the same image):
+
+* depth noise of standard deviation ``sigma(z) = sigma_a + sigma_b z^2`` along the viewing ray
+  (the real model of structured-light, stereo and time-of-flight sensors: they measure depth per
+  pixel) or isotropic in 3D (``direction = "isotropic"``);
+* dropout of returns at grazing incidence;
+* flying pixels: at a depth discontinuity (the 3x3 neighbourhood spans more than
+  ``flying_edge``) a pixel returns, with probability ``flying_fraction``, a depth mixed between
+  the foreground and the background (``a z_near + (1 - a) z_far``, ``a`` uniform): the
+  mixed-pixel effect of time-of-flight sensors and the edge interpolation of stereo matchers;
+* holes: blobs of about ``hole_size`` pixels without a return covering ``hole_fraction`` of the
+  image (dark, specular or textureless regions);
+* depth quantisation to steps of ``quantization z^2`` (disparity-based sensors resolve disparity,
+  not depth).
+
+Named sensor profiles (:data:`SENSOR_PROFILES`, also ``configs/camera/*.yaml``): a structured-light,
+a stereo and a time-of-flight camera, with the figures they are based on.
 
 :class:`CameraConfig` is a configuration's virtual camera (viewpoint, pinhole, sensor model).
 open3d is imported by :func:`render`, so that the settings load without it.
@@ -21,10 +36,12 @@ from ..objects.mesh import scene_meshes, transform_points
 from ..objects.scene import ViewConfig
 from ..settings import check, fail, setting
 
-__all__ = ["CameraNoise", "NO_NOISE", "CameraConfig", "Rendering", "render", "pixel_rays"]
+__all__ = ["CameraNoise", "NO_NOISE", "SENSOR_PROFILES", "sensor_profile", "CameraConfig", "Rendering", "render",
+           "pixel_rays"]
 
 OBJECT_LABEL = 0  #: ``Rendering.labels`` value of object pixels
 TABLE_LABEL = 1  #: ``Rendering.labels`` value of table pixels
+FLYING_LABEL = 2  #: ``Rendering.labels`` value of flying pixels (a depth mixed between two surfaces)
 NO_RETURN = -1  #: ``Rendering.labels`` value of pixels without a return
 
 
@@ -42,6 +59,16 @@ class CameraNoise:
         [dropout_start_deg, 90]; the drop probability rises linearly in between (equal angles:
         a hard threshold).
       seed: seed of the noise and dropout draws (same seed, same image), >= 0.
+      direction: ``"ray"`` (noise along the viewing ray: the depth is what is noisy) or
+        ``"isotropic"`` (3D Gaussian of the same std per point).
+      flying_fraction: probability that a pixel at a depth discontinuity returns a mixed depth,
+        in [0, 1] (labelled :data:`FLYING_LABEL`).
+      flying_edge: a pixel is at a discontinuity when the depths of its 3x3 neighbourhood span
+        more than this [m], in (0, 1].
+      hole_fraction: fraction of the image lost in holes, in [0, 0.5].
+      hole_size: typical hole diameter [px], in [1, 512].
+      quantization: depth step ``quantization * z^2`` [m] (``z`` in m) of a disparity-based
+        sensor, in [0, 0.05] 1/m (0: no quantisation).
     """
 
     sigma_a: float = setting(0.0005, "m", 0.0, 0.05, help="depth noise std, constant part")
@@ -51,6 +78,15 @@ class CameraNoise:
     dropout_end_deg: float = setting(88.0, "deg", 0.0, 90.0,
                                      help="incidence angle beyond which every return drops (90: none)")
     seed: int = setting(0, lo=0, kind=int, help="seed of the noise and dropout draws")
+    direction: str = setting("ray", kind=str, choices=("ray", "isotropic"),
+                             help="depth noise along the viewing ray (real sensors) or isotropic in 3D")
+    flying_fraction: float = setting(0.0, "", 0.0, 1.0, help="probability of a flying pixel at a depth discontinuity")
+    flying_edge: float = setting(0.02, "m", 0.0, 1.0, lo_open=True,
+                                 help="depth span of a 3x3 neighbourhood that makes a discontinuity")
+    hole_fraction: float = setting(0.0, "", 0.0, 0.5, help="fraction of the image lost in holes")
+    hole_size: int = setting(8, "px", 1, 512, kind=int, help="typical hole diameter")
+    quantization: float = setting(0.0, "1/m", 0.0, 0.05,
+                                  help="depth step = quantization z^2 (disparity sensors; 0: off)")
 
     def __post_init__(self):
         check(self)
@@ -66,6 +102,39 @@ class CameraNoise:
 
 #: an ideal sensor: no noise, no dropout.
 NO_NOISE = CameraNoise(0.0, 0.0, 90.0, 90.0, 0)
+
+#: Named sensor models (``camera.noise`` of ``configs/camera/<name>.yaml`` as well). The figures
+#: are from memory of the cited sources, not re-checked here; they are typical, not worst, cases.
+#:
+#: * ``structured_light`` (Kinect v1 / PrimeSense class): random depth error growing with the
+#:   square of the distance, about 1.5 mm at 1 m and 4 cm at 5 m, and a depth resolution of about
+#:   2.9 mm at 1 m (7 cm at 5 m) from the disparity quantisation (Khoshelham and Elberink,
+#:   "Accuracy and resolution of Kinect depth data for indoor mapping applications", Sensors
+#:   12(2), 2012); holes where the pattern is not seen; few mixed pixels.
+#: * ``stereo`` (RealSense D435 class): RMS error ``z^2 * subpixel / (f * baseline)`` with a
+#:   subpixel accuracy of 0.08 px, 50 mm baseline and about 640 px focal length: 2.5 mm at 1 m
+#:   (Intel's depth-camera tuning guide); holes in textureless regions; the matcher interpolates
+#:   across edges (flying pixels).
+#: * ``tof`` (Kinect v2 / Azure Kinect class): a nearly constant random error of 1-2 mm at short
+#:   range (Sarbolandi, Lefloch and Kolb, "Kinect range sensing: structured-light versus
+#:   time-of-flight Kinect", CVIU 139, 2015) and strong mixed pixels at depth edges.
+SENSOR_PROFILES = {
+    "structured_light": CameraNoise(sigma_a=0.0, sigma_b=0.0015, dropout_start_deg=70.0, dropout_end_deg=85.0,
+                                    flying_fraction=0.1, hole_fraction=0.01, hole_size=6, quantization=0.0029),
+    "stereo": CameraNoise(sigma_a=0.0, sigma_b=0.0025, dropout_start_deg=70.0, dropout_end_deg=85.0,
+                          flying_fraction=0.5, hole_fraction=0.03, hole_size=12, quantization=0.001),
+    "tof": CameraNoise(sigma_a=0.0015, sigma_b=0.0, dropout_start_deg=75.0, dropout_end_deg=88.0,
+                       flying_fraction=0.8, hole_fraction=0.005, hole_size=4),
+}
+
+
+def sensor_profile(name: str, seed: int = 0) -> CameraNoise:
+    """The :class:`CameraNoise` of a named profile of :data:`SENSOR_PROFILES` with ``seed``."""
+    from ..errors import InputError
+
+    if name not in SENSOR_PROFILES:
+        raise InputError(f"sensor profile: must be one of {sorted(SENSOR_PROFILES)}, got {name!r}")
+    return dataclasses.replace(SENSOR_PROFILES[name], seed=int(seed))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,7 +188,7 @@ class Rendering:
 
     Attributes:
       depth: ``(H, W)`` float32 depth [m] along the camera's z; 0 where there is no return.
-      labels: ``(H, W)`` int8: 0 object, 1 table, -1 no return.
+      labels: ``(H, W)`` int8: 0 object, 1 table, 2 flying pixel (mixed depth), -1 no return.
       points: ``(n, 3)`` float64 returns [m], camera frame, row-major pixel order (``depth > 0``).
       point_labels: ``(n,)`` int8 label of each point.
       intrinsics: the camera's :class:`Intrinsics`.
@@ -160,6 +229,83 @@ def _add(scene: "o3d.t.geometry.RaycastingScene", v: np.ndarray, f: np.ndarray) 
     )
 
 
+def _edges(depth: np.ndarray, valid: np.ndarray, edge: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Depth discontinuities of a clean depth image: ``(at_edge, near, far)`` ``(H, W)``: whether
+    the valid depths of a pixel's 3x3 neighbourhood span more than ``edge`` [m], and their
+    smallest and largest values."""
+    H, W = depth.shape
+    big = np.where(valid, depth, np.nan)
+    pad = np.pad(big, 1, constant_values=np.nan)
+    stack = np.stack([pad[i:i + H, j:j + W] for i in range(3) for j in range(3)])
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            near, far = np.nanmin(stack, 0), np.nanmax(stack, 0)
+    at = valid & np.isfinite(near) & (far - near > edge)
+    return at, near, far
+
+
+def _holes(rng, shape: tuple[int, int], fraction: float, size: int) -> np.ndarray:
+    """``(H, W)`` bool: blobs of about ``size`` px covering ``fraction`` of the image (a smooth
+    random field, bilinearly up-sampled from one value per ``size`` px, below its quantile)."""
+    from scipy.ndimage import zoom
+
+    H, W = shape
+    h0, w0 = max(2, -(-H // size) + 1), max(2, -(-W // size) + 1)
+    field = zoom(rng.standard_normal((h0, w0)), (H / h0 * 1.0001, W / w0 * 1.0001), order=1)[:H, :W]
+    return field < np.quantile(field, fraction)
+
+
+def _sensor(noise: CameraNoise, depth, labels, valid, dirs, nrm):
+    """Apply the sensor model to a clean depth image: ``(depth, labels, points or None)``
+    (``points`` ``(H, W, 3)`` when the noise is isotropic). Each artefact draws from its own
+    seeded stream, so one artefact's setting does not change another's draws."""
+    rng = np.random.default_rng(noise.seed)  # depth noise and dropout (as before the artefacts)
+    gauss = rng.standard_normal(depth.shape)
+    drop_u = rng.random(depth.shape)
+    d_unit = dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)
+    cos_inc = np.abs(np.sum(nrm * d_unit, -1))
+    angle = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
+    lo, hi = noise.dropout_start_deg, noise.dropout_end_deg
+    if hi > lo:
+        p_drop = np.clip((angle - lo) / (hi - lo), 0.0, 1.0)
+    else:
+        p_drop = (angle >= hi).astype(float)
+    keep = valid & (drop_u >= p_drop)
+    labels = labels.copy()
+    if noise.flying_fraction > 0:
+        r = np.random.default_rng([noise.seed, 1])
+        at, near, far = _edges(depth, valid, noise.flying_edge)
+        fly = at & (r.random(depth.shape) < noise.flying_fraction)
+        a = r.random(depth.shape)
+        depth = np.where(fly, a * near + (1 - a) * far, depth)
+        labels[fly] = FLYING_LABEL
+        keep = keep | fly
+    if noise.hole_fraction > 0:
+        keep = keep & ~_holes(np.random.default_rng([noise.seed, 2]), depth.shape, noise.hole_fraction,
+                              noise.hole_size)
+    sig = noise.sigma(depth)
+    pts = None
+    if noise.direction == "ray":
+        depth = depth + sig * gauss
+    else:
+        g3 = np.random.default_rng([noise.seed, 3]).standard_normal(depth.shape + (3,))
+        pts = dirs * depth[..., None] + sig[..., None] * g3
+        depth = pts[..., 2].copy()
+    depth = np.where(keep & (depth > 0), depth, 0.0)
+    if noise.quantization > 0:
+        # disparity (1/z) quantised to steps of `quantization`: depth steps of quantization z^2
+        inv = np.round(1.0 / np.where(depth > 0, depth, 1.0) / noise.quantization) * noise.quantization
+        q = np.where((depth > 0) & (inv > 0), 1.0 / np.where(inv > 0, inv, 1.0), 0.0)
+        if pts is not None:
+            pts = pts * np.where(depth > 0, q / np.where(depth > 0, depth, 1.0), 0.0)[..., None]
+        depth = q
+    labels = np.where(depth > 0, labels, NO_RETURN).astype(np.int8)
+    return depth, labels, pts
+
+
 def render(scene: TableScene, noise: CameraNoise | None = NO_NOISE, resolution: int = 48) -> Rendering:
     """Ray-cast ``scene`` from its camera.
 
@@ -190,25 +336,15 @@ def render(scene: TableScene, noise: CameraNoise | None = NO_NOISE, resolution: 
     labels[valid & (gid == obj_id)] = OBJECT_LABEL
     labels[valid & (gid == table_id)] = TABLE_LABEL
     depth = np.where(valid, t, 0.0)
+    pts = None
     if noise is not None and noise != NO_NOISE:
-        rng = np.random.default_rng(noise.seed)
-        gauss = rng.standard_normal(t.shape)
-        drop_u = rng.random(t.shape)
-        d_unit = dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)
-        cos_inc = np.abs(np.sum(nrm * d_unit, -1))
-        angle = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
-        lo, hi = noise.dropout_start_deg, noise.dropout_end_deg
-        if hi > lo:
-            p_drop = np.clip((angle - lo) / (hi - lo), 0.0, 1.0)
-        else:
-            p_drop = (angle >= hi).astype(float)
-        keep = valid & (drop_u >= p_drop)
-        depth = np.where(keep, depth + noise.sigma(depth) * gauss, 0.0)
-        depth = np.where(depth > 0, depth, 0.0)
-        labels = np.where(depth > 0, labels, NO_RETURN).astype(np.int8)
+        depth, labels, pts = _sensor(noise, depth, labels, valid, dirs, nrm)
     depth = depth.astype(np.float32)
     on = depth > 0
-    pts = dirs[on] * depth[on][:, None].astype(np.float64)
+    if pts is None:
+        pts = dirs[on] * depth[on][:, None].astype(np.float64)
+    else:
+        pts = pts[on]
     return Rendering(
         depth=depth,
         labels=labels,

@@ -50,6 +50,9 @@ class PerceptionResult:
         (:func:`~jaxgrasp.perception.preprocess.table_frame`: z up along the plane's normal,
         origin on the plane under the object's centroid, x along the camera's view projected on
         the plane), or None without a plane.
+      depth_noise: depth-noise std estimated from the table [m]
+        (:func:`~jaxgrasp.perception.preprocess.table_noise`), or None.
+      plane_band: the table band removed [m], or None without a plane.
     """
 
     cloud: ObjectCloud
@@ -64,6 +67,8 @@ class PerceptionResult:
     seconds: dict
     rendering: Optional[Rendering] = None
     table_frame: Optional[np.ndarray] = None
+    depth_noise: Optional[float] = None
+    plane_band: Optional[float] = None
 
     @property
     def world_pose(self) -> Optional[np.ndarray]:
@@ -99,6 +104,8 @@ class PerceptionResult:
             "camera_pose": None if self.camera_pose is None else np.asarray(self.camera_pose).tolist(),
             "table_frame": None if self.table_frame is None else np.asarray(self.table_frame).tolist(),
             "world_frame": self.world_frame,
+            "depth_noise_m": self.depth_noise,
+            "plane_band_m": self.plane_band,
         }
 
 
@@ -106,7 +113,7 @@ def perceive(raw: RawCloud, config: PreprocessConfig = PreprocessConfig(),
              unseen: UnseenConfig = UnseenConfig(), *, read_seconds: float = 0.0) -> PerceptionResult:
     """Preprocess ``raw`` and add its unseen part; see :func:`cloud_from_file`."""
     t0 = time.perf_counter()
-    pre = preprocess(raw.points, config, raw.camera_pose, raw.source)
+    pre = preprocess(raw.points, config, raw.camera_pose, raw.source, intrinsics=raw.intrinsics)
     t1 = time.perf_counter()
     un = unseen_points(pre.points, pre.normals, pre.plane, unseen, config.voxel_size or DEFAULT_STEP, raw.source)
     t2 = time.perf_counter()
@@ -120,7 +127,8 @@ def perceive(raw: RawCloud, config: PreprocessConfig = PreprocessConfig(),
                "total": read_seconds + t3 - t0}
     frame = None if pre.plane is None else table_frame(pre.plane, pre.points)
     return PerceptionResult(cloud, pre.points, pre.normals, un.boundary, un.points, pre.plane, steps,
-                            raw.camera_pose, raw.source, seconds, table_frame=frame)
+                            raw.camera_pose, raw.source, seconds, table_frame=frame,
+                            depth_noise=pre.depth_noise, plane_band=pre.plane_band)
 
 
 def cloud_from_file(path, config: PreprocessConfig = PreprocessConfig(), unseen: UnseenConfig = UnseenConfig(),

@@ -6,11 +6,25 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
 2. ``voxel_down_sample``: one point per ``voxel_size`` cube (open3d, centroid of each voxel).
 3. ``distance_filter``: keep points whose distance to the camera lies in ``[d_min, d_max]``
    (out of the arm's reach otherwise).
-4. ``table_plane``: RANSAC plane fit (open3d ``segment_plane``); its inliers (within
-   ``plane_distance``) are removed.
+4. ``table_plane``: RANSAC plane fit (open3d ``segment_plane``, inlier distance
+   ``plane_distance``), refined by least squares on its inliers. The depth noise is then
+   estimated from the table itself: the points *below* the plane (within ``2 plane_distance_max``)
+   are table noise only (nothing of the object lies below its support), so their median distance
+   is ``0.674 sigma`` of a half-normal (:func:`table_noise`); the table band is
+   ``clip(plane_sigmas * sigma, plane_distance, plane_distance_max)`` and every point within it
+   (or below) is removed; a cloud whose noise along the rays exceeds ``max_depth_noise`` is
+   refused. The estimate and the band are reported (:attr:`Preprocessed.depth_noise`,
+   :attr:`Preprocessed.plane_band`, the step's parameter text).
 5. ``far_side``: points on the far side of the plane from the camera are removed.
-6. ``largest_cluster``: DBSCAN (open3d ``cluster_dbscan``), keep the largest cluster.
-7. ``normals``: normals from a hybrid radius/k-nearest neighbourhood, oriented towards the camera.
+6. ``outliers``: statistical outlier removal (open3d ``remove_statistical_outlier``: a point
+   whose mean distance to its ``outlier_neighbors`` nearest neighbours exceeds the cloud's mean
+   by ``outlier_std`` standard deviations is removed): flying pixels and speckle.
+7. ``largest_cluster``: DBSCAN (open3d ``cluster_dbscan``), keep the largest cluster. The cluster
+   is then checked (:func:`check_cluster`): a cluster that is mostly table (more than
+   ``max_table_fraction`` of its points within the band plus two noise sigmas of the plane),
+   reaches the image border (when the intrinsics are known) or spans more than
+   ``max_object_size`` is refused with a :class:`PerceptionError` that says what was seen.
+8. ``normals``: normals from a hybrid radius/k-nearest neighbourhood, oriented towards the camera.
 
 A step that leaves fewer than ``min_points`` points raises :class:`PerceptionError` naming the
 step and the parameter to change; nothing is ever silently empty.
@@ -31,7 +45,8 @@ import numpy as np
 from ..errors import PerceptionError
 from ..settings import check, fail, qualified, setting
 
-__all__ = ["PreprocessConfig", "Step", "Preprocessed", "preprocess", "voxel_down_sample", "table_frame"]
+__all__ = ["PreprocessConfig", "Step", "Preprocessed", "preprocess", "voxel_down_sample", "table_frame",
+           "table_noise", "check_cluster"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,8 +60,22 @@ class PreprocessConfig:
       d_max: farthest kept point's distance from the camera (the arm's reach) [m], in (0, 10],
         > d_min.
       remove_table: fit and remove the support plane (off for a cloud of the object alone).
-      plane_distance: RANSAC inlier distance to the plane [m], in (0, 0.1]; points closer than
-        this to the plane, or beyond it, are removed.
+      plane_distance: RANSAC inlier distance to the plane [m], in (0, 0.1], and the smallest
+        table band: points closer than the band to the plane, or beyond it, are removed.
+      plane_sigmas: the table band in estimated depth-noise sigmas, in [0, 10] (0: the band is
+        ``plane_distance``).
+      plane_distance_max: the widest table band [m], in (0, 0.1], >= plane_distance.
+      outlier_neighbors: neighbours of the statistical outlier removal, in [0, 200] (0: off).
+      outlier_std: its threshold in standard deviations, in (0, 10].
+      max_depth_noise: the largest depth-noise std along the rays, estimated from the table
+        (:func:`table_noise`) [m], in (0, 0.1]: a noisier cloud is refused.
+      max_table_fraction: the largest fraction of the object cluster allowed within the band plus
+        two noise sigmas of the plane, in (0, 1] (1: no check).
+      max_object_size: the largest extent of the object cluster [m] (its 1-99 % bounding box
+        diagonal), in (0, 10].
+      border_px: a cluster point projecting within this many pixels of the image edge touches
+        the border (when the intrinsics are known), in [0, 100] (0: no check).
+      max_border_fraction: the largest fraction of the cluster allowed at the border, in [0, 1].
       plane_ransac_n: points per RANSAC hypothesis, in [3, 10].
       plane_iterations: RANSAC iterations, in [1, 1e6].
       plane_max_tilt_deg: when the camera pose is known, the largest angle between the plane's
@@ -65,7 +94,19 @@ class PreprocessConfig:
     d_max: float = setting(1.5, "m", 0.0, 10.0, lo_open=True,
                            help="distance filter: farthest kept camera distance (the arm's reach)")
     remove_table: bool = setting(True, kind=bool, help="fit and remove the support plane")
-    plane_distance: float = setting(0.005, "m", 0.0, 0.1, lo_open=True, help="RANSAC table-plane inlier distance")
+    plane_distance: float = setting(0.005, "m", 0.0, 0.1, lo_open=True,
+                                    help="RANSAC table-plane inlier distance and the narrowest table band")
+    plane_sigmas: float = setting(3.5, "", 0.0, 10.0, help="table band in estimated depth-noise sigmas (0: plane_distance)")
+    plane_distance_max: float = setting(0.02, "m", 0.0, 0.1, lo_open=True, help="widest table band")
+    outlier_neighbors: int = setting(20, "", 0, 200, kind=int, help="statistical outlier removal neighbours (0: off)")
+    outlier_std: float = setting(2.5, "", 0.0, 10.0, lo_open=True, help="statistical outlier removal threshold [std]")
+    max_depth_noise: float = setting(0.0045, "m", 0.0, 0.1, lo_open=True,
+                                     help="largest depth noise (estimated from the table, along the rays)")
+    max_table_fraction: float = setting(0.5, "", 0.0, 1.0, lo_open=True,
+                                        help="largest share of the object cluster lying at the table")
+    max_object_size: float = setting(0.6, "m", 0.0, 10.0, lo_open=True, help="largest extent of the object cluster")
+    border_px: int = setting(2, "px", 0, 100, kind=int, help="image-border margin of the cluster check (0: off)")
+    max_border_fraction: float = setting(0.01, "", 0.0, 1.0, help="largest share of the cluster at the image border")
     plane_ransac_n: int = setting(3, "", 3, 10, kind=int, help="points per RANSAC hypothesis")
     plane_iterations: int = setting(200, "", 1, 1_000_000, kind=int, help="RANSAC iterations")
     plane_max_tilt_deg: float = setting(30.0, "deg", 0.0, 90.0, lo_open=True,
@@ -82,6 +123,10 @@ class PreprocessConfig:
         if not self.d_max > self.d_min:
             fail(self, "d_max", f"must be > {qualified(self, 'd_min')}, got d_min={self.d_min:g} m, "
                                 f"d_max={self.d_max:g} m")
+        if not self.plane_distance_max >= self.plane_distance:
+            fail(self, "plane_distance_max", f"must be >= {qualified(self, 'plane_distance')}, got "
+                                             f"plane_distance={self.plane_distance:g} m, "
+                                             f"plane_distance_max={self.plane_distance_max:g} m")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,6 +151,9 @@ class Preprocessed:
         oriented towards the camera (``d > 0``), or None when ``remove_table`` is off.
       steps: the :class:`Step` reports, in order.
       stages: ``{step name: (m, 3) points after it}`` when asked for (``keep_stages``), else None.
+      depth_noise: the depth noise std along the rays estimated from the table [m]
+        (:func:`table_noise`), or None without a plane.
+      plane_band: the table band used [m], or None without a plane.
     """
 
     points: np.ndarray
@@ -113,6 +161,8 @@ class Preprocessed:
     plane: Optional[np.ndarray]
     steps: tuple
     stages: Optional[dict] = None
+    depth_noise: Optional[float] = None
+    plane_band: Optional[float] = None
 
 
 def _pcd(points: np.ndarray) -> "o3d.geometry.PointCloud":
@@ -128,8 +178,89 @@ def voxel_down_sample(points: np.ndarray, voxel: float) -> np.ndarray:
     return np.asarray(_pcd(points).voxel_down_sample(float(voxel)).points)
 
 
+def _refine_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    """Least-squares plane (unit normal oriented like ``plane``) through ``(n >= 3, 3)`` points."""
+    if len(points) < 3:
+        return plane
+    c = points.mean(0)
+    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
+    n = vt[2]
+    if n @ plane[:3] < 0:
+        n = -n
+    return np.concatenate([n, [-(n @ c)]])
+
+
+def table_noise(points: np.ndarray, plane: np.ndarray, window: float) -> tuple[Optional[float], Optional[float]]:
+    """Depth-noise std from the table: ``(sigma_normal, sigma_ray)`` [m], or ``(None, None)``
+    with fewer than 20 points below the plane.
+
+    The points ``(n, 3)`` [m] (camera frame) lying below the support ``plane`` (unit normal towards
+    the camera) by less than ``window`` are table noise only (nothing of the object lies below its
+    support), so the median of their distances is ``0.6745 sigma_normal`` (a half-normal's
+    median). A sensor's noise is along its rays: a ray meeting the table at incidence ``i`` moves
+    a point ``cos i`` as far along the normal, so ``sigma_ray`` is the same median over the
+    distances divided by ``cos i``. The table band uses ``sigma_normal``; the noise check and the
+    reports use ``sigma_ray``."""
+    signed = points @ plane[:3] + plane[3]
+    sel = (signed < 0) & (signed > -window)
+    if int(sel.sum()) < 20:
+        return None, None
+    below = -signed[sel]
+    p = points[sel]
+    cos = np.abs(p @ plane[:3]) / np.maximum(np.linalg.norm(p, axis=1), 1e-12)
+    k = 0.6744897501960817
+    return float(np.median(below) / k), float(np.median(below / np.maximum(cos, 0.05)) / k)
+
+
+def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[float], noise: Optional[float],
+                  config: "PreprocessConfig", intrinsics=None, source: str = "cloud") -> None:
+    """Refuse an object cluster ``(n, 3)`` [m] (camera frame) that is not an object on the table,
+    with a :class:`PerceptionError` that says what was seen: mostly table (more than
+    ``max_table_fraction`` of it within ``band + 2 noise`` of ``plane``), at the image border
+    (``intrinsics`` given), or larger than ``max_object_size``."""
+    c = config
+    if len(pts) == 0:
+        return
+    sig = noise or 0.0  # along the rays: an upper bound of the noise normal to the table
+    if plane is not None and band is not None and c.max_table_fraction < 1.0:
+        near = band + 2.0 * sig
+        frac = float(np.mean(pts @ plane[:3] + plane[3] < near))
+        if frac > c.max_table_fraction:
+            raise PerceptionError(
+                f"{source}: the object cluster contains the table: {frac:.0%} of its {len(pts)} points lie within "
+                f"{near * 1e3:.1f} mm of the plane; depth noise estimated at {sig * 1e3:.1f} mm (table band "
+                f"{band * 1e3:.1f} mm). Widen the band (preprocess.plane_sigmas={c.plane_sigmas:g}, "
+                f"plane_distance_max={c.plane_distance_max:g} m) or use a less noisy sensor; the cloud is not "
+                "planned on"
+            )
+    lo, hi = np.percentile(pts, [1.0, 99.0], axis=0)
+    size = float(np.linalg.norm(hi - lo))
+    if size > c.max_object_size:
+        raise PerceptionError(
+            f"{source}: the object cluster spans {size:.2f} m (1-99 % bounding-box diagonal), more than "
+            f"preprocess.max_object_size={c.max_object_size:g} m: it is not one object on the table (a background "
+            "surface, the table or several objects joined); raise max_object_size if the object is that large"
+        )
+    if intrinsics is not None and c.border_px > 0 and c.max_border_fraction < 1.0:
+        z = np.where(pts[:, 2] > 1e-9, pts[:, 2], np.nan)
+        u = intrinsics.fx * pts[:, 0] / z + intrinsics.cx
+        v = intrinsics.fy * pts[:, 1] / z + intrinsics.cy
+        b = c.border_px
+        edges = {"left": u < b - 0.5, "right": u > intrinsics.width - 0.5 - b,
+                 "top": v < b - 0.5, "bottom": v > intrinsics.height - 0.5 - b}
+        frac = {k: float(np.mean(m)) for k, m in edges.items()}
+        worst = max(frac, key=frac.get)
+        if frac[worst] > c.max_border_fraction:
+            raise PerceptionError(
+                f"{source}: the object cluster reaches the image's {worst} edge ({frac[worst]:.1%} of its {len(pts)} "
+                f"points within {b} px of it, more than preprocess.max_border_fraction={c.max_border_fraction:g}): "
+                "it continues out of view (the table or a background surface, or an object cut off by the image); "
+                "frame the object fully in view"
+            )
+
+
 def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pose=None,
-               source: str = "cloud", keep_stages: bool = False) -> Preprocessed:
+               source: str = "cloud", keep_stages: bool = False, intrinsics=None) -> Preprocessed:
     """Run the preprocessing steps on ``(n, 3)`` camera-frame points [m].
 
     Args:
@@ -139,6 +270,8 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         more than ``plane_max_tilt_deg`` from horizontal is not accepted as the table.
       source: name used in error messages (the file).
       keep_stages: also return the points after every step (``Preprocessed.stages``).
+      intrinsics: the camera's :class:`~jaxgrasp.objects.base.Intrinsics` when known (a depth
+        image or a rendering): enables the image-border check of the cluster.
 
     Raises :class:`PerceptionError` when a step leaves fewer than ``config.min_points`` points.
     """
@@ -176,6 +309,7 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
            f"(points lie at {dist.min():.3f} to {dist.max():.3f} m)")
 
     plane = None
+    noise = band = None
     if c.remove_table:
         o3d.utility.random.seed(int(c.seed))
         model, inliers = _pcd(pts).segment_plane(c.plane_distance, c.plane_ransac_n, c.plane_iterations)
@@ -192,17 +326,38 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
                     f"more than plane_max_tilt_deg={c.plane_max_tilt_deg:g}; no table found "
                     "(parameter plane_max_tilt_deg, or remove_table=false)"
                 )
-        signed = pts @ plane[:3] + plane[3]
         inlier = np.zeros(len(pts), bool)
         inlier[np.asarray(inliers, int)] = True
-        inlier |= np.abs(signed) <= c.plane_distance
-        pts_after_plane = pts[~inlier]
-        record("table_plane", pts_after_plane, "plane_distance",
+        plane = _refine_plane(pts[inlier], plane)
+        if plane[3] < 0:
+            plane = -plane
+        signed = pts @ plane[:3] + plane[3]
+        normal_noise, noise = table_noise(pts, plane, 2.0 * c.plane_distance_max)
+        band = c.plane_distance
+        if normal_noise is not None and c.plane_sigmas > 0:
+            band = float(np.clip(c.plane_sigmas * normal_noise, c.plane_distance, c.plane_distance_max))
+        if noise is not None and noise > c.max_depth_noise:
+            raise PerceptionError(
+                f"{source}: step 'table_plane': the depth noise estimated from the table is {noise * 1e3:.1f} mm "
+                f"along the rays, more than preprocess.max_depth_noise={c.max_depth_noise * 1e3:g} mm: object points "
+                f"would lie {2 * noise * 1e3:.0f} mm and more off the surface. Use a less noisy sensor or a nearer "
+                "view (or raise max_depth_noise); the cloud is not planned on"
+            )
+        remove = inlier | (np.abs(signed) <= band)
+        pts_after_plane, kept_signed = pts[~remove], signed[~remove]
+        noise_text = "not estimated" if noise is None else f"{noise * 1e3:.2f} mm along the rays"
+        record("table_plane", pts_after_plane,
+               f"plane_distance/plane_sigmas (depth noise {noise_text}, band {band * 1e3:.1f} mm)",
                f"decrease plane_distance={c.plane_distance:g} m")
-        signed = signed[~inlier]
-        pts = pts_after_plane[signed > 0]
+        pts = pts_after_plane[kept_signed > 0]
         record("far_side", pts, "plane_distance",
                "the object must lie on the camera's side of the support plane")
+
+    if c.outlier_neighbors > 0 and len(pts) > c.outlier_neighbors:
+        _, keep_idx = _pcd(pts).remove_statistical_outlier(int(c.outlier_neighbors), float(c.outlier_std))
+        pts = pts[np.asarray(keep_idx, int)]
+    record("outliers", pts, "outlier_neighbors/outlier_std",
+           f"raise outlier_std={c.outlier_std:g} or set outlier_neighbors=0")
 
     labels = np.asarray(_pcd(pts).cluster_dbscan(c.cluster_eps, c.cluster_min_points), int)
     if (labels >= 0).any():
@@ -212,6 +367,7 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         pts = pts[:0]
     record("largest_cluster", pts, "cluster_eps/cluster_min_points",
            f"increase cluster_eps={c.cluster_eps:g} m or decrease cluster_min_points={c.cluster_min_points}")
+    check_cluster(pts, plane, band, noise, c, intrinsics, source)
 
     pcd = _pcd(pts)
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=c.normal_radius, max_nn=c.normal_max_nn))
@@ -224,7 +380,7 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     nrm[flip] *= -1
     record("normals", pts, "normal_radius/normal_max_nn",
            f"increase normal_radius={c.normal_radius:g} m")
-    return Preprocessed(pts, nrm, plane, tuple(steps), stages if keep_stages else None)
+    return Preprocessed(pts, nrm, plane, tuple(steps), stages if keep_stages else None, noise, band)
 
 
 def table_frame(plane, points) -> np.ndarray:
