@@ -72,7 +72,7 @@ preprocess:                     # ALGORITHM.md section 1 (jaxgrasp.perception.Pr
   cluster_min_points: 10
   outlier_neighbors: 20         # statistical outlier removal: neighbours (0: off)
   outlier_std: 2.5              # and threshold [std]
-  max_table_fraction: 0.5       # a cluster with more of its points at the table is refused
+  max_table_fraction: 0.2       # a cluster with more of its points at table height, away from the object, is refused
   max_object_size: 0.6          # [m] a larger cluster (1-99 % box diagonal) is refused
   border_px: 2                  # [px] a cluster reaching the image border is refused (0: no check)
   max_border_fraction: 0.01     # share of the cluster allowed at the border

@@ -10,7 +10,8 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
    ``plane_distance``), refined by least squares on its inliers. The depth noise is then
    estimated from the table itself: the points *below* the plane (within ``2 plane_distance_max``)
    are table noise only (nothing of the object lies below its support), so their median distance
-   is ``0.674 sigma`` of a half-normal (:func:`table_noise`); the table band is
+   is ``0.674 sigma`` of a half-normal (:func:`table_noise`, from the table within 15 cm of the points
+   above it: noise grows with range); the table band is
    ``clip(plane_sigmas * sigma, plane_distance, plane_distance_max)`` and every point within it
    (or below) is removed; a cloud whose noise along the rays exceeds ``max_depth_noise`` is
    refused. The estimate and the band are reported (:attr:`Preprocessed.depth_noise`,
@@ -20,8 +21,9 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
    whose mean distance to its ``outlier_neighbors`` nearest neighbours exceeds the cloud's mean
    by ``outlier_std`` standard deviations is removed): flying pixels and speckle.
 7. ``largest_cluster``: DBSCAN (open3d ``cluster_dbscan``), keep the largest cluster. The cluster
-   is then checked (:func:`check_cluster`): a cluster that is mostly table (more than
-   ``max_table_fraction`` of its points within the band plus two noise sigmas of the plane),
+   is then checked (:func:`check_cluster`): a cluster that is table (all of it within the band
+   plus two noise sigmas of the plane, or more than ``max_table_fraction`` of it at that height
+   and away from its higher points),
    reaches the image border (when the intrinsics are known) or spans more than
    ``max_object_size`` is refused with a :class:`PerceptionError` that says what was seen.
 8. ``normals``: normals from a hybrid radius/k-nearest neighbourhood, oriented towards the camera.
@@ -69,8 +71,9 @@ class PreprocessConfig:
       outlier_std: its threshold in standard deviations, in (0, 10].
       max_depth_noise: the largest depth-noise std along the rays, estimated from the table
         (:func:`table_noise`) [m], in (0, 0.1]: a noisier cloud is refused.
-      max_table_fraction: the largest fraction of the object cluster allowed within the band plus
-        two noise sigmas of the plane, in (0, 1] (1: no check).
+      max_table_fraction: the largest fraction of the object cluster allowed at table height
+        (within the band plus two noise sigmas of the plane) and away (more than
+        :data:`TABLE_FRINGE`) from its higher points, in (0, 1] (1: no check).
       max_object_size: the largest extent of the object cluster [m] (its 1-99 % bounding box
         diagonal), in (0, 10].
       border_px: a cluster point projecting within this many pixels of the image edge touches
@@ -102,7 +105,7 @@ class PreprocessConfig:
     outlier_std: float = setting(2.5, "", 0.0, 10.0, lo_open=True, help="statistical outlier removal threshold [std]")
     max_depth_noise: float = setting(0.0045, "m", 0.0, 0.1, lo_open=True,
                                      help="largest depth noise (estimated from the table, along the rays)")
-    max_table_fraction: float = setting(0.5, "", 0.0, 1.0, lo_open=True,
+    max_table_fraction: float = setting(0.2, "", 0.0, 1.0, lo_open=True,
                                         help="largest share of the object cluster lying at the table")
     max_object_size: float = setting(0.6, "m", 0.0, 10.0, lo_open=True, help="largest extent of the object cluster")
     border_px: int = setting(2, "px", 0, 100, kind=int, help="image-border margin of the cluster check (0: off)")
@@ -178,6 +181,14 @@ def voxel_down_sample(points: np.ndarray, voxel: float) -> np.ndarray:
     return np.asarray(_pcd(points).voxel_down_sample(float(voxel)).points)
 
 
+#: [m] radius (along the table) of the table patch around the object the noise is estimated on
+NOISE_RADIUS = 0.15
+
+#: [m] table-height points of a cluster farther than this (along the table) from its higher
+#: points are table noise (:func:`check_cluster`)
+TABLE_FRINGE = 0.02
+
+
 def _refine_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
     """Least-squares plane (unit normal oriented like ``plane``) through ``(n >= 3, 3)`` points."""
     if len(points) < 3:
@@ -190,7 +201,8 @@ def _refine_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
     return np.concatenate([n, [-(n @ c)]])
 
 
-def table_noise(points: np.ndarray, plane: np.ndarray, window: float) -> tuple[Optional[float], Optional[float]]:
+def table_noise(points: np.ndarray, plane: np.ndarray, window: float,
+                around: Optional[np.ndarray] = None) -> tuple[Optional[float], Optional[float]]:
     """Depth-noise std from the table: ``(sigma_normal, sigma_ray)`` [m], or ``(None, None)``
     with fewer than 20 points below the plane.
 
@@ -199,10 +211,17 @@ def table_noise(points: np.ndarray, plane: np.ndarray, window: float) -> tuple[O
     support), so the median of their distances is ``0.6745 sigma_normal`` (a half-normal's
     median). A sensor's noise is along its rays: a ray meeting the table at incidence ``i`` moves
     a point ``cos i`` as far along the normal, so ``sigma_ray`` is the same median over the
-    distances divided by ``cos i``. The table band uses ``sigma_normal``; the noise check and the
+    distances divided by ``cos i``. Noise grows with the range, so with ``around`` ``(3,)`` [m]
+    (a point on the table under the object) only the table points within
+    :data:`NOISE_RADIUS` of it along the table are used when at least 20 are (else all). The table band uses ``sigma_normal``; the noise check and the
     reports use ``sigma_ray``."""
     signed = points @ plane[:3] + plane[3]
     sel = (signed < 0) & (signed > -window)
+    if around is not None:
+        flat = points - np.outer(signed, plane[:3])
+        local = sel & (np.linalg.norm(flat - np.asarray(around, float), axis=1) <= NOISE_RADIUS)
+        if int(local.sum()) >= 20:
+            sel = local
     if int(sel.sum()) < 20:
         return None, None
     below = -signed[sel]
@@ -215,8 +234,9 @@ def table_noise(points: np.ndarray, plane: np.ndarray, window: float) -> tuple[O
 def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[float], noise: Optional[float],
                   config: "PreprocessConfig", intrinsics=None, source: str = "cloud") -> None:
     """Refuse an object cluster ``(n, 3)`` [m] (camera frame) that is not an object on the table,
-    with a :class:`PerceptionError` that says what was seen: mostly table (more than
-    ``max_table_fraction`` of it within ``band + 2 noise`` of ``plane``), at the image border
+    with a :class:`PerceptionError` that says what was seen: table (all of it within
+    ``band + 2 noise`` of ``plane``, or more than ``max_table_fraction`` of it at that height and
+    farther than :data:`TABLE_FRINGE` along the table from every higher point), at the image border
     (``intrinsics`` given), or larger than ``max_object_size``."""
     c = config
     if len(pts) == 0:
@@ -224,14 +244,30 @@ def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[f
     sig = noise or 0.0  # along the rays: an upper bound of the noise normal to the table
     if plane is not None and band is not None and c.max_table_fraction < 1.0:
         near = band + 2.0 * sig
-        frac = float(np.mean(pts @ plane[:3] + plane[3] < near))
+        h = pts @ plane[:3] + plane[3]
+        low = h < near
+        high = ~low
+        if not high.any():
+            raise PerceptionError(
+                f"{source}: the object cluster is planar and lies in the table plane: all of its {len(pts)} points "
+                f"lie within {near * 1e3:.1f} mm of the plane; depth noise estimated at {sig * 1e3:.1f} mm (table "
+                f"band {band * 1e3:.1f} mm). It is table noise, or an object too flat to see at this noise; the "
+                "cloud is not planned on"
+            )
+        # table noise left above the band lies around the object, away from anything higher;
+        # the low points of a real object (its foot, a flat part) lie under or beside its higher ones
+        from scipy.spatial import cKDTree
+
+        flat = pts - np.outer(h, plane[:3])  # projected onto the plane
+        d, _ = cKDTree(flat[high]).query(flat[low], k=1)
+        frac = float(np.sum(d > TABLE_FRINGE) / len(pts))
         if frac > c.max_table_fraction:
             raise PerceptionError(
                 f"{source}: the object cluster contains the table: {frac:.0%} of its {len(pts)} points lie within "
-                f"{near * 1e3:.1f} mm of the plane; depth noise estimated at {sig * 1e3:.1f} mm (table band "
-                f"{band * 1e3:.1f} mm). Widen the band (preprocess.plane_sigmas={c.plane_sigmas:g}, "
-                f"plane_distance_max={c.plane_distance_max:g} m) or use a less noisy sensor; the cloud is not "
-                "planned on"
+                f"{near * 1e3:.1f} mm of the plane and more than {TABLE_FRINGE * 1e2:g} cm from anything higher; "
+                f"depth noise estimated at {sig * 1e3:.1f} mm (table band {band * 1e3:.1f} mm). Widen the band "
+                f"(preprocess.plane_sigmas={c.plane_sigmas:g}, plane_distance_max={c.plane_distance_max:g} m) or use "
+                "a less noisy sensor; the cloud is not planned on"
             )
     lo, hi = np.percentile(pts, [1.0, 99.0], axis=0)
     size = float(np.linalg.norm(hi - lo))
@@ -329,10 +365,24 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         inlier = np.zeros(len(pts), bool)
         inlier[np.asarray(inliers, int)] = True
         plane = _refine_plane(pts[inlier], plane)
+        for _ in range(3):  # re-centre the inlier window on the refined plane (no truncation bias)
+            signed = pts @ plane[:3] + plane[3]
+            below = -signed[(signed < 0) & (signed > -2.0 * c.plane_distance_max)]
+            if len(below) < 20:
+                break
+            w = max(c.plane_distance, 3.0 * float(np.median(below)) / 0.6744897501960817)
+            win = np.abs(signed) <= min(w, c.plane_distance_max)
+            if win.sum() < 3:
+                break
+            plane = _refine_plane(pts[win], plane)
         if plane[3] < 0:
             plane = -plane
         signed = pts @ plane[:3] + plane[3]
-        normal_noise, noise = table_noise(pts, plane, 2.0 * c.plane_distance_max)
+        above = signed > c.plane_distance_max  # surely not table: the object (and clutter)
+        foot = None
+        if above.any():  # the foot of the points above the table, on the plane
+            foot = np.median(pts[above] - np.outer(signed[above], plane[:3]), axis=0)
+        normal_noise, noise = table_noise(pts, plane, 2.0 * c.plane_distance_max, foot)
         band = c.plane_distance
         if normal_noise is not None and c.plane_sigmas > 0:
             band = float(np.clip(c.plane_sigmas * normal_noise, c.plane_distance, c.plane_distance_max))
