@@ -74,6 +74,8 @@ preprocess:                     # ALGORITHM.md section 1 (jaxgrasp.perception.Pr
   outlier_std: 2.5              # and threshold [std]
   max_table_fraction: 0.2       # a cluster with more of its points at table height, away from the object, is refused
   max_object_size: 0.6          # [m] a larger cluster (1-99 % box diagonal) is refused
+  smooth_neighbors: 16          # surface smoothing (moving least squares): neighbours (0: off)
+  smooth_radius: 0.008          # [m] and their radius
   border_px: 2                  # [px] a cluster reaching the image border is refused (0: no check)
   max_border_fraction: 0.01     # share of the cluster allowed at the border
   normal_radius: 0.01           # [m] normal estimation radius

@@ -99,7 +99,7 @@ def test_distance_filter_drops_far_table(rendering, scene, mesh_distance):
     assert _coverage(rendering.object_points, kept) > 0.98
 
 
-@pytest.mark.parametrize("step", ["table_plane", "far_side", "outliers", "largest_cluster", "normals"])
+@pytest.mark.parametrize("step", ["table_plane", "far_side", "outliers", "largest_cluster", "smooth", "normals"])
 def test_step_keeps_object_drops_table(pre, rendering, mesh_distance, step):
     kept = pre.stages[step]
     assert _on_object(mesh_distance, kept) >= 0.95
@@ -148,7 +148,7 @@ def test_normals_point_towards_camera(result, mesh_distance):
 def test_steps_report_counts(result):
     names = [s.name for s in result.steps]
     assert names == ["input", "voxel_down_sample", "distance_filter", "table_plane", "far_side", "outliers",
-                     "largest_cluster", "normals", "boundary", "unseen"]
+                     "largest_cluster", "smooth", "normals", "boundary", "unseen"]
     counts = result.counts()
     assert counts["normals"] == result.cloud.num_points == len(result.points)
     assert counts["unseen"] == result.cloud.num_unseen

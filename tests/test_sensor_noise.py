@@ -177,29 +177,32 @@ def test_outlier_step_removes_flying_pixels(can_scene):
     assert (~off(after)).sum() > 0.97 * (~off(before)).sum()
 
 
-def _table_cloud(noise=0.001, mat_height=0.006, seed=0):
-    """Camera-frame points of a 60 x 60 cm table 0.6 m below a camera looking straight down, with a
-    30 x 30 cm flat mat lying on it (``mat_height`` above the table), all with Gaussian noise."""
-    rng = np.random.default_rng(seed)
-    g = np.arange(-0.3, 0.3, 0.003)
-    x, y = np.meshgrid(g, g)
-    x, y = x.ravel(), y.ravel()
-    z = np.full(x.shape, 0.6)
-    mat = (np.abs(x) < 0.15) & (np.abs(y) < 0.15)
-    z[mat] -= mat_height
-    z += rng.normal(0, noise, z.shape)
-    return np.c_[x, y, z]
-
-
 def test_a_cluster_that_is_the_table_is_refused_with_what_was_seen():
-    pts = _table_cloud()
-    cfg = dataclasses.replace(PRE, max_object_size=10.0, border_px=0)
+    """The failure this issue reported: a table band too narrow for the noise (here a fixed 3 mm
+    band, no outlier removal, isotropic 3 mm noise at 640 x 480) leaves table points above the
+    plane that join the mug's cluster: refused, with what was seen. The noise-aware band removes
+    them from the same image."""
+    scene = make_scene(get_object("mug"), ViewConfig(distance=0.6, elevation_deg=45.0), Intrinsics())
+    nz = CameraNoise(0.003, 0.0, 88.0, 88.0, seed=1, direction="isotropic")
+    narrow = dataclasses.replace(PRE, plane_distance=0.003, plane_sigmas=0.0, outlier_neighbors=0,
+                                 max_depth_noise=0.1)
     with pytest.raises(PerceptionError) as e:
-        preprocess(pts, cfg, source="mat.ply")
+        cloud_from_scene(scene, nz, narrow)
     msg = str(e.value)
-    assert "mat.ply: the object cluster contains the table:" in msg
-    assert "% of its" in msg and "mm of the plane; depth noise estimated at" in msg
-    assert "plane_sigmas" in msg
+    assert msg.startswith("scene:mug: the object cluster contains the table: ")
+    assert "mm of the plane and more than 2 cm from anything higher; depth noise estimated at" in msg
+    assert "plane_sigmas" in msg and "not planned on" in msg
+    res = cloud_from_scene(scene, nz, dataclasses.replace(narrow, plane_sigmas=PRE.plane_sigmas))
+    assert _table_share(res, scene) < 0.01
+
+
+def test_a_flat_cluster_in_the_table_plane_is_refused():
+    rng = np.random.default_rng(0)
+    plane = np.array([0, 0, -1.0, 0.6])
+    flat = np.c_[rng.uniform(-0.05, 0.05, (500, 2)), 0.6 - rng.uniform(0.0, 0.006, 500)]
+    with pytest.raises(PerceptionError, match=r"flat\.ply: the object cluster is planar and lies in the table plane: "
+                                              r"all of its 500 points lie within 7\.0 mm"):
+        check_cluster(flat, plane, 0.005, 0.001, PRE, None, "flat.ply")
 
 
 def test_cluster_checks_size_and_border():

@@ -18,7 +18,8 @@ share of **table points**: points nearer the true table top than the object surf
 within 5 mm and < 1 % table points, a **clear error** when refused with a
 :class:`~jaxgrasp.errors.PerceptionError`, and **silent** when it was perceived but is not good:
 the failure this benchmark exists to catch. Target: up to 3 mm every run good; at 5 mm every run
-good or a clear error; never silent.
+good or a clear error; never silent (and above all never a silent *table cloud*: a perceived
+cloud with >= 1 % table points, counted apart).
 
 Printed: the device, the sizes, one row per level and pipeline, the time per run (render and
 perception apart). Written (``--json``, atomically): every run.
@@ -47,7 +48,7 @@ ARTEFACTS = {"direction": "ray", "dropout_start_deg": 75.0, "dropout_end_deg": 8
 #: ``preprocess`` overrides that give the pipeline as it was before the noise-aware table band,
 #: the outlier removal and the cluster checks
 BEFORE = {"plane_sigmas": 0.0, "outlier_neighbors": 0, "max_table_fraction": 1.0, "max_object_size": 10.0,
-          "border_px": 0, "max_depth_noise": 0.1}
+          "border_px": 0, "max_depth_noise": 0.1, "smooth_neighbors": 0}
 
 
 def add_arguments(p) -> None:
@@ -157,6 +158,7 @@ def summary(runs: list[dict], level: float, pipeline: str) -> dict:
     return {
         "level_mm": level, "pipeline": pipeline, "runs": len(rs), "perceived": len(ok),
         "good": sum(r["status"] == "good" for r in rs), "silent": sum(r["status"] == "silent" for r in rs),
+        "table_clouds": sum(r["status"] == "silent" and r["table"] >= TABLE_SHARE for r in rs),
         "errors": errors,
         "median_mm": med([r["median_mm"] for r in ok]), "p95_mm": med([r["p95_mm"] for r in ok]),
         "worst_p95_mm": max([r["p95_mm"] for r in ok], default=float("nan")),
@@ -197,18 +199,23 @@ def run(args) -> int:
     runs = measure(names, views, int(getattr(args, "seed", 0) or 0), levels, cfg)
     wall = time.perf_counter() - t0
     rows = [summary(runs, lvl, p) for lvl in levels for p in ("current", "before")]
-    print(f"{'level':>6} {'pipeline':<8} {'good':>9} {'silent':>6} {'errors':<28} {'median':>7} {'p95':>6} "
-          f"{'worst p95':>9} {'worst <5mm':>10} {'worst table':>11}")
+    print(f"{'level':>6} {'pipeline':<8} {'good':>9} {'silent':>6} {'(table)':>7} {'errors':<28} {'median':>7} "
+          f"{'p95':>6} {'worst p95':>9} {'worst <5mm':>10} {'worst table':>11}")
     for r in rows:
         err = ", ".join(f"{k} {v}" for k, v in r["errors"].items()) or "-"
-        print(f"{r['level_mm']:>4g}mm {r['pipeline']:<8} {r['good']:>4}/{r['runs']:<4} {r['silent']:>6} {err:<28} "
+        print(f"{r['level_mm']:>4g}mm {r['pipeline']:<8} {r['good']:>4}/{r['runs']:<4} {r['silent']:>6} "
+              f"{r['table_clouds']:>7} {err:<28} "
               f"{r['median_mm']:>5.2f}mm {r['p95_mm']:>4.1f}mm {r['worst_p95_mm']:>7.1f}mm {r['worst_within']:>10.1%} "
               f"{r['worst_table']:>11.2%}")
     cur = [r for r in rows if r["pipeline"] == "current"]
     low_ok = all(r["good"] == r["runs"] for r in cur if r["level_mm"] <= 3.0)
     never_silent = all(r["silent"] == 0 for r in cur)
+    no_table = all(r["table_clouds"] == 0 for r in cur)
     print(f"target (current): up to 3 mm every run good: {'met' if low_ok else 'NOT met'}; never silent: "
-          f"{'met' if never_silent else 'NOT met'}")
+          f"{'met' if never_silent else 'NOT met'}; never a silent table cloud (>= 1 % table points): "
+          f"{'met' if no_table else 'NOT met'}")
+    print("(silent: perceived but not good; (table): of those, with >= 1 % table points; good: >= 95 % of the "
+          "points within 5 mm of the true surface and < 1 % table points)")
     ren = [r["current"]["render_s"] for r in runs]
     per = [r["current"]["perceive_s"] for r in runs]
     print(f"time [s]: {wall:.1f} total; per image median render {statistics.median(ren):.3f}, perception "
@@ -217,6 +224,7 @@ def run(args) -> int:
         path = save_json_atomic(args.json, {"benchmark": "perception", "levels_mm": levels, "distance_m": DISTANCE,
                                             "artefacts": ARTEFACTS, "before": BEFORE, "summary": rows, "runs": runs,
                                             "objects": names, "views_per_object": views,
-                                            "targets": {"low_levels_good": low_ok, "never_silent": never_silent}})
+                                            "targets": {"low_levels_good": low_ok, "never_silent": never_silent,
+                                                        "no_silent_table_cloud": no_table}})
         print(f"wrote {path}")
     return 0 if (low_ok and never_silent) else 1

@@ -26,7 +26,10 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
    and away from its higher points),
    reaches the image border (when the intrinsics are known) or spans more than
    ``max_object_size`` is refused with a :class:`PerceptionError` that says what was seen.
-8. ``normals``: normals from a hybrid radius/k-nearest neighbourhood, oriented towards the camera.
+8. ``smooth``: each point is moved onto the least-squares plane of its ``smooth_neighbors``
+   nearest points within ``smooth_radius`` (:func:`smooth_surface`, a first-order moving least
+   squares): the depth noise normal to the surface drops about fourfold, the normals follow.
+9. ``normals``: normals from a hybrid radius/k-nearest neighbourhood, oriented towards the camera.
 
 A step that leaves fewer than ``min_points`` points raises :class:`PerceptionError` naming the
 step and the parameter to change; nothing is ever silently empty.
@@ -48,7 +51,7 @@ from ..errors import PerceptionError
 from ..settings import check, fail, qualified, setting
 
 __all__ = ["PreprocessConfig", "Step", "Preprocessed", "preprocess", "voxel_down_sample", "table_frame",
-           "table_noise", "check_cluster"]
+           "table_noise", "check_cluster", "smooth_surface"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -76,6 +79,9 @@ class PreprocessConfig:
         :data:`TABLE_FRINGE`) from its higher points, in (0, 1] (1: no check).
       max_object_size: the largest extent of the object cluster [m] (its 1-99 % bounding box
         diagonal), in (0, 10].
+      smooth_neighbors: neighbours of the surface smoothing (:func:`smooth_surface`), in
+        [0, 200] (0: off).
+      smooth_radius: its neighbourhood radius [m], in (0, 0.1].
       border_px: a cluster point projecting within this many pixels of the image edge touches
         the border (when the intrinsics are known), in [0, 100] (0: no check).
       max_border_fraction: the largest fraction of the cluster allowed at the border, in [0, 1].
@@ -108,6 +114,8 @@ class PreprocessConfig:
     max_table_fraction: float = setting(0.2, "", 0.0, 1.0, lo_open=True,
                                         help="largest share of the object cluster lying at the table")
     max_object_size: float = setting(0.6, "m", 0.0, 10.0, lo_open=True, help="largest extent of the object cluster")
+    smooth_neighbors: int = setting(16, "", 0, 200, kind=int, help="surface smoothing neighbours (0: off)")
+    smooth_radius: float = setting(0.008, "m", 0.0, 0.1, lo_open=True, help="surface smoothing neighbourhood radius")
     border_px: int = setting(2, "px", 0, 100, kind=int, help="image-border margin of the cluster check (0: off)")
     max_border_fraction: float = setting(0.01, "", 0.0, 1.0, help="largest share of the cluster at the image border")
     plane_ransac_n: int = setting(3, "", 3, 10, kind=int, help="points per RANSAC hypothesis")
@@ -229,6 +237,34 @@ def table_noise(points: np.ndarray, plane: np.ndarray, window: float,
     cos = np.abs(p @ plane[:3]) / np.maximum(np.linalg.norm(p, axis=1), 1e-12)
     k = 0.6744897501960817
     return float(np.median(below) / k), float(np.median(below / np.maximum(cos, 0.05)) / k)
+
+
+def smooth_surface(points: np.ndarray, k: int, radius: float) -> np.ndarray:
+    """Each point moved onto the plane through its neighbourhood: the centroid and least-squares
+    normal of its ``k`` nearest points within ``radius`` [m] (itself included; fewer than 6:
+    left as it is). ``(n, 3)`` -> ``(n, 3)`` [m]. A first-order moving-least-squares projection:
+    the noise along the surface normal drops by about the square root of the neighbour count; on
+    a surface of curvature radius ``R`` the projection moves points inwards by about
+    ``radius^2 / (4 R)`` (1 mm for 8 mm on a golf ball)."""
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(points, float)
+    if len(pts) == 0:
+        return pts.copy()
+    k = int(min(k, len(pts)))
+    d, idx = cKDTree(pts).query(pts, k=k, distance_upper_bound=radius)
+    d, idx = d.reshape(len(pts), k), idx.reshape(len(pts), k)
+    ok = np.isfinite(d)
+    idx = np.where(ok, idx, np.arange(len(pts))[:, None])
+    w = ok.astype(float)
+    cnt = w.sum(1)
+    nb = pts[idx]
+    c = (nb * w[..., None]).sum(1) / cnt[:, None]
+    X = (nb - c[:, None]) * w[..., None]
+    cov = np.einsum("nki,nkj->nij", X, X) / cnt[:, None, None]
+    n = np.linalg.eigh(cov)[1][:, :, 0]
+    off = np.einsum("ni,ni->n", pts - c, n)
+    return pts - np.where(cnt >= 6, off, 0.0)[:, None] * n
 
 
 def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[float], noise: Optional[float],
@@ -418,6 +454,10 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     record("largest_cluster", pts, "cluster_eps/cluster_min_points",
            f"increase cluster_eps={c.cluster_eps:g} m or decrease cluster_min_points={c.cluster_min_points}")
     check_cluster(pts, plane, band, noise, c, intrinsics, source)
+
+    if c.smooth_neighbors > 0:
+        pts = smooth_surface(pts, c.smooth_neighbors, c.smooth_radius)
+    record("smooth", pts, "smooth_neighbors/smooth_radius", "set smooth_neighbors=0")
 
     pcd = _pcd(pts)
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=c.normal_radius, max_nn=c.normal_max_nn))
