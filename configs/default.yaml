@@ -57,6 +57,8 @@ camera:                         # virtual depth camera (jaxgrasp.perception.Came
     quantization: 0.0           # [1/m] depth step = quantization z^2 (disparity sensors; 0: off)
 
 preprocess:                     # ALGORITHM.md section 1 (jaxgrasp.perception.PreprocessConfig)
+  flying_neighbors: 2           # flying-pixel filter (image grid known): fewest neighbours at the same depth (0: off)
+  flying_tolerance: 0.005       # [m] depth difference of a neighbour at the same depth
   voxel_size: 0.002             # [m] voxel down-sampling (0: off)
   d_min: 0.1                    # [m] distance filter: keep camera distances in [d_min, d_max]
   d_max: 1.5                    # [m] (the arm's reach)

@@ -147,7 +147,7 @@ def test_normals_point_towards_camera(result, mesh_distance):
 
 def test_steps_report_counts(result):
     names = [s.name for s in result.steps]
-    assert names == ["input", "voxel_down_sample", "distance_filter", "table_plane", "far_side", "outliers",
+    assert names == ["input", "flying_pixels", "voxel_down_sample", "distance_filter", "table_plane", "far_side", "outliers",
                      "largest_cluster", "smooth", "normals", "boundary", "unseen"]
     counts = result.counts()
     assert counts["normals"] == result.cloud.num_points == len(result.points)

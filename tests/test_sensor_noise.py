@@ -177,6 +177,28 @@ def test_outlier_step_removes_flying_pixels(can_scene):
     assert (~off(after)).sum() > 0.97 * (~off(before)).sum()
 
 
+@pytest.mark.parametrize("sigma", [0.0, 0.003])
+def test_flying_pixel_filter_on_the_image_grid(can_scene, sigma):
+    """With the image grid known, mixed pixels (fewer than 2 of 8 neighbours at their depth) are
+    removed: most of the flying pixels, under 1 % of the object's own points (at 3 mm noise 2 %
+    of the table's, seen at grazing incidence); without intrinsics the step is off."""
+    from jaxgrasp.perception.preprocess import flying_pixels
+
+    r = render(can_scene, CameraNoise(sigma, 0.0, 90.0, 90.0, seed=3, flying_fraction=0.5))
+    fly = r.point_labels == FLYING_LABEL
+    drop = flying_pixels(r.points, can_scene.intrinsics, PRE.flying_tolerance, PRE.flying_neighbors)
+    assert fly.sum() > 100
+    assert drop[fly].mean() > 0.6
+    assert drop[r.point_labels == OBJECT_LABEL].mean() < 0.01
+    assert drop[~fly].mean() < 0.03
+    pre = preprocess(r.points, PRE, can_scene.camera_pose, intrinsics=can_scene.intrinsics)
+    step = {s.name: s for s in pre.steps}["flying_pixels"]
+    assert step.kept == len(r.points) - drop.sum()
+    pre0 = preprocess(r.points, PRE, can_scene.camera_pose)
+    step0 = {s.name: s for s in pre0.steps}["flying_pixels"]
+    assert step0.kept == len(r.points) and "no image grid" in step0.parameter
+
+
 def test_a_cluster_that_is_the_table_is_refused_with_what_was_seen():
     """The failure this issue reported: a table band too narrow for the noise (here a fixed 3 mm
     band, no outlier removal, isotropic 3 mm noise at 640 x 480) leaves table points above the
@@ -232,3 +254,34 @@ def test_too_noisy_a_cloud_is_refused(can_scene):
 def test_band_settings_validated():
     with pytest.raises(InputError, match="plane_distance_max"):
         PreprocessConfig(plane_distance=0.01, plane_distance_max=0.005)
+
+
+# ------------------------------------------------------------------------------- benchmark
+
+
+def test_perception_benchmark_small(tmp_path, capsys):
+    """``jaxgrasp bench --perception`` on one object, one view, two levels: the table, the JSON
+    (written atomically) and the verdicts; the pipeline before this issue is measured alongside."""
+    import json
+
+    from jaxgrasp.cli import main
+
+    js = tmp_path / "perc.json"
+    rc = main(["bench", "--perception", "--objects", "soup_can", "--views", "1", "--noise-levels", "0,3,6",
+               "--json", str(js)])
+    out = capsys.readouterr().out
+    assert "device: cpu" in out and "sizes: 1 objects x 1 views x 3 noise levels" in out
+    assert "target (current): up to 3 mm every run good: met" in out
+    data = json.loads(js.read_text())
+    rows = {(r["level_mm"], r["pipeline"]): r for r in data["summary"]}
+    assert rows[(3.0, "current")]["good"] == 1
+    # 6 mm is refused with the noise named, never perceived silently
+    six = [r for r in data["runs"] if r["level_mm"] == 6.0][0]["current"]
+    assert six["status"] == "error" and "depth noise estimated from the table" in six["error"]
+    assert rows[(6.0, "before")]["errors"] == {}  # the old pipeline had no such check
+    run3 = [r for r in data["runs"] if r["level_mm"] == 3.0][0]["current"]
+    assert run3["within"] >= 0.95 and run3["table"] < 0.01 and run3["depth_noise_mm"] == pytest.approx(3.0, rel=0.4)
+    assert rc == 0
+    rc = main(["bench", "--perception", "--objects", "soup_can", "--views", "1", "--noise-levels", "a,b"])
+    err = capsys.readouterr().err
+    assert rc != 0 and "--noise-levels: expected comma-separated millimetres, got 'a,b'" in err

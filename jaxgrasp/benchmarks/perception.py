@@ -48,7 +48,7 @@ ARTEFACTS = {"direction": "ray", "dropout_start_deg": 75.0, "dropout_end_deg": 8
 #: ``preprocess`` overrides that give the pipeline as it was before the noise-aware table band,
 #: the outlier removal and the cluster checks
 BEFORE = {"plane_sigmas": 0.0, "outlier_neighbors": 0, "max_table_fraction": 1.0, "max_object_size": 10.0,
-          "border_px": 0, "max_depth_noise": 0.1, "smooth_neighbors": 0}
+          "border_px": 0, "max_depth_noise": 0.1, "smooth_neighbors": 0, "flying_neighbors": 0}
 
 
 def add_arguments(p) -> None:

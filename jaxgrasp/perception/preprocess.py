@@ -3,6 +3,9 @@
 Steps, in order, each reported as a :class:`Step` with the number of points it kept:
 
 1. ``input``: the points read.
+1b. ``flying_pixels``: with the image grid known (a depth image or a rendering), points with
+   fewer than ``flying_neighbors`` of their 8 image neighbours within ``flying_tolerance`` in
+   depth are removed (:func:`flying_pixels`: mixed pixels at depth edges lie between surfaces).
 2. ``voxel_down_sample``: one point per ``voxel_size`` cube (open3d, centroid of each voxel).
 3. ``distance_filter``: keep points whose distance to the camera lies in ``[d_min, d_max]``
    (out of the arm's reach otherwise).
@@ -51,7 +54,8 @@ from ..errors import PerceptionError
 from ..settings import check, fail, qualified, setting
 
 __all__ = ["PreprocessConfig", "Step", "Preprocessed", "preprocess", "voxel_down_sample", "table_frame",
-           "table_noise", "check_cluster", "smooth_surface"]
+           "table_noise", "check_cluster", "smooth_surface",
+           "flying_pixels"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,6 +64,10 @@ class PreprocessConfig:
     configuration.
 
     Attributes:
+      flying_neighbors: a point of a depth image (intrinsics known) with fewer than this many of
+        its 8 image neighbours within ``flying_tolerance`` in depth is a flying pixel and removed
+        (:func:`flying_pixels`), in [0, 8] (0: off).
+      flying_tolerance: that depth difference [m], in (0, 0.1].
       voxel_size: edge of the down-sampling voxel [m], in [0, 0.1] (0: no down-sampling).
       d_min: nearest kept point's distance from the camera [m], in [0, 10].
       d_max: farthest kept point's distance from the camera (the arm's reach) [m], in (0, 10],
@@ -98,6 +106,10 @@ class PreprocessConfig:
       seed: seed of open3d's RANSAC (same seed, same plane), >= 0.
     """
 
+    flying_neighbors: int = setting(2, "", 0, 8, kind=int,
+                                    help="flying-pixel filter: fewest image neighbours at the same depth (0: off)")
+    flying_tolerance: float = setting(0.005, "m", 0.0, 0.1, lo_open=True,
+                                      help="flying-pixel filter: depth difference of a neighbour at the same depth")
     voxel_size: float = setting(0.002, "m", 0.0, 0.1, help="voxel down-sampling edge (0: off)")
     d_min: float = setting(0.1, "m", 0.0, 10.0, help="distance filter: nearest kept camera distance")
     d_max: float = setting(1.5, "m", 0.0, 10.0, lo_open=True,
@@ -239,6 +251,39 @@ def table_noise(points: np.ndarray, plane: np.ndarray, window: float,
     return float(np.median(below) / k), float(np.median(below / np.maximum(cos, 0.05)) / k)
 
 
+def flying_pixels(points: np.ndarray, intrinsics, tolerance: float, min_close: int) -> np.ndarray:
+    """``(n,)`` bool: which of the ``(n, 3)`` camera-frame points [m] of a depth image
+    (``intrinsics``: the image they were read from) are flying pixels, i.e. have fewer than
+    ``min_close`` of their 8 image neighbours within ``tolerance`` [m] in depth. A mixed pixel at
+    a depth edge lies between the two surfaces, away from both; a point on a surface has most of
+    its neighbours at its depth (on a silhouette, those on its own side)."""
+    pts = np.asarray(points, float)
+    n = len(pts)
+    out = np.zeros(n, bool)
+    if n == 0 or intrinsics is None or min_close <= 0:
+        return out
+    z = pts[:, 2]
+    ok = z > 1e-9
+    u = np.full(n, -1, int)
+    v = np.full(n, -1, int)
+    u[ok] = np.rint(intrinsics.fx * pts[ok, 0] / z[ok] + intrinsics.cx).astype(int)
+    v[ok] = np.rint(intrinsics.fy * pts[ok, 1] / z[ok] + intrinsics.cy).astype(int)
+    W, H = int(intrinsics.width), int(intrinsics.height)
+    inside = ok & (u >= 0) & (u < W) & (v >= 0) & (v < H)
+    depth = np.full((H + 2, W + 2), np.nan)
+    depth[v[inside] + 1, u[inside] + 1] = z[inside]
+    close = np.zeros(n, int)
+    zi = z[inside]
+    for dv in (-1, 0, 1):
+        for du in (-1, 0, 1):
+            if dv or du:
+                nb = depth[v[inside] + 1 + dv, u[inside] + 1 + du]
+                with np.errstate(invalid="ignore"):
+                    close[inside] += np.abs(nb - zi) <= tolerance
+    out[inside] = close[inside] < min_close
+    return out
+
+
 def smooth_surface(points: np.ndarray, k: int, radius: float) -> np.ndarray:
     """Each point moved onto the plane through its neighbourhood: the centroid and least-squares
     normal of its ``k`` nearest points within ``radius`` [m] (itself included; fewer than 6:
@@ -368,7 +413,16 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
             )
 
     pts = np.asarray(points, np.float64)
+    raw = pts  # the depth noise is estimated on the returns as read (before any filter)
     record("input", pts, "min_points", "the input holds too few points")
+
+    if intrinsics is not None and c.flying_neighbors > 0:
+        pts = pts[~flying_pixels(pts, intrinsics, c.flying_tolerance, c.flying_neighbors)]
+        what = "flying_neighbors/flying_tolerance"
+    else:
+        what = "flying_neighbors/flying_tolerance (off: no image grid)" if intrinsics is None else \
+            "flying_neighbors/flying_tolerance (off)"
+    record("flying_pixels", pts, what, "set flying_neighbors=0")
 
     if c.voxel_size > 0:
         pts = np.asarray(_pcd(pts).voxel_down_sample(c.voxel_size).points)
@@ -418,7 +472,7 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         foot = None
         if above.any():  # the foot of the points above the table, on the plane
             foot = np.median(pts[above] - np.outer(signed[above], plane[:3]), axis=0)
-        normal_noise, noise = table_noise(pts, plane, 2.0 * c.plane_distance_max, foot)
+        normal_noise, noise = table_noise(raw, plane, 2.0 * c.plane_distance_max, foot)
         band = c.plane_distance
         if normal_noise is not None and c.plane_sigmas > 0:
             band = float(np.clip(c.plane_sigmas * normal_noise, c.plane_distance, c.plane_distance_max))
