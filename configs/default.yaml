@@ -78,6 +78,7 @@ preprocess:                     # ALGORITHM.md section 1 (jaxgrasp.perception.Pr
   max_object_size: 0.6          # [m] a larger cluster (1-99 % box diagonal) is refused
   smooth_neighbors: 16          # surface smoothing (moving least squares): neighbours (0: off)
   smooth_radius: 0.008          # [m] and their radius
+  smooth_above: 0.002           # [m] only when the depth noise estimated from the table exceeds this
   border_px: 2                  # [px] a cluster reaching the image border is refused (0: no check)
   max_border_fraction: 0.01     # share of the cluster allowed at the border
   normal_radius: 0.01           # [m] normal estimation radius

@@ -29,9 +29,10 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
    and away from its higher points),
    reaches the image border (when the intrinsics are known) or spans more than
    ``max_object_size`` is refused with a :class:`PerceptionError` that says what was seen.
-8. ``smooth``: each point is moved onto the least-squares plane of its ``smooth_neighbors``
-   nearest points within ``smooth_radius`` (:func:`smooth_surface`, a first-order moving least
-   squares): the depth noise normal to the surface drops about fourfold, the normals follow.
+8. ``smooth``: when the noise estimated from the table exceeds ``smooth_above``, each point is
+   moved onto the least-squares plane of its ``smooth_neighbors`` nearest points within
+   ``smooth_radius`` (:func:`smooth_surface`, a first-order moving least squares): the depth
+   noise normal to the surface drops about fourfold, the normals follow.
 9. ``normals``: normals from a hybrid radius/k-nearest neighbourhood, oriented towards the camera.
 
 A step that leaves fewer than ``min_points`` points raises :class:`PerceptionError` naming the
@@ -90,6 +91,9 @@ class PreprocessConfig:
       smooth_neighbors: neighbours of the surface smoothing (:func:`smooth_surface`), in
         [0, 200] (0: off).
       smooth_radius: its neighbourhood radius [m], in (0, 0.1].
+      smooth_above: the smoothing runs only when the depth noise estimated from the table (along
+        the rays) exceeds this [m], in [0, 0.1] (it shrinks curved surfaces slightly, and on the
+        grasp benchmark at 1.5 mm noise it cost top-1 success: 30 of 126 against 38 without).
       border_px: a cluster point projecting within this many pixels of the image edge touches
         the border (when the intrinsics are known), in [0, 100] (0: no check).
       max_border_fraction: the largest fraction of the cluster allowed at the border, in [0, 1].
@@ -128,6 +132,8 @@ class PreprocessConfig:
     max_object_size: float = setting(0.6, "m", 0.0, 10.0, lo_open=True, help="largest extent of the object cluster")
     smooth_neighbors: int = setting(16, "", 0, 200, kind=int, help="surface smoothing neighbours (0: off)")
     smooth_radius: float = setting(0.008, "m", 0.0, 0.1, lo_open=True, help="surface smoothing neighbourhood radius")
+    smooth_above: float = setting(0.002, "m", 0.0, 0.1,
+                                  help="smooth only when the depth noise estimated from the table exceeds this")
     border_px: int = setting(2, "px", 0, 100, kind=int, help="image-border margin of the cluster check (0: off)")
     max_border_fraction: float = setting(0.01, "", 0.0, 1.0, help="largest share of the cluster at the image border")
     plane_ransac_n: int = setting(3, "", 3, 10, kind=int, help="points per RANSAC hypothesis")
@@ -509,9 +515,11 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
            f"increase cluster_eps={c.cluster_eps:g} m or decrease cluster_min_points={c.cluster_min_points}")
     check_cluster(pts, plane, band, noise, c, intrinsics, source)
 
-    if c.smooth_neighbors > 0:
+    smooth = c.smooth_neighbors > 0 and noise is not None and noise > c.smooth_above
+    if smooth:
         pts = smooth_surface(pts, c.smooth_neighbors, c.smooth_radius)
-    record("smooth", pts, "smooth_neighbors/smooth_radius", "set smooth_neighbors=0")
+    record("smooth", pts, "smooth_neighbors/smooth_radius/smooth_above" + ("" if smooth else " (not needed)"),
+           "set smooth_neighbors=0")
 
     pcd = _pcd(pts)
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=c.normal_radius, max_nn=c.normal_max_nn))
