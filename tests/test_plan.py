@@ -40,7 +40,7 @@ def test_plan_depth_png_writes_json_and_png(planned, capsys):
     assert out.with_name("bottle.png").stat().st_size > 10_000
     assert out.with_name("bottle.unseen.png").stat().st_size > 10_000
     steps = [s["name"] for s in rec["perception"]["steps"]]
-    assert steps[:3] == ["input", "voxel_down_sample", "distance_filter"] and "unseen" in steps
+    assert steps[:4] == ["input", "flying_pixels", "voxel_down_sample", "distance_filter"] and "unseen" in steps
     assert rec["search"]["num_angles"] == 6 and rec["search"]["num_grasp_points"] == 24
     assert sum(rec["reasons"].values()) == 24 * 6
     g = rec["grasp"]

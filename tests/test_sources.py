@@ -160,7 +160,7 @@ def test_library_object_goes_through_the_configured_camera_and_pipeline(scene_re
     assert got.label == "water_bottle" and got.scene is not None and got.perception is not None
     assert np.array_equal(got.perception.rendering.depth, r.depth)
     assert np.array_equal(got.scene.camera_pose, scene.camera_pose)
-    ref = perceive(RawCloud(r.points, scene.camera_pose), CFG.preprocess, CFG.unseen)
+    ref = perceive(RawCloud(r.points, scene.camera_pose, intrinsics=scene.intrinsics), CFG.preprocess, CFG.unseen)
     assert _deterministic_steps(got.perception) == _deterministic_steps(ref)
     assert got.cloud.num_points > 500 and got.cloud.num_unseen > 0
     with pytest.raises(InputError, match="valid: spray_bottle"):
