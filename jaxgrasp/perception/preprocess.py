@@ -55,8 +55,7 @@ from ..errors import PerceptionError
 from ..settings import check, fail, qualified, setting
 
 __all__ = ["PreprocessConfig", "Step", "Preprocessed", "preprocess", "voxel_down_sample", "table_frame",
-           "table_noise", "check_cluster", "smooth_surface",
-           "flying_pixels"]
+           "table_noise", "check_cluster", "smooth_surface", "flying_pixels"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -239,8 +238,8 @@ def table_noise(points: np.ndarray, plane: np.ndarray, window: float,
     a point ``cos i`` as far along the normal, so ``sigma_ray`` is the same median over the
     distances divided by ``cos i``. Noise grows with the range, so with ``around`` ``(3,)`` [m]
     (a point on the table under the object) only the table points within
-    :data:`NOISE_RADIUS` of it along the table are used when at least 20 are (else all). The table band uses ``sigma_normal``; the noise check and the
-    reports use ``sigma_ray``."""
+    :data:`NOISE_RADIUS` of it along the table are used when at least 20 are (else all). The
+    table band uses ``sigma_normal``; the noise check and the reports use ``sigma_ray``."""
     signed = points @ plane[:3] + plane[3]
     sel = (signed < 0) & (signed > -window)
     if around is not None:
@@ -394,7 +393,8 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
       source: name used in error messages (the file).
       keep_stages: also return the points after every step (``Preprocessed.stages``).
       intrinsics: the camera's :class:`~jaxgrasp.objects.base.Intrinsics` when known (a depth
-        image or a rendering): enables the image-border check of the cluster.
+        image or a rendering): enables the flying-pixel filter (on the image grid) and the
+        image-border check of the cluster.
 
     Raises :class:`PerceptionError` when a step leaves fewer than ``config.min_points`` points.
     """
@@ -485,9 +485,9 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         if noise is not None and noise > c.max_depth_noise:
             raise PerceptionError(
                 f"{source}: step 'table_plane': the depth noise estimated from the table is {noise * 1e3:.1f} mm "
-                f"along the rays, more than preprocess.max_depth_noise={c.max_depth_noise * 1e3:g} mm: object points "
-                f"would lie {2 * noise * 1e3:.0f} mm and more off the surface. Use a less noisy sensor or a nearer "
-                "view (or raise max_depth_noise); the cloud is not planned on"
+                f"along the rays, more than preprocess.max_depth_noise={c.max_depth_noise * 1e3:g} mm: one object point "
+                f"in twenty would lie more than {2 * noise * 1e3:.0f} mm off the surface. Use a less noisy sensor or a "
+                "nearer view (or raise max_depth_noise); the cloud is not planned on"
             )
         remove = inlier | (np.abs(signed) <= band)
         pts_after_plane, kept_signed = pts[~remove], signed[~remove]
