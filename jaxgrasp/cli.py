@@ -1,6 +1,11 @@
 """The ``jaxgrasp`` command: ``demo``, ``plan``, ``sweep``, ``verify``, ``bench``, ``config``.
 
 Sub-commands live in :mod:`jaxgrasp.commands` (one module each) and are discovered here.
+
+Exit codes: 0 done (a grasp found where one is asked for), 2 bad input or a failed step (the
+message names the file or option), :data:`EXIT_NO_GRASP` (3) ``plan`` or ``demo`` ran through
+but found no feasible grasp (the JSON record is written, with ``"grasp": null``); 1 ``bench
+--perception`` missed one of its targets.
 """
 
 from __future__ import annotations
@@ -12,7 +17,10 @@ import pkgutil
 import sys
 
 from . import commands
+from .commands import EXIT_NO_GRASP
 from .errors import JaxgraspError
+
+__all__ = ["main", "build_parser", "use_host_devices", "EXIT_NO_GRASP"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,6 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Batched cylinder-searching grasp planning on a single partial point cloud "
         "(Lei & Wisse, ICMV 2016), with MuJoCo MJX verification. Lengths in metres, angles in "
         "degrees on the command line.",
+        epilog=f"exit codes: 0 done; 2 bad input or a failed step; {EXIT_NO_GRASP} plan/demo found no feasible grasp "
+        "(the record is still written); 1 bench --perception missed a target",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):

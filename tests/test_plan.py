@@ -93,3 +93,18 @@ def test_table1_row_small(tmp_path):
     for key in ("pipeline_s", "one_normal_s", "many_normals_s", "one_normal_compile_s"):
         assert row[key] >= 0
     assert "cpu" in rec["device"]
+
+
+def test_plan_without_a_feasible_grasp_has_its_own_exit_code(depth_file, tmp_path, capsys):
+    """Approaches allowed only within 1 deg of straight down (none of the sampled normals is): the
+    plan runs through, writes its record with ``"grasp": null`` and exits with EXIT_NO_GRASP (3),
+    not 0 and not the bad-input 2."""
+    from jaxgrasp.cli import EXIT_NO_GRASP
+
+    path, _, _ = depth_file
+    out = tmp_path / "none"
+    rc = main(["plan", str(path), *FAST, "--set", "search.min_elevation_deg=89", "--out", str(out), "--no-png"])
+    assert EXIT_NO_GRASP == 3 and rc == EXIT_NO_GRASP
+    assert "best grasp: none" in capsys.readouterr().out
+    rec = json.loads(out.with_name("none.json").read_text())
+    assert rec["grasp"] is None

@@ -5,7 +5,8 @@ Each module defines ``register(subparsers)``, which adds its parser and sets ``f
 imports (jax, open3d, mujoco) happen inside ``run`` so that ``jaxgrasp --help`` is instant.
 
 This package's own helpers, shared by the commands and benchmarks: :func:`add_normals_argument`
-and :func:`check_normals` (``--normals``), and :func:`progress_bar` (a tqdm progress callback).
+and :func:`check_normals` (``--normals``), :func:`progress_bar` (a tqdm progress callback), and
+:data:`EXIT_NO_GRASP`.
 """
 
 from __future__ import annotations
@@ -13,7 +14,12 @@ from __future__ import annotations
 import argparse
 from typing import Callable, Optional
 
-__all__ = ["add_normals_argument", "check_normals", "progress_bar"]
+__all__ = ["add_normals_argument", "check_normals", "progress_bar", "EXIT_NO_GRASP"]
+
+#: exit code of ``plan`` and ``demo`` when they ran through but found no feasible grasp (the
+#: record is written with ``"grasp": null``): scripts can tell "nothing to grasp" from success
+#: (0) and from bad input or a failed step (2)
+EXIT_NO_GRASP = 3
 
 _NORMALS_RULE = "an integer >= 1 (grasp points)"
 

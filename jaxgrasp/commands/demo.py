@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from ..config import override_help
-from . import add_normals_argument, check_normals
+from . import EXIT_NO_GRASP, add_normals_argument, check_normals
 
 UNITS = "Units: lengths in metres, angles in degrees; poses in the camera frame (OpenCV)."
 
@@ -131,4 +131,4 @@ def run(args: argparse.Namespace) -> int:
     json_path = save_json_atomic(out / f"{label}.json", record)
     png = viz.save_png(viz.cloud_figure(cloud, cands, grasp), out / f"{label}.png")
     print(f"wrote {json_path}\nwrote {png}")
-    return 0
+    return 0 if grasp is not None else EXIT_NO_GRASP

@@ -14,7 +14,7 @@ import argparse
 import time
 from pathlib import Path
 
-from . import add_normals_argument
+from . import EXIT_NO_GRASP, add_normals_argument
 
 UNITS = "Units: lengths in metres, angles in degrees. Frames: camera (OpenCV) and, when the camera pose is known, world."
 
@@ -145,4 +145,4 @@ def run(args: argparse.Namespace) -> int:
         path = prefix.with_name(prefix.name + ".unseen.png")
         unseen_figure(res, path)
         print(f"wrote {path}")
-    return 0
+    return 0 if grasp is not None else EXIT_NO_GRASP
