@@ -28,6 +28,7 @@ open3d is imported by :func:`render`, so that the settings load without it.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 
@@ -237,12 +238,9 @@ def _edges(depth: np.ndarray, valid: np.ndarray, edge: float) -> tuple[np.ndarra
     big = np.where(valid, depth, np.nan)
     pad = np.pad(big, 1, constant_values=np.nan)
     stack = np.stack([pad[i:i + H, j:j + W] for i in range(3) for j in range(3)])
-    with np.errstate(all="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            near, far = np.nanmin(stack, 0), np.nanmax(stack, 0)
+    with warnings.catch_warnings():  # all-NaN neighbourhoods (no return around a pixel)
+        warnings.simplefilter("ignore", RuntimeWarning)
+        near, far = np.nanmin(stack, 0), np.nanmax(stack, 0)
     at = valid & np.isfinite(near) & (far - near > edge)
     return at, near, far
 

@@ -462,12 +462,11 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         inlier[np.asarray(inliers, int)] = True
         plane = _refine_plane(pts[inlier], plane)
         for _ in range(3):  # re-centre the inlier window on the refined plane (no truncation bias)
-            signed = pts @ plane[:3] + plane[3]
-            below = -signed[(signed < 0) & (signed > -2.0 * c.plane_distance_max)]
-            if len(below) < 20:
+            sigma_n, _ = table_noise(pts, plane, 2.0 * c.plane_distance_max)
+            if sigma_n is None:
                 break
-            w = max(c.plane_distance, 3.0 * float(np.median(below)) / 0.6744897501960817)
-            win = np.abs(signed) <= min(w, c.plane_distance_max)
+            win = np.abs(pts @ plane[:3] + plane[3]) <= min(max(c.plane_distance, 3.0 * sigma_n),
+                                                             c.plane_distance_max)
             if win.sum() < 3:
                 break
             plane = _refine_plane(pts[win], plane)
