@@ -129,6 +129,6 @@ def run(args: argparse.Namespace) -> int:
                 for i, (g_, o) in enumerate(zip(grasps, outcomes))
             ]
     json_path = save_json_atomic(out / f"{label}.json", record)
-    png = viz.save_png(viz.cloud_figure(cloud, cands, grasp), out / f"{label}.png")
+    png = viz.save_png(viz.cloud_figure(cloud, cands, grasp, world_pose=got.world_pose), out / f"{label}.png")
     print(f"wrote {json_path}\nwrote {png}")
     return 0 if grasp is not None else EXIT_NO_GRASP
