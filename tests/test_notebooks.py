@@ -1,12 +1,15 @@
-"""Every notebook in notebooks/ runs top to bottom (nbclient) and its key numbers are checked.
+"""Every notebook in notebooks/ runs top to bottom (nbclient) and its key numbers are checked
+(01 with its interactive 3D view saved as HTML).
 
-Each notebook writes its key numbers to the JSON file named by ``JAXGRASP_NB_RESULTS``."""
+Each notebook writes its key numbers to the JSON file named by ``JAXGRASP_NB_RESULTS``; the
+kernel runs in the test's temporary folder, so files a notebook writes land there."""
 
 from __future__ import annotations
 
 import json
 import math
 import os
+import re
 from pathlib import Path
 
 import nbformat
@@ -54,6 +57,17 @@ def test_01_quickstart(tmp_path):
     assert r["best_sigma_deg"] < 1.0 + Search().rank_sigma_tol_deg
     assert r["axis_alignment"] > 0.9
     assert math.degrees(r["top5_sigma"][0]) == pytest.approx(r["best_sigma_deg"], abs=1e-9)  # top-5 starts at the best
+    # the interactive view: world frame (the table horizontal at z = 0, the object on it), the hand's
+    # palm r1 behind the grasp centre, saved as a self-contained HTML file holding every trace
+    html = Path(r["html"])
+    assert html.is_file() and html.is_relative_to(tmp_path)
+    assert r["table_z"] == pytest.approx([0.0] * 4, abs=1e-6) and r["cloud_min_z"] > -1e-3
+    assert r["palm_behind"] == pytest.approx(r["r1"], abs=1e-6)  # float32 pose
+    text = html.read_text()
+    assert "plotly.js v" in text and not re.search(r"<script[^>]*\bsrc\s*=", text)
+    for name in ("cloud", "ok (", "table", "two-layer cylinder", "palm", "wrist", "L1", "R2", "approach"):
+        trace = next(t for t in r["traces"] if t.startswith(name))
+        assert f'"name":"{trace}"' in text
 
 
 def test_02_sweep(tmp_path):
