@@ -6,6 +6,10 @@ Exit codes: 0 done (a grasp found where one is asked for), 2 bad input or a fail
 message names the file or option), :data:`EXIT_NO_GRASP` (3) ``plan`` or ``demo`` ran through
 but found no feasible grasp (the JSON record is written, with ``"grasp": null``); 1 ``bench
 --perception`` missed one of its targets.
+
+Compiled programs are kept on disk (:mod:`jaxgrasp.programs`: the user cache folder, or
+``--cache-dir`` / ``JAXGRASP_CACHE_DIR``) so that a fresh process does not compile the kernel
+again; ``--no-cache`` or ``JAXGRASP_CACHE=off`` turns that off.
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ from . import commands
 from .commands import EXIT_NO_GRASP
 from .errors import JaxgraspError
 
-__all__ = ["main", "build_parser", "use_host_devices", "EXIT_NO_GRASP"]
+__all__ = ["main", "build_parser", "use_host_devices", "use_cache", "EXIT_NO_GRASP"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,6 +36,13 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=f"exit codes: 0 done; 2 bad input or a failed step; {EXIT_NO_GRASP} plan/demo found no feasible grasp "
         "(the record is still written); 1 bench --perception missed a target",
     )
+    parser.add_argument("--no-cache", action="store_true",
+                        help="do not keep compiled programs on disk (also: JAXGRASP_CACHE=off); by default "
+                             "every command but bench keeps them in the user cache folder, so that the next "
+                             "process does not compile again")
+    parser.add_argument("--cache-dir", metavar="DIR", default=None,
+                        help="the folder of the compiled-program cache (default: $JAXGRASP_CACHE_DIR, else "
+                             "$XDG_CACHE_HOME/jaxgrasp, else ~/.cache/jaxgrasp); delete it to clear the cache")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"{commands.__name__}.{info.name}")
@@ -55,6 +66,24 @@ def use_host_devices(count: int | None = None) -> None:
         os.environ["XLA_FLAGS"] = f"{flags} {_HOST_FLAG}={count}".strip()
 
 
+NO_CACHE_COMMANDS = ("bench",)
+"""Commands that do not turn the compiled-program cache on by themselves: benchmarks report
+compile times, which a warm cache would hide (``bench --latency`` manages its own caches)."""
+
+
+def use_cache(args) -> None:
+    """Turn :mod:`jaxgrasp.programs`' caches on for this command unless ``--no-cache``,
+    ``JAXGRASP_CACHE=off`` or a command of :data:`NO_CACHE_COMMANDS` says otherwise
+    (``--cache-dir`` turns it on for those too)."""
+    from . import programs
+
+    if args.no_cache or programs.switched_off():
+        return
+    if args.command in NO_CACHE_COMMANDS and args.cache_dir is None:
+        return
+    programs.enable(args.cache_dir)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -63,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        use_cache(args)
         return int(args.func(args) or 0)
     except JaxgraspError as exc:
         print(f"jaxgrasp {args.command}: error: {exc}", file=sys.stderr)

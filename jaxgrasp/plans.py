@@ -29,7 +29,7 @@ from .types import Gripper, ObjectCloud, Search
 __all__ = [
     "Plan", "plan_sizes", "override", "group_size", "capacity_bucket", "round_up", "slices_needed",
     "BLOCK", "GROUP", "FUSED", "FUSED_WARPS", "TILE_ELEMENTS", "MOMENT_TILE", "GPU_TILE", "GPU_SCORE_BATCH",
-    "CPU_SCORE_BATCH", "HEADROOM", "CPU_SHARD_MAX_G",
+    "CPU_SCORE_BATCH", "HEADROOM", "CPU_SHARD_MAX_G", "CPU_WHOLE_CLOUD", "whole_cloud_capacity", "points_capacity",
 ]
 
 
@@ -99,6 +99,19 @@ HEADROOM = 1.25
 them, so that the next cloud of the same shapes usually fits the compiled plan. Not measured:
 it trades padding work against recompiles only; every call checks the need it reports and is
 repeated with a larger plan where it did not fit, so results never depend on it."""
+
+CPU_WHOLE_CLOUD = True
+"""On a CPU, size the neighbour capacities (``capacity``, ``inner_capacity``) as the whole
+cloud instead of counting each group's neighbourhood first: with dynamic tiles the passes loop
+over the points a group needs whatever the capacity, so a larger capacity costs memory only,
+and the plan then depends on the cloud's shape alone (no counting pass; one compiled program per
+cloud shape, which the persistent program cache of :mod:`jaxgrasp.programs` can keep). Measured
+on the 2-core development CPU, one XLA device, medians of 5 calls (capacities counted -> whole
+cloud): the 8192-point bench bottle with 2048 grasp points 0.543 -> 0.516 s; a cracker box of
+8841 points (1000 grasp points) 0.363 -> 0.271 s; a bleach bottle of 5727 points 0.289 ->
+0.247 s. On the 126 views of the development set most groups' neighbourhoods are the whole
+cloud already (median 99 %, 10th percentile 63 % of it). A ``Search.neighbour_capacity`` set by
+the user still counts."""
 
 CPU_SHARD_MAX_G = 16
 """Largest gripper batch sharded over XLA-CPU host devices. With 64 grippers, a call sharded
@@ -197,6 +210,18 @@ def group_size(backend: str | None = None) -> int:
     return GROUP.get(backend or jax.default_backend(), GROUP["gpu"])
 
 
+def whole_cloud_capacity(backend: str | None = None) -> bool:
+    """Whether plans on ``backend`` (default: jax's) take the whole cloud as their neighbour
+    capacity (:data:`CPU_WHOLE_CLOUD`)."""
+    return CPU_WHOLE_CLOUD and (backend or jax.default_backend()) == "cpu"
+
+
+def points_capacity(cloud: ObjectCloud) -> int:
+    """Every point the kernel may gather for a group: the padded object and unseen points and
+    the dummy row, in whole blocks of :data:`BLOCK` (the most any capacity can be)."""
+    return int((-(-(cloud.points.shape[0] + cloud.unseen.shape[0] + 1) // BLOCK) + 1) * BLOCK)
+
+
 def capacity_bucket(n: int) -> int:
     """Round a neighbour count up to one of 8 steps per octave (>= 32)."""
     n = max(int(n), 32)
@@ -237,7 +262,7 @@ def plan_sizes(
     need = slices_needed(g.w, search.slice_step)
     S = _fixed_or(search, "max_slices", need, "slices the widest gripper needs (ceil(w / slice_step))")
     S = round_up(max(need, 1), 8) if S is None else S
-    total = int((-(-(cloud.points.shape[0] + cloud.unseen.shape[0] + 1) // BLOCK) + 1) * BLOCK)
+    total = points_capacity(cloud)
     P = _fixed_or(search, "neighbour_capacity", max_count, "points of the largest neighbourhood")
     P = capacity_bucket(max_count) if P is None else P
     P = int(min(P, total))

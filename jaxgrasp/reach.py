@@ -76,14 +76,34 @@ def reachable(poses_camera, gripper, arm: Arm) -> np.ndarray:
     """``(B,)`` bool: which grasp poses ``(B, 4, 4)`` (camera frame, :class:`jaxgrasp.Grasp`
     convention) of one gripper ``(r1, r2, w)`` [m] the arm can execute (module docstring)."""
     from .sim.episode import plan_episodes
-    from .sim.gripper import HandGeometry
 
     T = np.asarray(poses_camera, float).reshape(-1, 4, 4)
     if T.shape[0] == 0:
         return np.zeros(0, bool)
-    hand = HandGeometry.from_gripper(tuple(float(v) for v in gripper), arm.sim)
+    hand = _hand(tuple(float(v) for v in gripper), arm.sim)
     scene = types.SimpleNamespace(hand=hand, base_pose=arm.base_pose, config=arm.sim)
     return np.asarray(plan_episodes(arm.world_from_camera @ T, scene, arm.episode).ok, bool)
+
+
+_HANDS: dict = {}
+
+
+def _hand(gripper: tuple, sim):
+    """The :class:`~jaxgrasp.sim.gripper.HandGeometry` of ``gripper`` with ``sim``'s options,
+    built once per pair (its closed pose takes about 12 ms to solve; :func:`reachable` runs once
+    per IK batch)."""
+    from .sim.gripper import HandGeometry
+
+    try:
+        key = (gripper, sim)
+        hash(key)
+    except TypeError:
+        return HandGeometry.from_gripper(gripper, sim)
+    if key not in _HANDS:
+        if len(_HANDS) > 64:
+            _HANDS.clear()
+        _HANDS[key] = HandGeometry.from_gripper(gripper, sim)
+    return _HANDS[key]
 
 
 def mark_unreachable(c, flat_indices, arm: Arm):

@@ -111,25 +111,35 @@ def ranking(c: Candidates, search: Search | None = None, centre=None) -> np.ndar
     return feasible[np.lexsort((feasible, s, dist, oblique, tier))]
 
 
+FIRST_CHUNK = 16
+"""Candidates in the first IK batch of :func:`reachable_ranking` (later ones: ``chunk``): the
+best-ranked few are usually reachable, and a batch of 16 solves in a quarter of the time of 64
+(2-core CPU: about 15 ms against 60 ms). The result does not depend on it."""
+
+
 def reachable_ranking(c: Candidates, arm, k: int | None = None, chunk: int = 64, order=None,
                       search: Search | None = None, centre=None):
     """``(order, candidates)``: the first ``k`` (default: every) feasible candidates of
     ``order`` (default :func:`ranking` by ``search``) that ``arm`` (a :class:`jaxgrasp.reach.Arm`) can reach,
     best first, and ``c`` with the reason ``unreachable`` on those found unreachable on the
-    way (ALGORITHM.md 6b). The ranking is walked in chunks of ``chunk`` (one IK batch each)
-    until ``k`` reachable ones are found; candidates after that keep their reason."""
+    way (ALGORITHM.md 6b). The ranking is walked in batches (one IK batch each: the first of
+    :data:`FIRST_CHUNK` or ``k``, then of ``chunk``) until ``k`` reachable ones are found;
+    candidates after that keep their reason."""
     from .reach import mark_unreachable
 
     if k is not None and (isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1):
         raise InputError(f"k: must be an integer >= 1 or None, got {k!r}")
     order = ranking(c, search, centre) if order is None else np.asarray(order, np.int64)
     found: list[np.ndarray] = []
-    n = 0
-    for start in range(0, order.size, chunk):
-        part = order[start:start + chunk]
+    n = start = 0
+    size = min(chunk, max(FIRST_CHUNK, k or 0))  # the first batch small: the best few are usually reachable
+    while start < order.size:
+        part = order[start:start + size]
         c, ok = mark_unreachable(c, part, arm)
         found.append(part[ok])
         n += int(ok.sum())
+        start += size
+        size = chunk
         if k is not None and n >= k:
             break
     out = np.concatenate(found) if found else np.zeros(0, np.int64)

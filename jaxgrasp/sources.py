@@ -27,7 +27,7 @@ import numpy as np
 from .errors import InputError
 from .files import is_object_cloud_file
 
-__all__ = ["LoadedCloud", "load_object_cloud", "grasp_indices"]
+__all__ = ["LoadedCloud", "load_object_cloud", "grasp_indices", "source_label"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -180,3 +180,14 @@ def grasp_indices(cloud, count: Optional[int]) -> Optional[np.ndarray]:
         return real.astype(np.int32)
     pick = np.floor(np.arange(count) * (real.size / count)).astype(np.int64)
     return real[pick].astype(np.int32)
+
+
+def source_label(source) -> str:
+    """The label :func:`load_object_cloud` gives ``source`` (file stem, object or shape name),
+    found without reading it: output files are named before the work starts."""
+    text = "" if source is None else str(source)
+    if source is None or text.startswith("shape:"):
+        return text.split(":", 1)[1] if ":" in text and text.split(":", 1)[1] else "bottle"
+    if text.startswith("object:"):
+        return text.split(":", 1)[1]
+    return Path(text).stem

@@ -1,11 +1,14 @@
-"""``jaxgrasp plan CLOUD_OR_DEPTH``: file -> ObjectCloud -> kernel -> best grasp.
+"""``jaxgrasp plan CLOUD_OR_DEPTH [...]``: file -> ObjectCloud -> kernel -> best grasp.
 
 The input is a point cloud (PLY, PCD, NPZ/NPY points), a depth image (16-bit PNG [mm] or float
 NPY [m], intrinsics from its sidecar JSON or the preset's camera section), a saved ObjectCloud
 ``.npz`` (used as it is), ``object:NAME`` (a library object rendered by the preset's virtual
 camera) or ``shape:NAME`` (a synthetic shape), all read by
 :func:`jaxgrasp.sources.load_object_cloud`. Prints the points each perception step kept, the
-candidates per rejection reason and the best grasp; writes a JSON record and a PNG figure.
+candidates per rejection reason and the best grasp; writes the figures (PNG, and with
+``--html`` an interactive HTML view), then the JSON record naming them. Several sources are
+planned by one :class:`jaxgrasp.Planner` (compiled once); a source that fails is reported and
+the others still run (exit 2 at the end).
 """
 
 from __future__ import annotations
@@ -22,97 +25,86 @@ UNITS = "Units: lengths in metres, angles in degrees. Frames: camera (OpenCV) an
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "plan",
-        help="plan a grasp on one point cloud or depth image (perception + kernel + selection)",
-        description="Read a cloud or depth image, run the perception pipeline (voxel, distance "
+        help="plan a grasp on point clouds or depth images (perception + kernel + selection)",
+        description="Read each cloud or depth image, run the perception pipeline (voxel, distance "
                     "filter, table plane, largest cluster, normals, unseen part), evaluate every "
-                    "candidate grasp and pick the best (the ranking of search.rank, reachable by the arm). " + UNITS,
+                    "candidate grasp and pick the best (the ranking of search.rank, reachable by the arm). "
+                    "Several sources are planned in one process (the kernel compiles once per cloud shape; "
+                    "compiled programs are also cached on disk, see jaxgrasp --help). " + UNITS,
         epilog="Examples: jaxgrasp plan scan.ply --preset grippers/lacquey_fetch; "
-               "jaxgrasp plan depth.png --set search.num_normals=1000; jaxgrasp plan object:spray_bottle",
+               "jaxgrasp plan depth.png --set search.num_normals=1000; jaxgrasp plan object:spray_bottle; "
+               "jaxgrasp plan a.ply b.ply c.ply --out results/ (one PREFIX per source in that folder)",
     )
-    p.add_argument("source", metavar="CLOUD_OR_DEPTH",
+    p.add_argument("sources", nargs="+", metavar="CLOUD_OR_DEPTH",
                    help="a .ply/.pcd/.npz/.npy cloud, a depth image (.png mm, .npy m), a saved "
                         "ObjectCloud .npz, object:NAME for a rendered library object, or shape:NAME "
-                        "for a synthetic shape")
+                        "for a synthetic shape; several may be given")
     p.add_argument("--preset", action="append", default=[], metavar="NAME",
                    help="preset(s) merged over configs/default.yaml in order, e.g. grippers/lacquey_fetch")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="dotted override, e.g. --set preprocess.voxel_size=0.003")
     add_normals_argument(p)
     p.add_argument("--out", default=None, metavar="PREFIX",
-                   help="output prefix: writes PREFIX.json and PREFIX.png (default: jaxgrasp_out/plan/<name>)")
+                   help="output prefix: writes PREFIX.json and PREFIX.png (default: jaxgrasp_out/plan/<name>); "
+                        "with several sources a folder, holding <name>.json and <name>.png for each")
     p.add_argument("--no-png", action="store_true", help="write no figure")
+    p.add_argument("--html", action="store_true",
+                   help="also write PREFIX.html: an interactive 3-D view (self-contained, opens in a browser)")
     p.add_argument("--unseen-png", action="store_true",
                    help="also write PREFIX.unseen.png: seen, boundary and unseen points from two viewpoints")
     p.set_defaults(func=run)
 
 
 def plan(source: str, cfg, num_normals: int | None = None) -> dict:
-    """Run the whole path on ``source`` with configuration ``cfg``; returns a record with the
-    perception result, the candidates, the best grasp and timings (seconds)."""
-    import jax
+    """Run the whole path on ``source`` with configuration ``cfg`` (one :class:`jaxgrasp.Planner`
+    call); returns a record with the perception result, the candidates, the best grasp and
+    timings (seconds)."""
+    from ..planner import Planner
 
-    from ..kernel import evaluate
-    from ..select import choose, reference
-    from ..sources import grasp_indices, load_object_cloud
-    from . import check_normals
+    return as_record(Planner(cfg, num_normals=num_normals).plan(source))
 
-    num_normals = check_normals(num_normals)
-    t0 = time.perf_counter()
-    got = load_object_cloud(source, cfg)
-    res, cloud, label, scene = got.perception, got.cloud, got.label, got.scene
-    t1 = time.perf_counter()
-    gripper, search = cfg.gripper_value(), cfg.search_value()
-    indices = grasp_indices(cloud, num_normals if num_normals is not None else cfg.search.num_normals)
-    cands = evaluate(cloud, gripper, search, indices)
-    jax.block_until_ready(cands.reason)
-    t2 = time.perf_counter()
-    arm = got.arm(cfg)
-    chosen, cands = choose(cands, 1, arm, search, reference(cloud))  # counts() then include unreachable
-    grasp = chosen[0] if chosen else None
-    t3 = time.perf_counter()
+
+def as_record(r) -> dict:
+    """The dict form of a :class:`jaxgrasp.planner.PlanResult` used by the commands."""
     return {
-        "label": label, "perception": res, "cloud": cloud, "scene": scene, "candidates": cands,
-        "grasp": grasp, "indices": indices, "arm": arm, "centre": reference(cloud),
-        "seconds": {"perception": t1 - t0, "kernel": t2 - t1, "select": t3 - t2, "total": t3 - t0},
+        "label": r.label, "perception": r.perception, "cloud": r.cloud, "scene": r.scene, "candidates": r.candidates,
+        "grasp": r.grasp, "indices": r.indices, "arm": r.arm, "centre": r.centre, "result": r,
+        "seconds": r.seconds,
     }
 
 
 def record_dict(rec: dict, cfg) -> dict:
     """The JSON record of a :func:`plan` result."""
+    return rec["result"].to_dict(cfg)
+
+
+def _prefixes(args) -> list[Path]:
+    """One output prefix per source: ``--out`` itself for one source, ``--out/<label>`` for
+    several (labels made unique with ``-2``, ``-3``, ...); checked writable before any work."""
+    from ..files import check_output_dir, check_output_prefix
+    from ..sources import source_label
+
+    labels, seen = [], {}
+    for src in args.sources:
+        name = source_label(src)
+        seen[name] = seen.get(name, 0) + 1
+        labels.append(name if seen[name] == 1 else f"{name}-{seen[name]}")
+    if len(args.sources) == 1:
+        prefix = Path(args.out) if args.out else Path("jaxgrasp_out/plan") / labels[0]
+        return [check_output_prefix(prefix, "--out")]
+    folder = check_output_dir(Path(args.out) if args.out else Path("jaxgrasp_out/plan"), "--out")
+    return [folder / name for name in labels]
+
+
+def _print(src: str, r) -> None:
     import numpy as np
 
-    res, cands, grasp = rec["perception"], rec["candidates"], rec["grasp"]
-    g, s = cfg.gripper, cfg.search_value()
-    out = {
-        "source": rec["label"],
-        "config_sources": [str(x) for x in cfg.sources],
-        "gripper_m": dict(zip(("r1", "r2", "w"), g.values())),
-        "search": {"angle_step_deg": s.angle_step_deg, "slice_step_m": s.slice_step,
-                   "num_angles": int(cands.shape[2]), "num_grasp_points": int(cands.shape[1])},
-        "cloud": {"points": rec["cloud"].num_points, "unseen": rec["cloud"].num_unseen},
-        "perception": None if res is None else res.to_dict(),
-        "reasons": cands.counts(),
-        "grasp": None if grasp is None else grasp.to_dict(),
-        "seconds": rec["seconds"],
-    }
-    pose = None if res is None else res.camera_pose
-    if grasp is not None and pose is not None:
-        out["grasp"]["pose_world"] = (np.asarray(pose) @ np.asarray(grasp.pose)).tolist()
-    return out
-
-
-def run(args: argparse.Namespace) -> int:
-    from ..config import load_config
-    from ..files import save_json_atomic
-
-    cfg = load_config(*args.preset, overrides=args.overrides)
-    rec = plan(args.source, cfg, args.normals)
-    res, cands, grasp = rec["perception"], rec["candidates"], rec["grasp"]
-    print(f"jaxgrasp plan {args.source}")
+    res, cands, grasp = r.perception, r.candidates, r.grasp
+    print(f"jaxgrasp plan {src}")
     if res is not None:
         print(res.report())
     else:
-        print(f"saved ObjectCloud: {rec['cloud'].num_points} points, {rec['cloud'].num_unseen} unseen")
+        print(f"saved ObjectCloud: {r.cloud.num_points} points, {r.cloud.num_unseen} unseen")
     G, M, K = cands.shape
     print(f"candidates: {M} grasp points x {K} axis angles = {M * K}")
     for name, count in cands.counts().items():
@@ -120,29 +112,73 @@ def run(args: argparse.Namespace) -> int:
     if grasp is None:
         print("best grasp: none (no collision-free, scored candidate)")
     else:
-        import numpy as np
-
         c, a = grasp.centre, grasp.approach
         print(f"best grasp: sigma_s = {np.degrees(grasp.sigma):.3f} deg, point {grasp.point_index}, "
               f"axis angle {np.degrees(grasp.angle):.1f} deg, width {grasp.width * 1e3:.1f} mm, "
               f"{grasp.n_grasped} points grasped")
         print(f"  centre [m] (camera) {np.array2string(c, precision=4)}, approach {np.array2string(a, precision=3)}")
-    sec = rec["seconds"]
-    print(f"time [s]: perception {sec['perception']:.3f}, kernel {sec['kernel']:.3f} (compile included), "
-          f"select {sec['select']:.3f}, total {sec['total']:.3f}")
-    prefix = Path(args.out) if args.out else Path("jaxgrasp_out/plan") / rec["label"]
-    json_path = save_json_atomic(prefix.with_name(prefix.name + ".json"), record_dict(rec, cfg))
-    print(f"wrote {json_path}")
+    sec = r.seconds
+    print(f"time [s]: perception {sec['perception']:.3f}, kernel {sec['kernel']:.3f} (compile included on a "
+          f"shape's first call), select {sec['select']:.3f}, total {sec['total']:.3f}")
+
+
+def _write(r, prefix: Path, args, cfg) -> None:
+    """The figures first, the JSON record last (naming them): a run that is killed leaves the
+    previous record or the new one, never a record whose figures are missing."""
+    from ..files import save_json_atomic
+
+    record = r.to_dict(cfg)
+    figures = {}
     if not args.no_png:
         from .. import viz
 
-        fig = viz.cloud_figure(rec["cloud"], cands, grasp)
-        png = viz.save_png(fig, prefix.with_name(prefix.name + ".png"))
-        print(f"wrote {png}")
-    if getattr(args, "unseen_png", False) and res is not None:
+        fig = viz.cloud_figure(r.cloud, r.candidates, r.grasp, world_pose=r.world_pose, hand=cfg.sim)
+        figures["png"] = str(viz.save_png(fig, prefix.with_name(prefix.name + ".png")))
+    if getattr(args, "html", False):
+        from .. import viz
+
+        fig = viz.plotly_figure(r.cloud, r.candidates, r.grasp, world_pose=r.world_pose, title=r.label, hand=cfg.sim)
+        figures["html"] = str(viz.save_html(fig, prefix.with_name(prefix.name + ".html")))
+    if getattr(args, "unseen_png", False) and r.perception is not None:
         from ..perception.figures import unseen_figure
 
         path = prefix.with_name(prefix.name + ".unseen.png")
-        unseen_figure(res, path)
-        print(f"wrote {path}")
-    return 0 if grasp is not None else EXIT_NO_GRASP
+        unseen_figure(r.perception, path)
+        figures["unseen_png"] = str(path)
+    record["figures"] = figures
+    json_path = save_json_atomic(prefix.with_name(prefix.name + ".json"), record)
+    for what in figures.values():
+        print(f"wrote {what}")
+    print(f"wrote {json_path}")
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+
+    from ..config import load_config
+    from ..errors import JaxgraspError
+    from ..planner import Planner
+
+    cfg = load_config(*args.preset, overrides=args.overrides)
+    planner = Planner(cfg, num_normals=args.normals)
+    prefixes = _prefixes(args)
+    several = len(args.sources) > 1
+    found, failed = 0, 0
+    for src, prefix in zip(args.sources, prefixes):
+        try:
+            r = planner.plan(src)
+        except JaxgraspError as exc:
+            if not several:
+                raise
+            failed += 1
+            print(f"jaxgrasp plan {src}: error: {exc}", file=sys.stderr)
+            continue
+        _print(src, r)
+        _write(r, prefix, args, cfg)
+        found += r.grasp is not None
+    if several:
+        print(f"planned {len(args.sources) - failed} of {len(args.sources)} sources: {found} with a grasp, "
+              f"{len(args.sources) - failed - found} without, {failed} failed")
+    if failed:
+        return 2
+    return 0 if found == len(args.sources) else EXIT_NO_GRASP

@@ -306,7 +306,10 @@ def _solve_padded(T: np.ndarray, ref: np.ndarray):
     Tp = np.concatenate([T, np.broadcast_to(np.eye(4), (size - n, 4, 4))]) if size > n else T
     rp = np.concatenate([ref, np.zeros((size - n, 6))]) if size > n else ref
     dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
-    q, ok, cost = _SOLVE(jnp.asarray(Tp, dtype), jnp.asarray(rp, dtype), jnp.asarray(JOINT_LIMITS, dtype))
+    from .. import programs
+
+    args = (np.asarray(Tp, dtype), np.asarray(rp, dtype), np.asarray(JOINT_LIMITS, dtype))
+    q, ok, cost = programs.call("episode.solve", _SOLVE, {}, args)  # the disk cache when it is on
     return np.asarray(q, float)[:n], np.asarray(ok)[:n], np.asarray(cost, float)[:n]
 
 

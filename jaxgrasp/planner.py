@@ -1,0 +1,191 @@
+"""A long-lived planner: configuration in, compiled once, ``plan(cloud_or_file)`` many times.
+
+:class:`Planner` is what a robot loop or a notebook keeps: it reads its configuration once,
+pads every cloud to coarse shape buckets (:func:`coarse_padding`, so clouds of 1 k to 20 k points
+share a few compiled kernels), and runs the whole path of ``jaxgrasp plan`` on each source:
+perception (for files and rendered objects), the kernel, and the selection of the best
+reachable grasp (ALGORITHM.md 6b-6c). The kernel compiles on the first cloud of each shape
+bucket; with :func:`jaxgrasp.programs.enable` the compiled programs also outlive the process.
+
+    planner = jaxgrasp.Planner()                 # configs/default.yaml
+    result = planner.plan("scan.ply")            # a PlanResult
+    result.grasp.pose                            # (4, 4) camera-from-gripper [m]
+
+``jaxgrasp plan A.ply B.ply C.ply`` uses one Planner for all its files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any, Optional
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["Planner", "PlanResult", "coarse_padding", "COARSE_MINIMUM"]
+
+COARSE_MINIMUM = 256
+"""Smallest padded size of a cloud's object and unseen parts in :func:`coarse_padding`."""
+
+
+def coarse_padding(cloud, minimum: int = COARSE_MINIMUM):
+    """``cloud`` (an :class:`~jaxgrasp.types.ObjectCloud`) with its object points and its
+    unseen points each padded to a power of two (at least ``minimum``): coarser than
+    :func:`~jaxgrasp.types.bucket_size`'s two steps per octave, so that fewer kernels compile
+    across clouds. Measured on the 126 views of the development set (248-6144 object points,
+    259-16787 unseen): 20 padded shapes instead of 49, and with the whole-cloud capacities of
+    :data:`jaxgrasp.plans.CPU_WHOLE_CLOUD` 20 compiled kernels instead of 98. Padding rows are
+    masked: results are unchanged (candidates of padding grasp points, when every point is a
+    grasp point, have reason PADDING). Same frame and units as ``cloud``."""
+    import jax.numpy as jnp
+
+    from .types import ObjectCloud
+
+    def grow(a, m):
+        n = int(a.shape[0])
+        want = max(int(minimum), 1 << max(0, (n - 1).bit_length()))
+        if want == n:
+            return a, m
+        return (jnp.concatenate([jnp.asarray(a), jnp.zeros((want - n, 3), a.dtype)]),
+                jnp.concatenate([jnp.asarray(m), jnp.zeros((want - n,), bool)]))
+
+    uns, umask = grow(cloud.unseen, cloud.unseen_mask)
+    pts, mask = grow(cloud.points, cloud.mask)
+    nrm = cloud.normals
+    if pts.shape[0] != nrm.shape[0]:
+        pad = jnp.zeros((pts.shape[0] - nrm.shape[0], 3), nrm.dtype).at[:, 2].set(1.0)
+        nrm = jnp.concatenate([jnp.asarray(nrm), pad])
+    if pts is cloud.points and uns is cloud.unseen:
+        return cloud
+    return ObjectCloud(pts, nrm, mask, uns, umask, cloud.camera, cloud.plane)
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanResult:
+    """What one :meth:`Planner.plan` call found.
+
+    Attributes:
+      label: a short name of the source (file stem, object or shape name).
+      cloud: the padded :class:`~jaxgrasp.types.ObjectCloud` the kernel saw (camera frame, m).
+      perception: the :class:`~jaxgrasp.perception.PerceptionResult` (None for a saved
+        ObjectCloud or a synthetic shape).
+      scene: the library object's scene for ``object:NAME`` (physics needs it), else None.
+      candidates: :class:`~jaxgrasp.types.Candidates` ``(1, M, K)``, with ``unreachable``
+        marked on those found so on the way.
+      grasps: the ``top_k`` best reachable feasible :class:`~jaxgrasp.types.Grasp`, best first
+        (empty: none is feasible).
+      indices: ``(M,)`` the grasp points' indices into ``cloud.points``.
+      arm: the :class:`jaxgrasp.reach.Arm` reachability was checked with (None: not checked).
+      centre: the :class:`jaxgrasp.select.Reference` the ranking measured against.
+      world_pose: ``(4, 4)`` world-from-camera (z up, table top at z = 0) when known, else None.
+      seconds: wall times [s]: ``perception`` (reading and perception), ``kernel`` (compile
+        included on a cloud shape's first call), ``select``, ``total``.
+    """
+
+    label: str
+    cloud: Any
+    perception: Any
+    scene: Any
+    candidates: Any
+    grasps: list
+    indices: Optional[np.ndarray]
+    arm: Any
+    centre: Any
+    world_pose: Optional[np.ndarray]
+    seconds: dict
+
+    @property
+    def grasp(self):
+        """The best grasp (:class:`~jaxgrasp.types.Grasp`), or None when none is feasible."""
+        return self.grasps[0] if self.grasps else None
+
+    def to_dict(self, cfg) -> dict:
+        """The JSON record of ``jaxgrasp plan`` (``cfg``: the planner's configuration)."""
+        res, cands, grasp = self.perception, self.candidates, self.grasp
+        g, s = cfg.gripper, cfg.search_value()
+        out = {
+            "source": self.label,
+            "config_sources": [str(x) for x in cfg.sources],
+            "gripper_m": dict(zip(("r1", "r2", "w"), g.values())),
+            "search": {"angle_step_deg": s.angle_step_deg, "slice_step_m": s.slice_step,
+                       "num_angles": int(cands.shape[2]), "num_grasp_points": int(cands.shape[1])},
+            "cloud": {"points": self.cloud.num_points, "unseen": self.cloud.num_unseen},
+            "perception": None if res is None else res.to_dict(),
+            "reasons": cands.counts(),
+            "grasp": None if grasp is None else grasp.to_dict(),
+            "seconds": dict(self.seconds),
+        }
+        pose = None if res is None else res.camera_pose
+        if grasp is not None and pose is not None:
+            out["grasp"]["pose_world"] = (np.asarray(pose) @ np.asarray(grasp.pose)).tolist()
+        return out
+
+
+class Planner:
+    """Plan grasps on many clouds with one configuration (compiled once per shape bucket).
+
+    Args:
+      config: a :class:`jaxgrasp.config.Config`; None: :func:`jaxgrasp.config.load_config` of
+        ``presets`` and ``overrides``.
+      presets, overrides: as ``jaxgrasp plan --preset`` / ``--set`` (only without ``config``).
+      num_normals: grasp points per cloud (an evenly strided subsample; None:
+        ``search.num_normals`` of the configuration).
+      top_k: grasps returned per call (best first).
+      devices: where the kernel runs (see :func:`jaxgrasp.kernel.evaluate`).
+
+    Raises:
+      InputError: a bad count or configuration (naming the option).
+    """
+
+    def __init__(self, config=None, *, presets=(), overrides=(), num_normals: int | None = None, top_k: int = 1,
+                 devices=None):
+        from .commands import check_normals
+        from .config import load_config
+
+        if config is None:
+            config = load_config(*presets, overrides=list(overrides))
+        elif presets or overrides:
+            raise InputError("Planner: give either config or presets/overrides, not both")
+        if isinstance(top_k, bool) or not isinstance(top_k, (int, np.integer)) or top_k < 1:
+            raise InputError(f"Planner top_k: must be an integer >= 1, got {top_k!r}")
+        self.config = config
+        n = check_normals(num_normals)
+        self.num_normals = n if n is not None else config.search.num_normals
+        self.top_k = int(top_k)
+        self.devices = devices
+        self.gripper = config.gripper_value()
+        self.search = config.search_value()
+
+    def plan(self, source, top_k: int | None = None) -> PlanResult:
+        """Plan on ``source``: a file (``.ply``, ``.pcd``, ``.npz``/``.npy`` points, a depth
+        image, a saved ObjectCloud), ``object:NAME``, ``shape:NAME``, or an
+        :class:`~jaxgrasp.types.ObjectCloud` (camera frame, metres; used as it is). Returns a
+        :class:`PlanResult` with the ``top_k`` (default: the planner's) best reachable grasps."""
+        import jax
+
+        from .kernel import evaluate
+        from .select import choose, reference
+        from .sources import LoadedCloud, grasp_indices, load_object_cloud
+        from .types import ObjectCloud
+
+        k = self.top_k if top_k is None else top_k
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+            raise InputError(f"top_k: must be an integer >= 1, got {k!r}")
+        t0 = time.perf_counter()
+        got = LoadedCloud(source, "cloud") if isinstance(source, ObjectCloud) else load_object_cloud(source, self.config)
+        t1 = time.perf_counter()
+        cloud = coarse_padding(got.cloud)
+        indices = grasp_indices(cloud, self.num_normals)
+        cands = evaluate(cloud, self.gripper, self.search, indices, devices=self.devices)
+        jax.block_until_ready(cands.reason)
+        t2 = time.perf_counter()
+        arm, centre = got.arm(self.config), reference(cloud)
+        grasps, cands = choose(cands, int(k), arm, self.search, centre)  # counts() then include unreachable
+        t3 = time.perf_counter()
+        return PlanResult(
+            label=got.label, cloud=cloud, perception=got.perception, scene=got.scene, candidates=cands,
+            grasps=list(grasps), indices=indices, arm=arm, centre=centre, world_pose=got.world_pose,
+            seconds={"perception": t1 - t0, "kernel": t2 - t1, "select": t3 - t2, "total": t3 - t0},
+        )
