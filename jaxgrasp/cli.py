@@ -24,7 +24,7 @@ from . import commands
 from .commands import EXIT_NO_GRASP
 from .errors import JaxgraspError
 
-__all__ = ["main", "build_parser", "use_host_devices", "use_cache", "EXIT_NO_GRASP"]
+__all__ = ["main", "entry", "build_parser", "use_host_devices", "use_cache", "EXIT_NO_GRASP"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -84,7 +84,21 @@ def use_cache(args) -> None:
     programs.enable(args.cache_dir)
 
 
+def _note_startup() -> None:
+    """Record ``JAXGRASP_STARTUP_S``: seconds from a benchmark's spawn (``JAXGRASP_SPAWN_TIME``,
+    see :mod:`jaxgrasp.benchmarks.latency`) to here, for the record of ``jaxgrasp plan``."""
+    spawn = os.environ.get("JAXGRASP_SPAWN_TIME")
+    if spawn:
+        import time
+
+        try:
+            os.environ["JAXGRASP_STARTUP_S"] = repr(time.time() - float(spawn))
+        except ValueError:
+            pass
+
+
 def main(argv: list[str] | None = None) -> int:
+    _note_startup()
     parser = build_parser()
     args = parser.parse_args(argv)
     use_host_devices()
@@ -99,5 +113,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def entry() -> None:  # pragma: no cover - the console script
+    """The ``jaxgrasp`` console script: :func:`main`, then exit at once. Every output is written
+    (atomically) and the streams flushed before; skipping the interpreter's teardown of jax,
+    XLA and open3d saves 0.25-0.4 s per command on the 2-core development CPU (measured:
+    ``jaxgrasp bench --latency``'s write column)."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -58,11 +58,13 @@ import numpy as np
 from . import fused
 from . import geometry as geo
 from . import plans
+from . import programs
 from .errors import InputError
 from .plans import BLOCK, FUSED, GROUP, Plan, capacity_bucket, group_size, plan_sizes, round_up, slices_needed
-from .rules import Reason, active_bits, point_rules
+from .rules import BUILTIN, Reason, active_bits, point_rules
 from .rules import table as rule_table
 from .types import Candidates, Gripper, ObjectCloud, Search, bucket_size
+from .workload import check_workload
 
 __all__ = [
     "evaluate", "evaluate_planned", "evaluate_sharded", "plan_for", "device_mesh", "neighbour_counts",
@@ -140,11 +142,19 @@ def neighbour_counts(cloud: ObjectCloud, gripper: Gripper, search: Search, idx, 
 
 def _both_counts(cloud, gripper, search, idx, idx_mask, group) -> np.ndarray:
     """``(M / group, 2)``: :func:`neighbour_counts` and the inner counts (see :func:`_reach`)."""
-    xyz, valid, seen = _extended(cloud)
-    reach = _reach(gripper.batched(), search.eps).astype(cloud.points.dtype)
     idx, idx_mask = _pad_to(np.asarray(idx, np.int32), np.asarray(idx_mask, bool), group)
-    return np.asarray(_counts(cloud.points, cloud.normals, cloud.mask, jnp.asarray(idx), jnp.asarray(idx_mask),
-                              xyz, valid, seen, reach, group))
+    args = (cloud, gripper.batched(), idx, idx_mask)
+    return np.asarray(programs.call("kernel._cloud_counts", _cloud_counts, {"eps": float(search.eps), "group": group},
+                                    args))
+
+
+@functools.partial(jax.jit, static_argnames=("eps", "group"))
+def _cloud_counts(cloud, gripper, idx, idx_mask, eps, group):
+    """:func:`_counts` of ``cloud`` for ``gripper (G,)`` with the pruning reach of ``eps``: one
+    program (a fresh process then loads one cached program, not a dozen eager steps)."""
+    xyz, valid, seen = _extended(cloud)
+    reach = _reach(gripper, eps).astype(cloud.points.dtype)
+    return _counts(cloud.points, cloud.normals, cloud.mask, idx, idx_mask, xyz, valid, seen, reach, group)
 
 
 # ------------------------------------------------------------------------------- batching
@@ -901,6 +911,8 @@ def evaluate(
         raise InputError(f"ObjectCloud.mask: {cloud.num_points} valid point(s); at least 3 are needed")
     g = gripper.batched()
     idx, idx_mask, real_m = _grasp_indices(cloud, indices)
+    check_workload(cloud.num_points if real_m is None else real_m, search.num_angles, g.shape[0],
+                   angle_step_deg=search.angle_step_deg)  # refuse or warn before a call of hours
     mesh = device_mesh(devices)
     if mesh.devices.size > 1 and jax.default_backend() == "cpu" and g.shape[0] > plans.CPU_SHARD_MAX_G:
         mesh = device_mesh(1)  # see plans.CPU_SHARD_MAX_G
@@ -910,7 +922,12 @@ def evaluate(
     key_m = round_up(M0, group)
     plan = _known_plan(cloud, g, search, key_m)
     fresh = plan is None
-    if fresh:  # first call for these shapes: size the capacities from the counts
+    if fresh and plans.whole_cloud_capacity() and search.neighbour_capacity is None:
+        # CPU: capacities of the whole cloud (plans.CPU_WHOLE_CLOUD): no counting pass, and one
+        # compiled program per cloud shape
+        total = plans.points_capacity(cloud)
+        plan = _reuse_or_plan(cloud, g, search, key_m, (total, total))
+    elif fresh:  # first call for these shapes: size the capacities from the counts
         counts = _both_counts(cloud, g, search, idx, idx_mask, group).max(axis=0)
         plan = _reuse_or_plan(cloud, g, search, key_m, (int(counts[0]), int(counts[1])))
     while True:
@@ -923,10 +940,12 @@ def evaluate(
             # each per call on a GPU
             dev = mesh.devices.ravel()[0]
             with contextlib.nullcontext() if dev == jax.devices()[0] else jax.default_device(dev):
-                out, need = evaluate_planned(cloud, g, ii, mm, search, plan)
+                out, need = _call("kernel.evaluate_planned", evaluate_planned,
+                                          {"search": search, "plan": plan}, (cloud, g, ii, mm))
         else:
             local = plan._replace(num_grasp_points=ii.shape[0] // D)
-            out, need = evaluate_sharded(cloud, g, ii, mm, search, local, mesh)
+            out, need = _call("kernel.evaluate_sharded", evaluate_sharded,
+                                      {"search": search, "plan": local, "mesh": mesh}, (cloud, g, ii, mm), mesh=mesh)
         need = tuple(int(x) for x in np.asarray(need))
         if not _fits(plan, need):
             plan = _reuse_or_plan(cloud, g, search, key_m, need)
@@ -943,6 +962,15 @@ def evaluate(
         break
     n = real_m if real_m is not None else M0
     return out if n == out.reason.shape[1] else _head(out, n)
+
+
+def _call(name: str, fn, static: dict, args: tuple, mesh=None):
+    """``fn(*args, **static)`` through :func:`jaxgrasp.programs.call` (the exported-program
+    cache, when it is on) unless the plan's rule table holds a registered rule: a user's mask
+    function is not part of a cache key, so those kernels are always traced."""
+    if all(r in BUILTIN for r in static["plan"].rules):
+        return programs.call(name, fn, static, args, mesh=mesh)
+    return fn(*args, **static)
 
 
 def _fits(plan: Plan, need) -> bool:

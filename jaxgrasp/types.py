@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import rules
+from .cloudcheck import check_metres, check_not_degenerate
 from .errors import InputError
 from .rules import Reason
 from .settings import ARRAY, check, degrees, fail, setting, specs
@@ -389,6 +390,11 @@ class ObjectCloud:
           pad: pad ``n`` and ``u`` to :func:`bucket_size` (so similar clouds share a compile).
           orient: flip normals that point away from the camera.
           min_points: fewer valid points than this is an error (the search needs >= 3).
+
+        Raises:
+          InputError: naming the field: a wrong shape, a non-finite value, too few points, a
+            zero normal; points that look like millimetres or a degenerate cloud (all points
+            on a line or in a speck), with the bounds of :mod:`jaxgrasp.cloudcheck`.
         """
         pts = np.asarray(_float_array("ObjectCloud.points", points, (3,)))
         if pts.ndim != 2:
@@ -410,6 +416,8 @@ class ObjectCloud:
         cam = np.asarray(_float_array("ObjectCloud.camera", camera, (3,)), dtype=pts.dtype)
         if cam.shape != (3,):
             raise InputError(f"ObjectCloud.camera: expected shape (3,), got {cam.shape}")
+        check_metres(pts, "ObjectCloud.points", cam, object_cloud=True)
+        check_not_degenerate(pts, "ObjectCloud.points")
         if orient:
             flip = np.einsum("ij,ij->i", nrm, cam[None] - pts) < 0
             nrm = np.where(flip[:, None], -nrm, nrm)
@@ -483,16 +491,20 @@ class ObjectCloud:
     @staticmethod
     def load(path, **kw) -> "ObjectCloud":
         """Read a cloud written by :meth:`save` (keys points, normals, optional unseen, camera,
-        plane: all zeros or absent for none)."""
+        plane: all zeros or absent for none); ``kw`` as for :meth:`create`. Errors
+        (:class:`InputError`) name the file, then the field."""
         from .files import load_npz
 
         d = load_npz(path, required=("points", "normals"))
         plane = d.get("plane")
         if plane is not None and not np.any(np.asarray(plane) != 0):
             plane = None
-        return ObjectCloud.create(
-            d["points"], d["normals"], d.get("unseen"), d.get("camera", (0.0, 0.0, 0.0)), plane, **kw
-        )
+        try:
+            return ObjectCloud.create(
+                d["points"], d["normals"], d.get("unseen"), d.get("camera", (0.0, 0.0, 0.0)), plane, **kw
+            )
+        except InputError as exc:
+            raise InputError(f"{path}: {exc}") from None
 
 
 def support_plane(plane, camera, dtype=np.float64) -> np.ndarray:

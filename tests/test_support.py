@@ -218,7 +218,7 @@ def test_centred_ranking_prefers_near_best_sigma_nearest_the_centre():
 
 
 def test_bad_plane_is_a_clear_error():
-    p = np.random.default_rng(0).normal(size=(10, 3)) + [0, 0, 0.5]
+    p = np.random.default_rng(0).normal(size=(10, 3)) * 0.05 + [0, 0, 0.5]  # an object of about 10 cm
     n = np.tile([0.0, 0.0, -1.0], (10, 1))
     with pytest.raises(InputError, match="ObjectCloud.plane"):
         ObjectCloud.create(p, n, plane=[0.0, 0.0, 0.0, 1.0])

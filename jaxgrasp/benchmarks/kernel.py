@@ -36,8 +36,9 @@ def add_arguments(p) -> None:
                         "jaxgrasp.sources.load_object_cloud (default: the synthetic bottle of --points)")
     p.add_argument("--points", type=int, default=8192, metavar="N",
                    help="object points of the synthetic cloud (default 8192)")
-    p.add_argument("--normals", type=int, default=0, metavar="M",
-                   help="grasp points (default 0: every point of the cloud)")
+    from ..commands import add_normals_argument
+
+    add_normals_argument(p, default="every point of the cloud; --quick, --quality: their own count")
     p.add_argument("--angle-step", type=float, default=10.0, metavar="DEG",
                    help="axis increment [deg] (default 10: K = 18)")
     p.add_argument("--grippers", type=int, default=1, metavar="G",
@@ -102,7 +103,7 @@ def workload(args):
     grip = Gripper(args.r1 * spread, args.r1 * spread + (args.r2 - args.r1), args.width * np.ones(G))
     search = Search(angle_step=math.radians(args.angle_step), slice_step=args.slice_step)
     n = cloud.num_points
-    M = n if args.normals <= 0 else min(args.normals, n)
+    M = n if args.normals is None else min(args.normals, n)
     idx = np.arange(n) if M == n else np.random.default_rng(1).choice(n, M, replace=False)
     return cloud, grip, search, idx
 

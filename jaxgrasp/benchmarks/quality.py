@@ -135,31 +135,11 @@ def _parse_add_view(text: str) -> tuple[str, dict]:
 
 
 def _repad(cloud, unseen_minimum: int = 256, points_minimum: int = 256):
-    """``cloud`` with its points and unseen part padded to powers of two (at least
-    ``points_minimum`` / ``unseen_minimum``): coarser buckets than
-    :func:`~jaxgrasp.types.bucket_size` (21 instead of 51 (points, unseen) buckets over the
-    default development set's 126 views), so fewer kernel compiles across objects; padding rows
-    are masked (results unchanged; with every point a grasp point, padding grasp rows have reason
-    PADDING)."""
-    import jax.numpy as jnp
+    """``cloud`` padded as :class:`jaxgrasp.Planner` pads it (:func:`jaxgrasp.planner.coarse_padding`:
+    powers of two), with the minima given (the quick case pads more, to share one compile)."""
+    from ..planner import coarse_padding
 
-    from ..types import ObjectCloud
-
-    def grow(a, m, minimum):
-        n = int(a.shape[0])
-        want = max(minimum, 1 << max(0, (n - 1).bit_length()))
-        if want == n:
-            return a, m
-        return (jnp.concatenate([a, jnp.zeros((want - n, 3), a.dtype)]),
-                jnp.concatenate([m, jnp.zeros((want - n,), bool)]))
-
-    uns, umask = grow(cloud.unseen, cloud.unseen_mask, unseen_minimum)
-    pts, mask = grow(cloud.points, cloud.mask, points_minimum)
-    nrm = cloud.normals
-    if pts.shape[0] != nrm.shape[0]:
-        pad = jnp.zeros((pts.shape[0] - nrm.shape[0], 3), nrm.dtype).at[:, 2].set(1.0)
-        nrm = jnp.concatenate([nrm, pad])
-    return ObjectCloud(pts, nrm, mask, uns, umask, cloud.camera, cloud.plane)
+    return coarse_padding(cloud, points_minimum, unseen_minimum)
 
 
 def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256)) -> dict:

@@ -1,5 +1,5 @@
 """``jaxgrasp bench``: kernel vs reference (default), or ``--table1``, ``--sweep``, ``--verify``,
-``--devices``, ``--quality``, ``--perception`` (see each mode's module in :mod:`jaxgrasp.benchmarks`)."""
+``--devices``, ``--quality``, ``--perception``, ``--latency`` (see each mode's module in :mod:`jaxgrasp.benchmarks`)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ _MODES = {  # flag -> module of jaxgrasp.benchmarks
     "quality": "quality",
     "quick": "quality",
     "perception": "perception",
+    "latency": "latency",
 }
 
 
@@ -20,7 +21,7 @@ def register(sub) -> None:
     p = sub.add_parser(
         "bench",
         help="benchmarks: kernel vs reference (default), --table1, --sweep, --verify, --devices, --quality, "
-             "--perception",
+             "--perception, --latency",
         description="Benchmarks print the device, the sizes, compile and steady-state time apart, "
         "and a ratio against a reference measured in the same run. Lengths in metres, angles in degrees.",
     )
@@ -40,7 +41,30 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+#: the options of the benchmarks that name an output file: (option, attribute)
+OUTPUTS = (("--json", "json"), ("--sweep-json", "sweep_json"), ("--verify-json", "verify_json"),
+           ("--png", "png"), ("--save-cloud", "save_cloud"))
+
+
+def check_outputs(args) -> None:
+    """Make sure every output file the options name can be written, before any benchmark runs
+    (:func:`jaxgrasp.files.check_output_file`; ``--table1 --json DIR`` names a folder)."""
+    from pathlib import Path
+
+    from ..files import check_output_dir, check_output_file
+
+    for option, dest in OUTPUTS:
+        value = getattr(args, dest, None)
+        if not value:
+            continue
+        if dest == "json" and getattr(args, "table1", False) and Path(value).suffix != ".json":
+            check_output_dir(value, option)  # table1 writes DIR/table1.json
+        else:
+            check_output_file(value, option)
+
+
 def run(args) -> int:
+    check_outputs(args)
     for flag, mode in _MODES.items():
         if getattr(args, flag, None):
             return importlib.import_module(f"jaxgrasp.benchmarks.{mode}").run(args)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from ..config import override_help
 from . import EXIT_NO_GRASP, add_normals_argument, check_normals
@@ -52,18 +51,18 @@ def run(args: argparse.Namespace) -> int:
     from .. import viz
     from ..config import load_config
     from ..errors import InputError
-    from ..files import save_json_atomic
+    from ..files import check_output_dir, save_json_atomic
     from ..kernel import evaluate
     from ..select import choose, reference
     from ..sources import grasp_indices, load_object_cloud
 
+    out = check_output_dir(args.out, "--out")  # writable before any work
     if args.top_k is not None and args.top_k < 1:
         raise InputError(f"--top-k: must be >= 1, got {args.top_k}")
     cfg = load_config(*args.preset, overrides=args.overrides)
     vc = cfg.verify
     k = args.top_k if args.top_k is not None else vc.top_k
     backend = args.backend or vc.backend
-    out = Path(args.out)
     t0 = time.perf_counter()
     got = load_object_cloud(None if args.synthetic else f"object:{args.object}", cfg)
     cloud, res, scene = got.cloud, got.perception, got.scene

@@ -14,7 +14,7 @@ the others still run (exit 2 at the end).
 from __future__ import annotations
 
 import argparse
-import time
+import os
 from pathlib import Path
 
 from . import EXIT_NO_GRASP, add_normals_argument
@@ -146,6 +146,11 @@ def _write(r, prefix: Path, args, cfg) -> None:
         unseen_figure(r.perception, path)
         figures["unseen_png"] = str(path)
     record["figures"] = figures
+    from .. import programs
+
+    record["programs"] = programs.stats()  # exported / loaded from disk / in memory / plain jitted calls
+    if os.environ.get("JAXGRASP_STARTUP_S"):  # set under jaxgrasp bench --latency
+        record["seconds"]["startup"] = float(os.environ["JAXGRASP_STARTUP_S"])
     json_path = save_json_atomic(prefix.with_name(prefix.name + ".json"), record)
     for what in figures.values():
         print(f"wrote {what}")

@@ -110,9 +110,11 @@ def cloud_source(args) -> str | None:
 
 def run(args) -> int:
     from .. import config as C
+    from ..files import check_output_dir
     from ..sources import load_object_cloud
     from ..sweep import sweep_config
 
+    check_output_dir(args.out, "--out")  # writable before any work
     t0 = time.perf_counter()
     cfg = C.load_config(*args.preset, overrides=flag_overrides(args))
     got = load_object_cloud(cloud_source(args), cfg)

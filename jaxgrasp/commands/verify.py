@@ -42,6 +42,8 @@ TABLE_SNAP = 0.02
 #: values of --mesh-decompose (jaxgrasp.objects.meshfile.DECOMPOSE_MODES)
 DECOMPOSE_MODES = ("auto", "coacd", "hull")
 POSE_FRAMES = ("camera", "world")
+#: the folder of the outputs without --out (PREFIX = DEFAULT_OUT/<name>)
+DEFAULT_OUT = "jaxgrasp_out/verify"
 
 
 def register(subparsers) -> None:
@@ -273,11 +275,16 @@ def run(args: argparse.Namespace) -> int:
 
     from ..config import load_config
     from ..errors import InputError
-    from ..files import save_json_atomic
+    from ..files import check_output_dir, check_output_prefix, save_json_atomic
     from ..select import top_k
     from ..sim import BACKENDS, Verifier
     from .plan import plan
 
+    # the output must be writable before anything is planned or simulated
+    if args.out:
+        check_output_prefix(args.out, "--out")
+    else:
+        check_output_dir(DEFAULT_OUT, "--out (default)")
     cfg = load_config(*args.preset, overrides=args.overrides)
     vc = cfg.verify
     k = args.top_k if args.top_k is not None else vc.top_k
@@ -317,7 +324,7 @@ def run(args: argparse.Namespace) -> int:
     n_ok = sum(o.success for o in outcomes)
     print(f"success {n_ok}/{len(outcomes)}; time [s]: plan (IK) {tm['plan_s']:.2f}, compile {tm['compile_s']:.1f}, "
           f"simulation {tm['sim_s']:.2f} ({tm['episodes']} episodes x {v.phases.nstep} steps)")
-    prefix = Path(args.out) if args.out else Path("jaxgrasp_out/verify") / rec["label"]
+    prefix = Path(args.out) if args.out else Path(DEFAULT_OUT) / rec["label"]
     best = next((i for i, o in enumerate(outcomes) if o.success), 0)
     record = {
         "source": rec["label"],

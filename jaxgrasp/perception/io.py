@@ -7,14 +7,16 @@ z forward; metres). Formats:
 * ``.npz``: array ``points`` ``(n, 3)`` [m] (optional ``camera_pose`` ``(4, 4)``); an ``.npz``
   that also holds ``normals`` is a saved :class:`~jaxgrasp.types.ObjectCloud`
   (see :func:`is_object_cloud_file`).
-* ``.npy``: ``(n, 3)`` points [m], or ``(H, W)`` float32 depth [m] (a depth image).
+* ``.npy``: ``(n, 3)`` points [m], or ``(H, W)`` float32 depth [m] (a depth image, ``H`` and
+  ``W`` at least 4); any other shape (``(n, 2)``, ``(n, 4)``, 3-D) is refused.
 * ``.png``: 16-bit depth image in millimetres (0 = no return).
 
 A depth image needs pinhole intrinsics: given by the caller, or read from the **sidecar** JSON
 next to it (``depth.png`` -> ``depth.json``: ``fx, fy, cx, cy, width, height`` [pixels] and
 optional ``camera_pose``, the ``(4, 4)`` world-from-camera transform [m]), which
 :func:`write_depth` writes. Errors (:class:`~jaxgrasp.errors.InputError`) name the file and the
-problem: missing, unparsable, empty, non-finite, wrong shape.
+problem: missing, unparsable, truncated (fewer rows than the header declares), empty,
+non-finite, wrong shape, in millimetres (:func:`jaxgrasp.cloudcheck.check_metres`).
 """
 
 from __future__ import annotations
@@ -27,8 +29,9 @@ from typing import Optional
 import numpy as np
 import open3d as o3d
 
+from ..cloudcheck import check_metres
 from ..errors import InputError
-from ..files import atomic_write, is_object_cloud_file, load_npz, save_json_atomic, save_npz_atomic
+from ..files import atomic_write, is_object_cloud_file, load_npy, load_npz, save_json_atomic, save_npz_atomic
 from ..objects.base import Intrinsics
 
 __all__ = [
@@ -88,6 +91,12 @@ def _check_points(path, pts: np.ndarray, what: str = "points") -> np.ndarray:
             f"{int(np.argmax(bad))}); remove them before planning"
         )
     return pts.astype(np.float64)
+
+
+def _metres(path, pts: np.ndarray) -> np.ndarray:
+    """``pts`` (camera frame), refused when they look like millimetres (:func:`check_metres`)."""
+    check_metres(pts, str(path))
+    return pts
 
 
 def _read_pose(path, value) -> Optional[np.ndarray]:
@@ -165,7 +174,91 @@ def _header_count(path: Path) -> Optional[int]:
     if count and row and size < body + count * row:
         raise InputError(f"{path}: cannot be parsed as {path.suffix[1:].upper()} (truncated: header declares "
                          f"{count} points, {size - body} bytes of data for {count * row})")
+    if count and _is_ascii(path, raw):
+        _check_ascii_rows(path, raw)
     return count
+
+
+def _is_ascii(path: Path, raw: bytes) -> bool:
+    """Whether the PLY/PCD file whose first bytes are ``raw`` has an ASCII body."""
+    for line in raw.decode("ascii", errors="replace").splitlines():
+        p = line.split()
+        if path.suffix.lower() == ".ply" and p[:1] == ["format"]:
+            return p[1:2] == ["ascii"]
+        if path.suffix.lower() == ".pcd" and p[:1] and p[0].upper() == "DATA":
+            return p[1:2] == ["ascii"]
+    return False
+
+
+def _ascii_layout(path: Path, raw: bytes) -> tuple[int, int, int, Optional[int], str]:
+    """``(rows before the points, points declared, body offset, values per point row or None
+    (a list property: any), element name)`` of an ASCII PLY or PCD header (``raw``: its first
+    bytes; one body line per element row)."""
+    if path.suffix.lower() == ".ply":
+        text = raw.decode("ascii", errors="replace")
+        end = raw.index(b"end_header")
+        body = raw.index(b"\n", end) + 1 if b"\n" in raw[end:] else len(raw)
+        before, count, values, seen = 0, 0, 0, False
+        for p in filter(None, (line.split() for line in text[:end].splitlines())):
+            if p[0] == "element" and len(p) == 3 and p[2].isdigit():
+                if seen:
+                    break
+                if p[1] == "vertex":
+                    seen, count = True, int(p[2])
+                else:
+                    before += int(p[2])
+            elif p[0] == "property" and seen and values is not None:
+                values = None if p[1:2] == ["list"] else values + 1
+        return before, count, body, values, "vertex"
+    fields, body = {}, None
+    for line in raw.splitlines(keepends=True):
+        p = line.decode("ascii", errors="replace").split()
+        if p:
+            fields[p[0].upper()] = p[1:]
+        if p[:1] and p[0].upper() == "DATA":
+            body = raw.index(line) + len(line)
+            break
+    if body is None or not raw[:body].endswith(b"\n"):
+        raise ValueError("no complete DATA line")
+    count = next(int(fields[k][0]) for k in ("POINTS", "WIDTH") if fields.get(k) and fields[k][0].isdigit())
+    counts = fields.get("COUNT") or ["1"] * len(fields.get("FIELDS", []))
+    values = sum(int(c) for c in counts) if all(c.isdigit() for c in counts) else None
+    return 0, count, body, values, "point"
+
+
+def _check_ascii_rows(path: Path, raw: bytes) -> None:
+    """Refuse an ASCII PLY/PCD whose body holds fewer point rows than its header declares, or a
+    point row with fewer or more values than its properties (a file cut short, or corrupt):
+    open3d would return the declared count with uninitialised rows. Streams the file (one
+    ``split`` per point row)."""
+    kind = path.suffix[1:].upper()
+    try:
+        before, count, body, values, element = _ascii_layout(path, raw)
+    except (ValueError, StopIteration):
+        return  # no readable layout: open3d's own checks and the count check apply
+    rows = 0
+    with open(path, "rb") as fh:
+        fh.seek(body)
+        for line in fh:
+            parts = line.split()
+            if not parts:
+                continue
+            rows += 1
+            if rows <= before:
+                continue
+            if values is not None and len(parts) != values:
+                if not any(rest.split() for rest in fh):  # the last line: the file was cut there
+                    raise InputError(
+                        f"{path}: cannot be parsed as {kind} (truncated: the header declares {count} {element} "
+                        f"rows, {rows - before - 1} found, then one cut short: {len(parts)} of {values} values)")
+                raise InputError(
+                    f"{path}: cannot be parsed as {kind} ({element} row {rows - before - 1} (from 0) of the "
+                    f"{count} declared has {len(parts)} value(s), the header declares {values} per row: corrupt)")
+            if rows >= before + count:
+                return
+    found = max(0, rows - before)
+    raise InputError(f"{path}: cannot be parsed as {kind} (truncated: the header declares {count} {element} "
+                     f"rows, {found} found)")
 
 
 def read_point_file(path) -> RawCloud:
@@ -185,31 +278,41 @@ def read_point_file(path) -> RawCloud:
         if len(pts) != declared:
             raise InputError(f"{path}: cannot be parsed as {suffix[1:].upper()} (header declares "
                              f"{declared} points, {len(pts)} could be read: truncated or corrupt)")
-        return RawCloud(_check_points(path, pts), None, str(path))
+        return RawCloud(_metres(path, _check_points(path, pts)), None, str(path))
     if suffix == ".npz":
         d = load_npz(path)
         key = "points" if "points" in d else ("xyz" if "xyz" in d else None)
         if key is None:
             raise InputError(f"{path}: no array 'points' (n, 3); found {sorted(d)}")
-        return RawCloud(_check_points(path, d[key]), _read_pose(path, d.get("camera_pose")), str(path))
+        return RawCloud(_metres(path, _check_points(path, d[key])), _read_pose(path, d.get("camera_pose")), str(path))
     if suffix == ".npy":
         arr = _load_npy(path)
         if arr.ndim == 2 and arr.shape[1] == 3:
-            return RawCloud(_check_points(path, arr), None, str(path))
-        raise InputError(f"{path}: a point array must have shape (n, 3), got {arr.shape} "
-                         "(a depth image needs intrinsics: read it with read_depth)")
+            return RawCloud(_metres(path, _check_points(path, arr)), None, str(path))
+        if _looks_like_depth(arr):
+            raise InputError(f"{path}: a point array must have shape (n, 3), got {arr.shape}: a depth image? "
+                             "(it needs intrinsics: read it with read_depth or read_cloud)")
+        raise _npy_shape_error(path, arr)
     raise InputError(f"{path}: unknown point-cloud format {suffix!r}; valid: {', '.join(CLOUD_SUFFIXES)}")
 
 
+#: pixels: a 2-D array is a depth image only when both its sides have at least this many (an
+#: (n, 2) or (n, 3) array is a list of coordinates, not an image)
+_MIN_DEPTH_SIDE = 4
+
+
 def _looks_like_depth(arr: np.ndarray) -> bool:
-    return arr.ndim == 2 and arr.shape[1] != 3
+    return arr.ndim == 2 and arr.shape[1] != 3 and min(arr.shape) >= _MIN_DEPTH_SIDE
 
 
 def _load_npy(path: Path) -> np.ndarray:
-    try:
-        return np.load(path, allow_pickle=False)
-    except Exception as exc:  # noqa: BLE001 - re-raised with the file name
-        raise InputError(f"{path}: cannot be read as .npy ({exc})") from None
+    return load_npy(path)
+
+
+def _npy_shape_error(path: Path, arr: np.ndarray, want: str = "") -> InputError:
+    return InputError(f"{path}: an array of shape {arr.shape} is {want or 'neither points nor a depth image'}; "
+                      f"accepted: (n, 3) points [m], or an (H, W) float depth image [m] with H, W > "
+                      f"{_MIN_DEPTH_SIDE - 1} (and its intrinsics)")
 
 
 def sidecar_path(path) -> Path:
@@ -260,7 +363,9 @@ def read_depth(path, intrinsics: Optional[Intrinsics] = None, camera_pose=None) 
         depth = depth.astype(np.float64) / 1000.0
     elif suffix == ".npy":
         depth = _load_npy(path)
-        if depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
+        if depth.ndim != 2 or min(depth.shape) < _MIN_DEPTH_SIDE:
+            raise _npy_shape_error(path, depth, "not a depth image")
+        if not np.issubdtype(depth.dtype, np.floating):
             raise InputError(f"{path}: a depth .npy must be a float (H, W) array in metres, got "
                              f"{depth.dtype} with shape {depth.shape}")
         bad = ~np.isfinite(depth)
@@ -284,7 +389,7 @@ def read_depth(path, intrinsics: Optional[Intrinsics] = None, camera_pose=None) 
     pts = depth_to_points(depth, intr)
     if len(pts) == 0:
         raise InputError(f"{path}: holds no points (every pixel is 0: no return)")
-    return RawCloud(pts, pose, str(path), intr)
+    return RawCloud(_metres(path, pts), pose, str(path), intr)
 
 
 def read_cloud(path, intrinsics: Optional[Intrinsics] = None, camera_pose=None) -> RawCloud:
@@ -299,6 +404,8 @@ def read_cloud(path, intrinsics: Optional[Intrinsics] = None, camera_pose=None) 
         arr = _load_npy(path)
         if _looks_like_depth(arr):
             return read_depth(path, intrinsics, camera_pose)
+        if not (arr.ndim == 2 and arr.shape[1] == 3):
+            raise _npy_shape_error(path, arr)
     raw = read_point_file(path)
     if camera_pose is not None:
         raw = dataclasses.replace(raw, camera_pose=_read_pose(path, camera_pose))

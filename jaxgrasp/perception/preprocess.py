@@ -51,6 +51,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..cloudcheck import check_metres, check_not_degenerate
 from ..errors import PerceptionError
 from ..settings import check, fail, qualified, setting
 
@@ -212,6 +213,32 @@ NOISE_RADIUS = 0.15
 #: [m] table-height points of a cluster farther than this (along the table) from its higher
 #: points are table noise (:func:`check_cluster`)
 TABLE_FRINGE = 0.02
+
+
+_NO_TABLE = "no table (support plane) was found under the object: the plane RANSAC found is not a table"
+_NO_TABLE_FIX = ("show the table around the object, or, for a cloud of the object alone, set "
+                 "preprocess.remove_table=false")
+
+
+def _not_a_table(signed: np.ndarray, margin: float, window: float) -> Optional[str]:
+    """Why a plane is not a table under the object, or None.
+
+    ``signed``: ``(n,)`` signed distances [m] of the points to the plane, positive towards the
+    camera. A table has the object standing in front of it and only its noise behind it; a
+    plane fitted through an object (no table in view) has the object's surface curving away
+    behind it and nothing rising in front. Not a table: the cloud reaches farther behind the
+    plane (the 1st percentile of the points within ``window`` [m] behind it or in front: a floor
+    beyond the table's edge does not count) than it rises in front (the 99th percentile), and
+    more than ``margin`` [m]."""
+    if len(signed) == 0:
+        return None
+    near = signed[signed > -window]
+    behind = float(-np.percentile(near, 1.0)) if len(near) else 0.0
+    front = float(np.percentile(signed, 99.0))
+    if not behind > max(front, margin):
+        return None
+    return (f"the points rise at most {max(front, 0.0) * 1e3:.1f} mm in front of it (towards the camera) while the "
+            f"cloud reaches {behind * 1e3:.1f} mm behind it: nothing stands on it, it cuts through the object")
 
 
 def _refine_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
@@ -396,7 +423,10 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         image or a rendering): enables the flying-pixel filter (on the image grid) and the
         image-border check of the cluster.
 
-    Raises :class:`PerceptionError` when a step leaves fewer than ``config.min_points`` points.
+    Raises :class:`PerceptionError` when a step leaves fewer than ``config.min_points`` points,
+    or the input is degenerate (all points coincide, or lie on a line:
+    :func:`jaxgrasp.cloudcheck.check_not_degenerate`); :class:`~jaxgrasp.errors.InputError` when
+    it looks like millimetres (:func:`jaxgrasp.cloudcheck.check_metres`).
     """
     import open3d as o3d
 
@@ -421,6 +451,8 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     pts = np.asarray(points, np.float64)
     raw = pts  # the depth noise is estimated on the returns as read (before any filter)
     record("input", pts, "min_points", "the input holds too few points")
+    check_metres(pts, source)  # InputError: the cloud looks like millimetres
+    check_not_degenerate(pts, source, PerceptionError)  # all points coincide, or on a line
 
     if intrinsics is not None and c.flying_neighbors > 0:
         pts = pts[~flying_pixels(pts, intrinsics, c.flying_tolerance, c.flying_neighbors)]
@@ -481,6 +513,9 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         band = c.plane_distance
         if normal_noise is not None and c.plane_sigmas > 0:
             band = float(np.clip(c.plane_sigmas * normal_noise, c.plane_distance, c.plane_distance_max))
+        no_table = _not_a_table(signed, c.plane_distance, 2.0 * c.plane_distance_max)
+        if noise is not None and noise > c.max_depth_noise and no_table:
+            raise PerceptionError(f"{source}: step 'table_plane': {_NO_TABLE}: {no_table}; {_NO_TABLE_FIX}")
         if noise is not None and noise > c.max_depth_noise:
             raise PerceptionError(
                 f"{source}: step 'table_plane': the depth noise estimated from the table is {noise * 1e3:.1f} mm "
@@ -491,12 +526,17 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         remove = inlier | (np.abs(signed) <= band)
         pts_after_plane, kept_signed = pts[~remove], signed[~remove]
         noise_text = "not estimated" if noise is None else f"{noise * 1e3:.2f} mm along the rays"
+        no_table = _not_a_table(signed, band, 2.0 * c.plane_distance_max)
+        nothing_above = (f"nothing is left above the table: the cloud shows no object on it ({int(remove.sum())} "
+                         f"of its {len(pts)} points lie in the table plane's band of {band * 1e3:.1f} mm, "
+                         f"{int(np.sum(signed[~remove] > 0))} above it); for a very flat object decrease "
+                         f"plane_distance={c.plane_distance:g} m or plane_sigmas={c.plane_sigmas:g}")
         record("table_plane", pts_after_plane,
                f"plane_distance/plane_sigmas (depth noise {noise_text}, band {band * 1e3:.1f} mm)",
-               f"decrease plane_distance={c.plane_distance:g} m")
+               f"{_NO_TABLE}: {no_table}; {_NO_TABLE_FIX}" if no_table else nothing_above)
         pts = pts_after_plane[kept_signed > 0]
-        record("far_side", pts, "plane_distance",
-               "the object must lie on the camera's side of the support plane")
+        record("far_side", pts, "plane_distance/plane_sigmas",
+               f"{_NO_TABLE}: {no_table}; {_NO_TABLE_FIX}" if no_table else nothing_above)
 
     if c.outlier_neighbors > 0 and len(pts) > c.outlier_neighbors:
         _, keep_idx = _pcd(pts).remove_statistical_outlier(int(c.outlier_neighbors), float(c.outlier_std))

@@ -1,0 +1,193 @@
+"""Time to first grasp: the program cache (jaxgrasp.programs), the Planner, coarse padding,
+several files per ``jaxgrasp plan``, the reachability walk and ``bench --latency``."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from jaxgrasp import Planner, Search, kernel, programs, select, synthetic
+from jaxgrasp.cli import main
+from jaxgrasp.config import load_config
+from jaxgrasp.planner import coarse_padding
+
+FAST = ["search.angle_step_deg=30", "preprocess.voxel_size=0.003"]
+
+
+def _same(a, b):
+    for name in ("reason", "sigma", "centre", "n_grasped", "width"):
+        x, y = np.asarray(getattr(a, name)), np.asarray(getattr(b, name))
+        assert x.shape == y.shape and np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    cloud, _ = synthetic.sphere()
+    return cloud
+
+
+def test_coarse_padding_pads_to_powers_of_two_and_keeps_results(sphere):
+    c = coarse_padding(sphere)
+    n, u = c.points.shape[0], c.unseen.shape[0]
+    assert n & (n - 1) == 0 and u & (u - 1) == 0 and n >= 256 and u >= 256
+    assert n >= sphere.points.shape[0] and u >= sphere.unseen.shape[0]
+    assert c.num_points == sphere.num_points and c.num_unseen == sphere.num_unseen
+    assert coarse_padding(c) is c  # already coarse: the same object
+    g, s = load_config().gripper_value(), Search.from_degrees(30.0)
+    idx = np.arange(0, sphere.num_points, 7, dtype=np.int32)
+    _same(kernel.evaluate(sphere, g, s, idx), kernel.evaluate(c, g, s, idx))
+
+
+def test_program_cache_gives_the_same_candidates_and_reloads_in_a_fresh_process(sphere, tmp_path):
+    g, s = load_config().gripper_value(), Search.from_degrees(30.0)
+    idx = np.arange(0, sphere.num_points, 5, dtype=np.int32)
+    plain = kernel.evaluate(sphere, g, s, idx)
+    folder = tmp_path / "cache"
+    before = programs.stats()
+    programs.enable(folder)
+    try:
+        cached = kernel.evaluate(sphere, g, s, idx)
+        again = kernel.evaluate(sphere, g, s, idx)
+    finally:
+        programs.disable()
+    after = programs.stats()
+    _same(plain, cached)
+    _same(plain, again)
+    assert after["exported"] > before["exported"] and after["memory"] > before["memory"]
+    files = list((folder / "programs").glob("*.jaxexport"))
+    assert files and (folder / "xla").is_dir()
+    # a fresh process loads the exported programs (no tracing) and finds the same candidates
+    np.save(tmp_path / "reason.npy", np.asarray(plain.reason))
+    code = (
+        "import numpy as np; from jaxgrasp import programs, kernel, synthetic, Search; "
+        "from jaxgrasp.config import load_config; "
+        f"programs.enable({str(folder)!r}); cloud, _ = synthetic.sphere(); "
+        f"c = kernel.evaluate(cloud, load_config().gripper_value(), Search.from_degrees(30.0), "
+        f"np.arange(0, cloud.num_points, 5, dtype=np.int32)); "
+        f"assert np.array_equal(np.asarray(c.reason), np.load({str(tmp_path / 'reason.npy')!r})); "
+        "print(programs.stats())"
+    )
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=1")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
+    assert res.returncode == 0, res.stderr[-3000:]
+    stats = eval(res.stdout.strip().splitlines()[-1])  # noqa: S307 - our own dict literal
+    assert stats["loaded"] >= 1 and stats["exported"] == 0, stats
+
+
+def test_program_key_depends_on_statics_shapes_and_source():
+    a = (np.zeros((4, 3), np.float32),)
+    k = programs.program_key("f", {"x": 1}, a)
+    assert k == programs.program_key("f", {"x": 1}, a)
+    assert k != programs.program_key("f", {"x": 2}, a)
+    assert k != programs.program_key("f", {"x": 1}, (np.zeros((8, 3), np.float32),))
+    assert k != programs.program_key("f", {"x": 1}, (np.zeros((4, 3), np.float64),))
+    assert k != programs.program_key("g", {"x": 1}, a)
+
+
+def test_enable_refuses_an_unwritable_folder(tmp_path):
+    from jaxgrasp.errors import InputError
+
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    with pytest.raises(InputError, match="cache folder .*file.txt.*cannot be written.*--no-cache"):
+        programs.enable(blocker / "sub")
+    assert programs.enabled_dir() is None
+
+
+def test_planner_plans_clouds_and_files_repeatedly(tmp_path):
+    cfg = load_config(overrides=FAST)
+    planner = Planner(cfg, num_normals=24, top_k=3)
+    cloud, _ = synthetic.default_scene()
+    first = planner.plan(cloud)
+    second = planner.plan(cloud)
+    assert first.grasp is not None and len(first.grasps) == 3
+    _same(first.candidates, second.candidates)
+    assert first.grasp.index == second.grasp.index
+    assert set(first.seconds) == {"perception", "kernel", "select", "total"}
+    # the same result as the library path on the padded cloud
+    c = kernel.evaluate(first.cloud, cfg.gripper_value(), cfg.search_value(), first.indices)
+    assert select.best(c, search=cfg.search_value(), centre=select.reference(first.cloud)).index == first.grasp.index
+    rec = first.to_dict(cfg)
+    assert rec["grasp"]["index"] == list(first.grasp.index) and sum(rec["reasons"].values()) == 24 * 6
+    from jaxgrasp.errors import InputError
+
+    with pytest.raises(InputError, match="top_k"):
+        planner.plan(cloud, top_k=0)
+    with pytest.raises(InputError, match="--normals"):
+        Planner(cfg, num_normals=0)
+
+
+def test_reachability_walk_is_the_same_with_a_small_first_batch():
+    cfg = load_config(overrides=FAST)
+    planner = Planner(cfg, num_normals=200)
+    r = planner.plan("object:soda_can")
+    assert r.arm is not None
+    c = r.candidates
+    reason = np.asarray(c.reason).copy()
+    reason[reason == 9] = 0  # un-mark: walk again from the kernel's reasons
+    import dataclasses
+
+    c = dataclasses.replace(c, reason=reason)
+    order_all, _ = select.reachable_ranking(c, r.arm, None, search=planner.search, centre=r.centre)
+    order_1, _ = select.reachable_ranking(c, r.arm, 1, search=planner.search, centre=r.centre)
+    order_3, _ = select.reachable_ranking(c, r.arm, 3, chunk=16, search=planner.search, centre=r.centre)
+    assert order_all.size >= 3
+    assert np.array_equal(order_1, order_all[:1]) and np.array_equal(order_3, order_all[:3])
+
+
+def test_plan_several_files_in_one_process(tmp_path, capsys):
+    a, b = synthetic.sphere()[0], synthetic.box()[0]
+    a.save(tmp_path / "a.npz")
+    b.save(tmp_path / "b.npz")
+    (tmp_path / "bad.npz").write_text("not an archive")
+    out = tmp_path / "out"
+    args = ["--cache-dir", str(tmp_path / "cache"), "plan", str(tmp_path / "a.npz"), str(tmp_path / "bad.npz"),
+            str(tmp_path / "b.npz"), "--set", FAST[0], "--normals", "16", "--out", str(out)]
+    rc = main(args)
+    programs.disable()
+    cap = capsys.readouterr()
+    assert rc == 2  # one source failed; the others were planned and written
+    assert "bad.npz" in cap.err and "Traceback" not in cap.err
+    assert "planned 2 of 3 sources" in cap.out
+    for name in ("a", "b"):
+        rec = json.loads((out / f"{name}.json").read_text())
+        assert rec["source"] == name and rec["figures"]["png"] == str(out / f"{name}.png")
+        assert (out / f"{name}.png").stat().st_size > 5_000
+        assert sum(rec["reasons"].values()) == 16 * 6
+    assert not (out / "bad.json").exists()
+    assert list((tmp_path / "cache" / "programs").glob("*.jaxexport"))
+
+
+def test_no_cache_leaves_the_folder_empty(tmp_path, capsys):
+    synthetic.sphere()[0].save(tmp_path / "a.npz")
+    folder = tmp_path / "cache"
+    before = programs.stats()
+    rc = main(["--no-cache", "--cache-dir", str(folder), "plan", str(tmp_path / "a.npz"), "--set", FAST[0],
+               "--normals", "8", "--out", str(tmp_path / "a"), "--no-png"])
+    assert rc in (0, 3) and programs.enabled_dir() is None
+    assert not folder.exists() or not any(folder.rglob("*.jaxexport"))
+    rec = json.loads((tmp_path / "a.json").read_text())
+    assert rec["figures"] == {}
+    assert rec["programs"]["exported"] == before["exported"] and rec["programs"]["plain"] > before["plain"]
+
+
+@pytest.mark.slow
+def test_bench_latency_end_to_end(tmp_path, capsys):
+    out = tmp_path / "lat.json"
+    rc = main(["bench", "--latency", "--normals", "64", "--repeats", "2", "--set", FAST[0], "--json", str(out)])
+    text = capsys.readouterr().out
+    rec = json.loads(out.read_text())
+    assert rc in (0, 1)
+    assert "fresh process, empty cache" in text and "Planner.plan steady" in text and "targets:" in text
+    cold, warm = rec["fresh"]["cold"], rec["fresh"]["warm_same"]
+    assert cold["programs"].get("exported", 0) >= 1 and warm["programs"].get("loaded", 0) >= 1
+    assert warm["programs"].get("exported", 0) == 0
+    assert warm["kernel_s"] < cold["kernel_s"]  # loaded, not compiled
+    for row in rec["fresh"].values():
+        assert row["startup_s"] > 0 and row["wall_s"] > row["startup_s"]
+    assert rec["sizes"]["grasp_points"] == 64 and rec["sizes"]["angles"] == 6
