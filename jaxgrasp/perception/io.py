@@ -8,7 +8,8 @@ z forward; metres). Formats:
   that also holds ``normals`` is a saved :class:`~jaxgrasp.types.ObjectCloud`
   (see :func:`is_object_cloud_file`).
 * ``.npy``: ``(n, 3)`` points [m], or ``(H, W)`` float32 depth [m] (a depth image, ``H`` and
-  ``W`` at least 4); any other shape (``(n, 2)``, ``(n, 4)``, 3-D) is refused.
+  ``W`` at least 4, not a tall table of at most 9 columns); any other shape (``(n, 2)``,
+  ``(n, 4)`` to ``(n, 9)``, 3-D) is refused, naming the shape.
 * ``.png``: 16-bit depth image in millimetres (0 = no return).
 
 A depth image needs pinhole intrinsics: given by the caller, or read from the **sidecar** JSON
@@ -299,10 +300,18 @@ def read_point_file(path) -> RawCloud:
 #: pixels: a 2-D array is a depth image only when both its sides have at least this many (an
 #: (n, 2) or (n, 3) array is a list of coordinates, not an image)
 _MIN_DEPTH_SIDE = 4
+#: a 2-D array taller than wide with at most this many columns is a table of points with extra
+#: values (x, y, z, intensity; x, y, z, r, g, b; ... normals: 9), not a depth image
+_POINT_COLUMNS_MAX = 9
+
+
+def _looks_like_point_table(arr: np.ndarray) -> bool:
+    return arr.ndim == 2 and arr.shape[1] != 3 and arr.shape[1] <= _POINT_COLUMNS_MAX and arr.shape[0] > arr.shape[1]
 
 
 def _looks_like_depth(arr: np.ndarray) -> bool:
-    return arr.ndim == 2 and arr.shape[1] != 3 and min(arr.shape) >= _MIN_DEPTH_SIDE
+    return (arr.ndim == 2 and arr.shape[1] != 3 and min(arr.shape) >= _MIN_DEPTH_SIDE
+            and not _looks_like_point_table(arr))
 
 
 def _load_npy(path: Path) -> np.ndarray:
@@ -310,9 +319,12 @@ def _load_npy(path: Path) -> np.ndarray:
 
 
 def _npy_shape_error(path: Path, arr: np.ndarray, want: str = "") -> InputError:
-    return InputError(f"{path}: an array of shape {arr.shape} is {want or 'neither points nor a depth image'}; "
-                      f"accepted: (n, 3) points [m], or an (H, W) float depth image [m] with H, W > "
-                      f"{_MIN_DEPTH_SIDE - 1} (and its intrinsics)")
+    what = want or "neither points nor a depth image"
+    if _looks_like_point_table(arr):
+        what += (f" (a table of {arr.shape[0]} rows of {arr.shape[1]} values? points need exactly 3 columns, "
+                 "x, y, z: save arr[:, :3] if those are the first three)")
+    return InputError(f"{path}: an array of shape {arr.shape} is {what}; accepted: (n, 3) points [m], or an "
+                      f"(H, W) float depth image [m] with H, W > {_MIN_DEPTH_SIDE - 1} (and its intrinsics)")
 
 
 def sidecar_path(path) -> Path:
@@ -363,7 +375,7 @@ def read_depth(path, intrinsics: Optional[Intrinsics] = None, camera_pose=None) 
         depth = depth.astype(np.float64) / 1000.0
     elif suffix == ".npy":
         depth = _load_npy(path)
-        if depth.ndim != 2 or min(depth.shape) < _MIN_DEPTH_SIDE:
+        if depth.ndim != 2 or min(depth.shape) < _MIN_DEPTH_SIDE or _looks_like_point_table(depth):
             raise _npy_shape_error(path, depth, "not a depth image")
         if not np.issubdtype(depth.dtype, np.floating):
             raise InputError(f"{path}: a depth .npy must be a float (H, W) array in metres, got "

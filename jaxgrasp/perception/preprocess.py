@@ -2,7 +2,9 @@
 
 Steps, in order, each reported as a :class:`Step` with the number of points it kept:
 
-1. ``input``: the points read.
+1. ``input``: the points read; refused when they look like millimetres
+   (:func:`jaxgrasp.cloudcheck.check_metres`) or are degenerate (all points coincide, or lie on
+   a line: :func:`jaxgrasp.cloudcheck.check_not_degenerate`).
 1b. ``flying_pixels``: with the image grid known (a depth image or a rendering), points with
    fewer than ``flying_neighbors`` of their 8 image neighbours within ``flying_tolerance`` in
    depth are removed (:func:`flying_pixels`: mixed pixels at depth edges lie between surfaces).
@@ -36,7 +38,9 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
 9. ``normals``: normals from a hybrid radius/k-nearest neighbourhood, oriented towards the camera.
 
 A step that leaves fewer than ``min_points`` points raises :class:`PerceptionError` naming the
-step and the parameter to change; nothing is ever silently empty.
+step and the parameter to change, and what was seen where that is known: no table under the
+object (the plane found cuts through it: the cloud reaches farther behind it than in front), or
+nothing left above the table (no object on it); nothing is ever silently empty.
 
 open3d is imported by the functions that use it, so that :class:`PreprocessConfig` loads
 without it.
