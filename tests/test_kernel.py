@@ -199,9 +199,13 @@ def test_another_gripper_does_not_recompile():
     assert not np.array_equal(np.asarray(a.z_c), np.asarray(b.z_c))
 
 
-def test_reused_plan_too_small_for_a_new_cloud_is_replanned():
+def test_reused_plan_too_small_for_a_new_cloud_is_replanned(monkeypatch):
     """A plan is reused without counting; when a new cloud of the same shapes needs more room
-    the kernel says so and the call is repeated with a larger plan: results as from scratch."""
+    the kernel says so and the call is repeated with a larger plan: results as from scratch.
+    (Counted capacities, as on a GPU: the CPU default takes the whole cloud, see the next test.)"""
+    from jaxgrasp import plans
+
+    monkeypatch.setattr(plans, "CPU_WHOLE_CLOUD", False)
     s = Search.from_degrees(10.0)
     g = Gripper(0.04, 0.055, 0.03)
     base, _ = synthetic.cylinder(radius=0.03, length=0.16)
@@ -225,6 +229,31 @@ def test_reused_plan_too_small_for_a_new_cloud_is_replanned():
     for f in ("reason", "collide_fingers", "collide_corridor", "n_grasped"):
         np.testing.assert_array_equal(np.asarray(getattr(reused, f)), np.asarray(getattr(fresh, f)), err_msg=f)
     np.testing.assert_allclose(np.asarray(reused.z_c), np.asarray(fresh.z_c), rtol=1e-6, atol=1e-7)
+
+
+def test_cpu_plans_take_the_whole_cloud_without_counting(monkeypatch):
+    """plans.CPU_WHOLE_CLOUD: the CPU plan's capacities are the whole cloud (no counting pass),
+    with the same candidates as counted capacities."""
+    from jaxgrasp import plans
+
+    cloud, _ = synthetic.cylinder(radius=0.03, length=0.6)  # long: a group's neighbourhood is a part of it
+    s, g = Search.from_degrees(20.0), Gripper(0.04, 0.055, 0.03)
+    idx = np.arange(0, cloud.num_points, 37)
+    kernel._PLANS.clear()
+    counted = []
+    monkeypatch.setattr(kernel, "_both_counts", lambda *a, **k: counted.append(1) or np.zeros((1, 2), int))
+    whole = kernel.evaluate(cloud, g, s, indices=idx)
+    (plan,) = kernel._PLANS.values()
+    assert not counted and plan.capacity == plan.inner_capacity >= plans.points_capacity(cloud)
+    monkeypatch.undo()
+    monkeypatch.setattr(plans, "CPU_WHOLE_CLOUD", False)
+    kernel._PLANS.clear()
+    ref = kernel.evaluate(cloud, g, s, indices=idx)
+    (small,) = kernel._PLANS.values()
+    assert small.capacity < plan.capacity
+    for f in ("reason", "n_grasped", "sigma", "z_c"):
+        np.testing.assert_array_equal(np.asarray(getattr(whole, f)), np.asarray(getattr(ref, f)), err_msg=f)
+    kernel._PLANS.clear()
 
 
 def test_sweep_of_grippers_equals_single_calls():
