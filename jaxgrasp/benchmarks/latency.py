@@ -51,6 +51,9 @@ def add_arguments(p) -> None:
     p.add_argument("--latency", action="store_true",
                    help="time to first grasp: fresh processes with an empty and a warm program cache, and "
                         "Planner.plan steady state, split into start-up, perception, compile, kernel, select")
+    p.add_argument("--scans", metavar="A,B", default=None,
+                   help="--latency: two files to plan instead of the rendered scans (any source plan reads, e.g. "
+                        "saved ObjectCloud .npz files where open3d is missing); B is the never-seen one")
 
 
 def _scans(folder: Path, cfg) -> list[Path]:
@@ -88,8 +91,9 @@ def _fresh(source: Path, cache: Path, out: Path, normals: int, argv: list[str], 
     return row
 
 
-def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None = None) -> dict:
-    """Run the five measurements of the module docstring; returns a JSON-ready dict."""
+def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None = None, scans=None) -> dict:
+    """Run the five measurements of the module docstring; returns a JSON-ready dict.
+    ``scans``: two source paths to use instead of the rendered scans."""
     import jax
 
     from ..planner import Planner
@@ -97,14 +101,17 @@ def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None =
     argv = list(argv or [])
     with tempfile.TemporaryDirectory(prefix="jaxgrasp-latency-") as tmp:
         tmp = Path(tmp)
-        a, b = _scans(tmp, cfg)
+        a, b = _scans(tmp, cfg) if scans is None else (Path(scans[0]), Path(scans[1]))
         cache = tmp / "cache"
         runs = {
             "cold": _fresh(a, cache, tmp / "cold", normals, argv),
             "warm_same": _fresh(a, cache, tmp / "warm", normals, argv),
             "warm_unseen": _fresh(b, cache, tmp / "unseen", normals, argv),
-            "warm_png": _fresh(a, cache, tmp / "png", normals, argv, png=True),
         }
+        try:  # matplotlib may be missing (a bare GPU machine): then the row is left out
+            runs["warm_png"] = _fresh(a, cache, tmp / "png", normals, argv, png=True)
+        except RuntimeError as exc:
+            print(f"(no run with the PNG: {str(exc).splitlines()[-1] if str(exc) else exc})")
         planner = Planner(cfg, num_normals=normals)
         t0 = time.perf_counter()
         first = planner.plan(a)
@@ -122,7 +129,7 @@ def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None =
     return {
         "device": f"{d.platform} {getattr(d, 'device_kind', '')} ({jax.device_count()} device(s), "
                   f"{os.cpu_count()} cores, jax {jax.__version__})",
-        "scans": list(SCANS),
+        "scans": list(SCANS) if scans is None else [str(x) for x in scans],
         "sizes": {"points": int(first.cloud.num_points), "padded": [int(first.cloud.points.shape[0]),
                                                                      int(first.cloud.unseen.shape[0])],
                   "grasp_points": int(cands.shape[1]), "angles": int(cands.shape[2])},
@@ -148,7 +155,17 @@ def run(args) -> int:
 
         raise InputError(f"--repeats: must be >= 1, got {repeats}")
     argv = [x for o in args.preset for x in ("--preset", o)] + [x for o in args.overrides for x in ("--set", o)]
-    r = measure(cfg, normals, repeats, argv)
+    scans = None
+    if getattr(args, "scans", None):
+        from ..errors import InputError
+
+        scans = [x.strip() for x in args.scans.split(",")]
+        if len(scans) != 2 or not all(scans):
+            raise InputError(f"--scans: expected two files A,B, got {args.scans!r}")
+        for x in scans:
+            if not Path(x).exists():
+                raise InputError(f"--scans: {x}: file does not exist")
+    r = measure(cfg, normals, repeats, argv, scans)
     s = r["sizes"]
     print(f"jaxgrasp bench --latency on {r['device']}")
     print(f"scan A {r['scans'][0]} ({s['points']} object points, padded {s['padded'][0]} + {s['padded'][1]} unseen), "
