@@ -24,7 +24,8 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["Planner", "PlanResult", "coarse_padding", "COARSE_MINIMUM"]
+__all__ = ["Planner", "PlanResult", "coarse_padding", "warm_cloud", "COARSE_MINIMUM", "WARM_POINTS",
+           "WARM_UNSEEN_RATIOS"]
 
 COARSE_MINIMUM = 256
 """Smallest padded size of a cloud's object and unseen parts in :func:`coarse_padding`."""
@@ -124,6 +125,39 @@ class PlanResult:
         return out
 
 
+WARM_POINTS = (1024, 2048, 4096, 8192, 16384, 32768)
+"""Padded object-point counts :meth:`Planner.warm_up` compiles by default (clouds of 513 to
+32768 points, which covers the 1 k to 20 k points of a tabletop object at the default voxel)."""
+
+WARM_UNSEEN_RATIOS = (0.5, 1, 2, 4)
+"""Padded unseen counts per padded point count that :meth:`Planner.warm_up` compiles: on the 126
+views of the development set the unseen part holds 0.2-5.4 times the object points (median 1.3,
+10th-90th percentile 0.6-2.8)."""
+
+
+def warm_cloud(points: int, unseen: int):
+    """A synthetic :class:`~jaxgrasp.types.ObjectCloud` whose :func:`coarse_padding` shape is
+    ``(points, unseen)`` (powers of two): a sphere of radius 3 cm on a table 0.6 m from the
+    camera, with its hidden back as the unseen part. Used to compile a shape bucket ahead of
+    time; its grasps mean nothing."""
+    from .types import ObjectCloud
+
+    def count(padded):  # the fewest real points that pad to ``padded``
+        return max(COARSE_MINIMUM // 2 + 1, padded // 2 + 1) if padded > COARSE_MINIMUM else 3
+
+    rng = np.random.default_rng(0)
+    n, u = count(points), count(unseen)
+    centre = np.array([0.0, 0.0, 0.6])
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d[:, 2] = -np.abs(d[:, 2])  # the camera's side
+    back = rng.normal(size=(u, 3))
+    back /= np.linalg.norm(back, axis=1, keepdims=True)
+    back[:, 2] = np.abs(back[:, 2])
+    plane = np.array([0.0, -1.0, 0.0, 0.03])  # y = 0.03 below the sphere (camera y points down)
+    return ObjectCloud.create(centre + 0.03 * d, d, centre + 0.03 * back, plane=plane, pad=False)
+
+
 class Planner:
     """Plan grasps on many clouds with one configuration (compiled once per shape bucket).
 
@@ -158,6 +192,44 @@ class Planner:
         self.devices = devices
         self.gripper = config.gripper_value()
         self.search = config.search_value()
+
+    def warm_up(self, points=WARM_POINTS, ratios=WARM_UNSEEN_RATIOS, progress=None) -> list[tuple[int, int]]:
+        """Compile the kernel for every padded shape ``(N, r N)``, ``N`` in ``points``, ``r`` in
+        ``ratios`` (powers of two), so that later clouds of those shapes plan without
+        compiling; with :func:`jaxgrasp.programs.enable` the programs outlive the process
+        (``jaxgrasp cache --warm``). Returns the shapes compiled. ``progress(done, total,
+        message)`` is called after each."""
+        shapes = []
+        for n in points:
+            for r in ratios:
+                u = max(COARSE_MINIMUM, 1 << max(0, (int(n * r) - 1).bit_length()))
+                if (int(n), u) not in shapes:
+                    shapes.append((int(n), u))
+        if progress is not None:
+            progress(0, len(shapes), "the arm's IK")
+        self._warm_reach()
+        for i, (n, u) in enumerate(shapes):
+            self.plan(warm_cloud(n, u))
+            if progress is not None:
+                progress(i + 1, len(shapes), f"{n} + {u}")
+        return shapes
+
+    def _warm_reach(self) -> None:
+        """Compile the arm's IK batches the reachability walk uses (its first batch and the
+        later ones, :func:`jaxgrasp.select.reachable_ranking`)."""
+        from .reach import arm_for_cloud, reachable
+        from .select import FIRST_CHUNK
+
+        camera = np.eye(4)
+        camera[:3, :3] = [[1, 0, 0], [0, -1, 0], [0, 0, -1]]  # looking down from 0.6 m
+        camera[2, 3] = 0.6
+        arm = arm_for_cloud(camera, np.zeros(3), self.config.sim, self.config.verify.episode())
+        grasp = np.eye(4)
+        grasp[2, 3] = 0.55  # 5 cm above the table, approach straight down (camera frame)
+        g = self.gripper
+        sizes = tuple(float(np.asarray(getattr(g, k)).reshape(-1)[0]) for k in ("r1", "r2", "w"))
+        for batch in (FIRST_CHUNK, 64):
+            reachable(np.repeat(grasp[None], batch, axis=0), sizes, arm)
 
     def plan(self, source, top_k: int | None = None) -> PlanResult:
         """Plan on ``source``: a file (``.ply``, ``.pcd``, ``.npz``/``.npy`` points, a depth

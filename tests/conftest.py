@@ -18,3 +18,17 @@ if "JAXGRASP_CACHE_DIR" not in os.environ:
     import tempfile
 
     os.environ["JAXGRASP_CACHE_DIR"] = tempfile.mkdtemp(prefix="jaxgrasp-test-cache-")
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _program_cache_off_after_each_test():
+    """The CLI's main() turns the exported-program cache on for its process (jaxgrasp.programs);
+    tests call main() in this process, so it is turned off again after each test (tests that
+    count compiles of the jitted kernel see its plain calls)."""
+    yield
+    from jaxgrasp import programs
+
+    programs.disable()

@@ -179,7 +179,8 @@ def test_no_cache_leaves_the_folder_empty(tmp_path, capsys):
 @pytest.mark.slow
 def test_bench_latency_end_to_end(tmp_path, capsys):
     out = tmp_path / "lat.json"
-    rc = main(["bench", "--latency", "--normals", "64", "--repeats", "2", "--set", FAST[0], "--json", str(out)])
+    rc = main(["bench", "--latency", "--normals", "64", "--repeats", "2", "--warm-points", "0", "--set", FAST[0],
+               "--json", str(out)])
     text = capsys.readouterr().out
     rec = json.loads(out.read_text())
     assert rc in (0, 1)
@@ -191,3 +192,40 @@ def test_bench_latency_end_to_end(tmp_path, capsys):
     for row in rec["fresh"].values():
         assert row["startup_s"] > 0 and row["wall_s"] > row["startup_s"]
     assert rec["sizes"]["grasp_points"] == 64 and rec["sizes"]["angles"] == 6
+
+
+def test_warm_up_compiles_a_shape_that_a_never_seen_cloud_then_reuses(tmp_path):
+    from jaxgrasp.types import ObjectCloud
+
+    programs.enable(tmp_path / "cache")
+    try:
+        planner = Planner(load_config(overrides=FAST), num_normals=64)
+        assert planner.warm_up(points=(512,), ratios=(1,)) == [(512, 512)]
+        sphere, _ = synthetic.sphere()
+        cloud = ObjectCloud.create(sphere.valid_points()[::4][:400], sphere.valid_normals()[::4][:400],
+                                   sphere.valid_unseen()[:300], plane=np.asarray(sphere.plane))
+        before = programs.stats()
+        r = planner.plan(cloud)
+        after = programs.stats()
+    finally:
+        programs.disable()
+    assert (r.cloud.points.shape[0], r.cloud.unseen.shape[0]) == (512, 512)
+    assert after["exported"] == before["exported"] and after["memory"] > before["memory"]
+
+
+def test_cache_command_shows_clears_and_refuses_when_off(tmp_path, capsys):
+    synthetic.sphere()[0].save(tmp_path / "a.npz")
+    folder = tmp_path / "cache"
+    try:
+        assert main(["--cache-dir", str(folder), "plan", str(tmp_path / "a.npz"), "--set", FAST[0], "--normals", "8",
+                     "--out", str(tmp_path / "a"), "--no-png"]) in (0, 3)
+        assert main(["--cache-dir", str(folder), "cache"]) == 0
+        out = capsys.readouterr().out
+        assert f"{folder}: " in out and " 0 exported programs" not in out
+        assert main(["--cache-dir", str(folder), "cache", "--clear"]) == 0
+        assert "0 exported programs, 0 XLA cache files" in capsys.readouterr().out
+        assert not list(folder.rglob("*.jaxexport"))
+    finally:
+        programs.disable()
+    assert main(["--no-cache", "cache"]) == 2
+    assert "the cache is off" in capsys.readouterr().err

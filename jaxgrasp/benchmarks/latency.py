@@ -10,7 +10,10 @@ its noise, written as PLY files with their camera pose) are planned with ``--nor
    before): it reuses the cache where B's padded shape (:func:`jaxgrasp.planner.coarse_padding`)
    matches a shape planned before, and compiles otherwise (reported as hit or miss);
 4. **warm, with the figure**: run 2 with the PNG figure (the command's default output);
-5. **Planner.plan steady state**: a :class:`jaxgrasp.Planner` in this process planning scan A
+5. **after ``jaxgrasp cache --warm``, never-seen cloud**: a fresh cache warmed for every padded
+   shape up to ``--warm-points`` object points (:meth:`jaxgrasp.Planner.warm_up`; its time is
+   reported), then scan B in a fresh process;
+6. **Planner.plan steady state**: a :class:`jaxgrasp.Planner` in this process planning scan A
    ``--repeats`` times (the kernel benchmark's option) after a first call (medians).
 
 Each run is split into start-up (process start to the command's first line of work: the
@@ -51,6 +54,9 @@ def add_arguments(p) -> None:
     p.add_argument("--latency", action="store_true",
                    help="time to first grasp: fresh processes with an empty and a warm program cache, and "
                         "Planner.plan steady state, split into start-up, perception, compile, kernel, select")
+    p.add_argument("--warm-points", type=int, default=4096, metavar="N",
+                   help="--latency: before the last run, `jaxgrasp cache --warm --max-points N` in a fresh cache, "
+                        "then scan B in a fresh process (0: leave that run out; default 4096)")
     p.add_argument("--scans", metavar="A,B", default=None,
                    help="--latency: two files to plan instead of the rendered scans (any source plan reads, e.g. "
                         "saved ObjectCloud .npz files where open3d is missing); B is the never-seen one")
@@ -91,9 +97,11 @@ def _fresh(source: Path, cache: Path, out: Path, normals: int, argv: list[str], 
     return row
 
 
-def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None = None, scans=None) -> dict:
-    """Run the five measurements of the module docstring; returns a JSON-ready dict.
-    ``scans``: two source paths to use instead of the rendered scans."""
+def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None = None, scans=None,
+            warm_points: int = 4096) -> dict:
+    """Run the measurements of the module docstring; returns a JSON-ready dict. ``scans``: two
+    source paths to use instead of the rendered scans; ``warm_points``: the warm-up's largest
+    padded point count (0: no warm-up run)."""
     import jax
 
     from ..planner import Planner
@@ -112,6 +120,17 @@ def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None =
             runs["warm_png"] = _fresh(a, cache, tmp / "png", normals, argv, png=True)
         except RuntimeError as exc:
             print(f"(no run with the PNG: {str(exc).splitlines()[-1] if str(exc) else exc})")
+        if warm_points:
+            warmed = tmp / "warmed"
+            cmd = [sys.executable, "-m", "jaxgrasp.cli", "--cache-dir", str(warmed), "cache", "--warm", "--quiet",
+                   "--max-points", str(warm_points), "--normals", str(normals), *argv]
+            t0 = time.perf_counter()
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            if res.returncode != 0:
+                raise RuntimeError(f"jaxgrasp cache --warm exited with {res.returncode}: {res.stderr[-2000:]}")
+            warm_s = time.perf_counter() - t0
+            runs["warmed_unseen"] = _fresh(b, warmed, tmp / "warmed_b", normals, argv)
+            runs["warmed_unseen"]["warm_up_s"] = warm_s
         planner = Planner(cfg, num_normals=normals)
         t0 = time.perf_counter()
         first = planner.plan(a)
@@ -165,7 +184,11 @@ def run(args) -> int:
         for x in scans:
             if not Path(x).exists():
                 raise InputError(f"--scans: {x}: file does not exist")
-    r = measure(cfg, normals, repeats, argv, scans)
+    if args.warm_points < 0:
+        from ..errors import InputError
+
+        raise InputError(f"--warm-points: must be >= 0, got {args.warm_points}")
+    r = measure(cfg, normals, repeats, argv, scans, args.warm_points)
     s = r["sizes"]
     print(f"jaxgrasp bench --latency on {r['device']}")
     print(f"scan A {r['scans'][0]} ({s['points']} object points, padded {s['padded'][0]} + {s['padded'][1]} unseen), "
@@ -173,8 +196,11 @@ def run(args) -> int:
     print(f"{'run':<34} {'wall':>6} {'start-up':>8} {'percept.':>8} {'compile':>7} {'kernel':>6} {'select':>6} "
           f"{'write':>6}  programs")
     names = {"cold": "fresh process, empty cache", "warm_same": "fresh process, warm cache",
-             "warm_unseen": "fresh, warm cache, never-seen cloud", "warm_png": "fresh, warm cache, with the PNG"}
+             "warm_unseen": "fresh, warm cache, never-seen cloud", "warm_png": "fresh, warm cache, with the PNG",
+             "warmed_unseen": "fresh, after cache --warm, never-seen"}
     for key, row in r["fresh"].items():
+        if "warm_up_s" in row:
+            print(f"(jaxgrasp cache --warm up to {args.warm_points} points took {row['warm_up_s']:.0f} s, once)")
         p = row["programs"]
         prog = ", ".join(f"{k} {v}" for k, v in p.items() if v) or "-"
         print(f"{names[key]:<34} {row['wall_s']:6.2f} {row['startup_s']:8.2f} {row['perception_s']:8.2f} "
