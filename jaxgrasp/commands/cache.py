@@ -17,7 +17,8 @@ def register(subparsers) -> None:
                     "$JAXGRASP_CACHE_DIR, else $XDG_CACHE_HOME/jaxgrasp, else ~/.cache/jaxgrasp), its "
                     "programs and size. --warm compiles the kernel of the configuration for the "
                     "padded cloud shapes of 1 k to 32 k object points (once per install: minutes on a "
-                    "CPU), so that a never-seen cloud plans without compiling.",
+                    "CPU), so that a never-seen cloud plans without compiling. Units of --set: lengths in "
+                    "metres [m], angles in degrees [deg].",
         epilog="Examples: jaxgrasp cache; jaxgrasp cache --warm --normals 1000; jaxgrasp cache --clear",
     )
     p.add_argument("--warm", action="store_true", help="compile the usual cloud shapes now")
