@@ -109,7 +109,9 @@ cloud shape, which the persistent program cache of :mod:`jaxgrasp.programs` can 
 on the 2-core development CPU, one XLA device, medians of 5 calls (capacities counted -> whole
 cloud): the 8192-point bench bottle with 2048 grasp points 0.543 -> 0.516 s; a cracker box of
 8841 points (1000 grasp points) 0.363 -> 0.271 s; a bleach bottle of 5727 points 0.289 ->
-0.247 s. On the 126 views of the development set most groups' neighbourhoods are the whole
+0.247 s; the bench bottle with all 8192 grasp points on two host devices (``jaxgrasp bench``'s
+set-up), alternating in one process: 1.46, 1.56, 1.34 s counted against 1.47, 1.41, 1.39 s
+whole. On the 126 views of the development set most groups' neighbourhoods are the whole
 cloud already (median 99 %, 10th percentile 63 % of it). A ``Search.neighbour_capacity`` set by
 the user still counts."""
 
