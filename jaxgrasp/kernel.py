@@ -49,6 +49,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import math
+import warnings
 from typing import NamedTuple
 
 import jax
@@ -64,10 +65,10 @@ from .plans import BLOCK, FUSED, GROUP, Plan, capacity_bucket, group_size, plan_
 from .rules import BUILTIN, Reason, active_bits, point_rules
 from .rules import table as rule_table
 from .types import Candidates, Gripper, ObjectCloud, Search, bucket_size
-from .workload import check_workload
+from .workload import WorkloadWarning, check_workload
 
 __all__ = [
-    "evaluate", "evaluate_planned", "evaluate_sharded", "plan_for", "device_mesh", "neighbour_counts",
+    "evaluate", "PROGRESS_CHUNK", "evaluate_planned", "evaluate_sharded", "plan_for", "device_mesh", "neighbour_counts",
     "Plan", "plan_sizes", "group_size", "capacity_bucket", "BLOCK", "GROUP", "FUSED",
 ]
 
@@ -877,7 +878,8 @@ def _grasp_indices(cloud: ObjectCloud, indices):
 
 
 def evaluate(
-    cloud: ObjectCloud, gripper: Gripper, search: Search = Search(), indices=None, *, devices=None
+    cloud: ObjectCloud, gripper: Gripper, search: Search = Search(), indices=None, *, devices=None,
+    progress=None,
 ) -> Candidates:
     """Evaluate every candidate grasp of ``cloud`` at once.
 
@@ -891,6 +893,13 @@ def evaluate(
       devices: where to run: None or ``"all"`` (every local device; with several, the grasp-point
         axis is sharded over them, see :func:`evaluate_sharded`), an int (the first that many
         local devices), or a list of devices. Results do not depend on it.
+      progress: None, or ``progress(done, total, message)`` (e.g.
+        :func:`jaxgrasp.commands.progress_bar`): with explicit ``indices`` and more than
+        :data:`PROGRESS_CHUNK` candidates, the grasp points are evaluated in chunks of equal
+        size (one compiled program) and ``progress`` is called after each (``done`` and
+        ``total`` in candidates); otherwise once at the end. Reasons do not depend on it, and
+        the floats only to rounding (a chunk groups its grasp points differently, and the
+        first-axis sums run over each group's shared neighbours).
 
     Returns:
       :class:`Candidates` with leading axes ``(G, M, K)``, ``K = search.num_angles``.
@@ -912,7 +921,15 @@ def evaluate(
     g = gripper.batched()
     idx, idx_mask, real_m = _grasp_indices(cloud, indices)
     check_workload(cloud.num_points if real_m is None else real_m, search.num_angles, g.shape[0],
-                   angle_step_deg=search.angle_step_deg)  # refuse or warn before a call of hours
+                   angle_step_deg=search.angle_step_deg, warn=progress is None)  # before a call of hours
+    if progress is not None:
+        per_point = search.num_angles * g.shape[0]
+        step = max(group_size(), PROGRESS_CHUNK // max(per_point, 1) // group_size() * group_size())
+        if real_m is not None and real_m > step:
+            return _in_chunks(cloud, gripper, search, np.asarray(indices), devices, progress, step)
+        out = evaluate(cloud, gripper, search, indices, devices=devices)
+        progress(out.size, out.size, "candidates")
+        return out
     mesh = device_mesh(devices)
     if mesh.devices.size > 1 and jax.default_backend() == "cpu" and g.shape[0] > plans.CPU_SHARD_MAX_G:
         mesh = device_mesh(1)  # see plans.CPU_SHARD_MAX_G
@@ -971,6 +988,32 @@ def _call(name: str, fn, static: dict, args: tuple, mesh=None):
     if all(r in BUILTIN for r in static["plan"].rules):
         return programs.call(name, fn, static, args, mesh=mesh)
     return fn(*args, **static)
+
+
+PROGRESS_CHUNK = 1_000_000
+"""Candidates per chunk of :func:`evaluate` with ``progress``: about 10 s on the 2-core CPU
+(100 k candidates/s), under a tenth of a second on a GPU."""
+
+
+def _in_chunks(cloud, gripper, search, indices: np.ndarray, devices, progress, step: int) -> Candidates:
+    """:func:`evaluate` of ``indices (M,)`` in chunks of ``step`` grasp points (the last one
+    padded with its last index, so that every chunk runs the same compiled program; the padding
+    rows are dropped), calling ``progress`` after each."""
+    M = indices.size
+    per_point = search.num_angles * gripper.batched().shape[0]
+    parts = []
+    for start in range(0, M, step):
+        part = indices[start:start + step]
+        n = part.size
+        if n < step:
+            part = np.concatenate([part, np.full(step - n, part[-1], part.dtype)])
+        with warnings.catch_warnings():  # the caller shows progress: no "no progress" warning per chunk
+            warnings.simplefilter("ignore", WorkloadWarning)
+            c = evaluate(cloud, gripper, search, part, devices=devices)
+        parts.append(c if n == step else _head(c, n))
+        jax.block_until_ready(parts[-1].reason)
+        progress(min(start + step, M) * per_point, M * per_point, "candidates")
+    return Candidates.concatenate(parts, "m")
 
 
 def _fits(plan: Plan, need) -> bool:

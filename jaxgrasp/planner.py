@@ -169,13 +169,16 @@ class Planner:
         ``search.num_normals`` of the configuration).
       top_k: grasps returned per call (best first).
       devices: where the kernel runs (see :func:`jaxgrasp.kernel.evaluate`).
+      progress: None, or ``progress(done, total, message)``: called while a long kernel call
+        runs (above the warning bound of :data:`jaxgrasp.workload.LIMITS`: it then runs in
+        chunks, :func:`jaxgrasp.kernel.evaluate`'s ``progress``); shorter calls do not call it.
 
     Raises:
       InputError: a bad count or configuration (naming the option).
     """
 
     def __init__(self, config=None, *, presets=(), overrides=(), num_normals: int | None = None, top_k: int = 1,
-                 devices=None):
+                 devices=None, progress=None):
         from .commands import check_normals
         from .config import load_config
 
@@ -190,6 +193,7 @@ class Planner:
         self.num_normals = n if n is not None else config.search.num_normals
         self.top_k = int(top_k)
         self.devices = devices
+        self.progress = progress
         self.gripper = config.gripper_value()
         self.search = config.search_value()
 
@@ -251,7 +255,17 @@ class Planner:
         t1 = time.perf_counter()
         cloud = coarse_padding(got.cloud)
         indices = grasp_indices(cloud, self.num_normals)
-        cands = evaluate(cloud, self.gripper, self.search, indices, devices=self.devices)
+        progress = None
+        if self.progress is not None:
+            from .workload import LIMITS, candidates
+
+            m = cloud.num_points if indices is None else indices.size
+            kind = "cpu" if jax.default_backend() == "cpu" else "accelerator"
+            if candidates(m, self.search.num_angles, self.gripper.batched().shape[0]) > LIMITS[kind][0]:
+                progress = self.progress  # a long call: in chunks, with progress
+                if indices is None:
+                    indices = np.flatnonzero(np.asarray(cloud.mask)).astype(np.int32)
+        cands = evaluate(cloud, self.gripper, self.search, indices, devices=self.devices, progress=progress)
         jax.block_until_ready(cands.reason)
         t2 = time.perf_counter()
         arm, centre = got.arm(self.config), reference(cloud)

@@ -48,7 +48,7 @@ def candidates(num_grasp_points: int, num_angles: int, num_grippers: int = 1) ->
 
 
 def check_workload(num_grasp_points: int, num_angles: int, num_grippers: int = 1, *,
-                   angle_step_deg: float | None = None, backend: str | None = None) -> int:
+                   angle_step_deg: float | None = None, backend: str | None = None, warn: bool = True) -> int:
     """Refuse or warn about a kernel call of ``M x K x G`` candidates before it runs.
 
     Args:
@@ -58,6 +58,8 @@ def check_workload(num_grasp_points: int, num_angles: int, num_grippers: int = 1
       angle_step_deg: the axis increment [deg], shown in the messages (None: not shown).
       backend: ``"cpu"`` or another jax backend name (``"gpu"``, ``"tpu"``: an accelerator);
         None: jax's default backend.
+      warn: issue the :class:`WorkloadWarning` above the lower bound (False: the caller shows
+        progress instead; the upper bound still refuses).
 
     Returns:
       the candidate count ``M * K * G``.
@@ -74,7 +76,7 @@ def check_workload(num_grasp_points: int, num_angles: int, num_grippers: int = 1
         backend = jax.default_backend()
     kind = "cpu" if backend == "cpu" else "accelerator"
     warn_above, refuse_above = LIMITS[kind]
-    if count <= warn_above:
+    if count <= warn_above or (not warn and count <= refuse_above):
         return count
     step = "" if angle_step_deg is None else f", now {angle_step_deg:g} deg"
     sizes = (f"{num_grasp_points} grasp points x {num_angles} axis angles x {num_grippers} gripper(s) = "

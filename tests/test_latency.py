@@ -229,3 +229,33 @@ def test_cache_command_shows_clears_and_refuses_when_off(tmp_path, capsys):
         programs.disable()
     assert main(["--no-cache", "cache"]) == 2
     assert "the cache is off" in capsys.readouterr().err
+
+
+def test_long_calls_run_in_chunks_with_progress_and_the_same_candidates(monkeypatch):
+    from jaxgrasp import workload
+
+    cloud, _ = synthetic.sphere()
+    g, s = load_config().gripper_value(), Search.from_degrees(30.0)
+    idx = np.arange(0, cloud.num_points, 3, dtype=np.int32)[:150]
+    whole = kernel.evaluate(cloud, g, s, idx)
+    monkeypatch.setattr(kernel, "PROGRESS_CHUNK", 64 * 6)  # chunks of 64 grasp points: 3 calls, one padded
+    calls = []
+    parts = kernel.evaluate(cloud, g, s, idx, progress=lambda done, total, msg: calls.append((done, total)))
+    assert calls == [(64 * 6, 150 * 6), (128 * 6, 150 * 6), (150 * 6, 150 * 6)]
+    # reasons identical; floats to rounding (a chunk groups its grasp points differently, and the
+    # first-axis sums run over each group's shared neighbours)
+    for name in ("reason", "n_grasped"):
+        assert np.array_equal(np.asarray(getattr(whole, name)), np.asarray(getattr(parts, name))), name
+    for name in ("sigma", "centre", "width", "z_c"):
+        np.testing.assert_allclose(np.asarray(getattr(parts, name)), np.asarray(getattr(whole, name)),
+                                   rtol=1e-5, atol=1e-5, err_msg=name)  # [m]: float32 at 0.5 m
+    # the Planner passes its progress only to calls above the warning bound
+    monkeypatch.setitem(workload.LIMITS, "cpu", (100, 10**9))
+    seen = []
+    planner = Planner(load_config(overrides=FAST), num_normals=100, progress=lambda d, t, m: seen.append(d))
+    planner.plan(cloud)
+    assert seen and seen[-1] == 100 * 6
+    monkeypatch.setitem(workload.LIMITS, "cpu", (10**8, 10**9))
+    seen.clear()
+    planner.plan(cloud)
+    assert not seen

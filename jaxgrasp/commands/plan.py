@@ -165,7 +165,9 @@ def run(args: argparse.Namespace) -> int:
     from ..planner import Planner
 
     cfg = load_config(*args.preset, overrides=args.overrides)
-    planner = Planner(cfg, num_normals=args.normals)
+    from . import progress_bar
+
+    planner = Planner(cfg, num_normals=args.normals, progress=progress_bar("kernel"))  # shown on long calls only
     prefixes = _prefixes(args)
     several = len(args.sources) > 1
     found, failed = 0, 0
