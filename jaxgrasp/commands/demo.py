@@ -45,16 +45,13 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import jax
     import numpy as np
 
     from .. import viz
     from ..config import load_config
     from ..errors import InputError
     from ..files import check_output_dir, save_json_atomic
-    from ..kernel import evaluate
-    from ..select import choose, reference
-    from ..sources import grasp_indices, load_object_cloud
+    from ..planner import Planner
 
     out = check_output_dir(args.out, "--out")  # writable before any work
     if args.top_k is not None and args.top_k < 1:
@@ -63,21 +60,12 @@ def run(args: argparse.Namespace) -> int:
     vc = cfg.verify
     k = args.top_k if args.top_k is not None else vc.top_k
     backend = args.backend or vc.backend
-    t0 = time.perf_counter()
-    got = load_object_cloud(None if args.synthetic else f"object:{args.object}", cfg)
-    cloud, res, scene = got.cloud, got.perception, got.scene
-    label = "synthetic_bottle" if args.synthetic else got.label
-    t1 = time.perf_counter()
-    gripper, search = cfg.gripper_value(), cfg.search_value()
-    n = check_normals(args.normals)
-    indices = grasp_indices(cloud, n if n is not None else cfg.search.num_normals)
-    cands = evaluate(cloud, gripper, search, indices)
-    jax.block_until_ready(cands.reason)
-    t2 = time.perf_counter()
-    arm, centre = got.arm(cfg), reference(cloud)
-    chosen, cands = choose(cands, k if args.verify else 1, arm, search, centre)  # counts() include unreachable
-    grasp = chosen[0] if chosen else None
-    t3 = time.perf_counter()
+    planner = Planner(cfg, num_normals=check_normals(args.normals), top_k=k if args.verify else 1)
+    r = planner.plan(None if args.synthetic else f"object:{args.object}")  # counts() include unreachable
+    cloud, res, scene, cands, chosen, grasp = r.cloud, r.perception, r.scene, r.candidates, r.grasps, r.grasp
+    label = "synthetic_bottle" if args.synthetic else r.label
+    gripper = planner.gripper
+    sec = r.seconds
 
     G, M, K = cands.shape
     print(f"jaxgrasp demo: {label}")
@@ -97,15 +85,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"best grasp: sigma_s = {np.degrees(grasp.sigma):.3f} deg, width {grasp.width * 1e3:.1f} mm, "
               f"{grasp.n_grasped} points grasped, centre [m] {np.array2string(grasp.centre, precision=4)}, "
               f"approach {np.array2string(grasp.approach, precision=3)}")
-    print(f"time [s]: scene + perception {t1 - t0:.3f}, kernel {t2 - t1:.3f} (first call: compile included), "
-          f"select {t3 - t2:.4f}")
+    print(f"time [s]: scene + perception {sec['perception']:.3f}, kernel {sec['kernel']:.3f} (first call: compile "
+          f"included), select {sec['select']:.4f}")
     record = {
         "scene": label,
         "cloud": {"points": cloud.num_points, "unseen": cloud.num_unseen},
         "gripper_m": {"r1": r1, "r2": r2, "w": w},
         "candidates": {"grasp_points": M, "angles": K, "evaluated": real, "reasons": counts},
         "grasp": None if grasp is None else grasp.to_dict(),
-        "seconds": {"perception": t1 - t0, "kernel": t2 - t1, "select": t3 - t2},
+        "seconds": {k_: sec[k_] for k_ in ("perception", "kernel", "select")},
     }
     if args.verify and grasp is not None:
         if scene is None:
@@ -127,7 +115,10 @@ def run(args: argparse.Namespace) -> int:
                  "reason": o.reason_name}
                 for i, (g_, o) in enumerate(zip(grasps, outcomes))
             ]
+    # the figure first, the record (naming it) last: a killed run never leaves a record without its figure
+    png = viz.save_png(viz.cloud_figure(cloud, cands, grasp, world_pose=r.world_pose, hand=cfg.sim),
+                       out / f"{label}.png")
+    record["figures"] = {"png": str(png)}
     json_path = save_json_atomic(out / f"{label}.json", record)
-    png = viz.save_png(viz.cloud_figure(cloud, cands, grasp, world_pose=got.world_pose), out / f"{label}.png")
-    print(f"wrote {json_path}\nwrote {png}")
+    print(f"wrote {png}\nwrote {json_path}")
     return 0 if grasp is not None else EXIT_NO_GRASP
