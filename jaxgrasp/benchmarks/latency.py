@@ -5,7 +5,8 @@ its noise, written as PLY files with their camera pose) are planned with ``--nor
 (default 1000) x the configuration's axis angles:
 
 1. **cold**: a fresh ``jaxgrasp plan A.ply`` process with an empty program cache;
-2. **warm, same cloud**: a fresh process again, the cache now filled by run 1;
+2. **warm, same cloud**: a fresh process again, the cache now filled by run 1 (three of them:
+   the median by wall time);
 3. **warm, never-seen cloud**: a fresh process planning scan B (another object, not planned
    before): it reuses the cache where B's padded shape (:func:`jaxgrasp.planner.coarse_padding`)
    matches a shape planned before, and compiles otherwise (reported as hit or miss);
@@ -97,6 +98,19 @@ def _fresh(source: Path, cache: Path, out: Path, normals: int, argv: list[str], 
     return row
 
 
+WARM_REPEATS = 3
+"""Fresh warm-cache processes of run 2 (the target's run): the median by wall time is reported
+(start-up alone varies by 0.4 s between processes on the development machine)."""
+
+
+def _median_run(rows: list[dict]) -> dict:
+    """The run of median wall time among ``rows``, with every wall time under ``walls_s``."""
+    order = sorted(rows, key=lambda r: r["wall_s"])
+    out = dict(order[len(order) // 2])
+    out["walls_s"] = [r["wall_s"] for r in rows]
+    return out
+
+
 def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None = None, scans=None,
             warm_points: int = 4096) -> dict:
     """Run the measurements of the module docstring; returns a JSON-ready dict. ``scans``: two
@@ -113,7 +127,7 @@ def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None =
         cache = tmp / "cache"
         runs = {
             "cold": _fresh(a, cache, tmp / "cold", normals, argv),
-            "warm_same": _fresh(a, cache, tmp / "warm", normals, argv),
+            "warm_same": _median_run([_fresh(a, cache, tmp / "warm", normals, argv) for _ in range(WARM_REPEATS)]),
             "warm_unseen": _fresh(b, cache, tmp / "unseen", normals, argv),
         }
         try:  # matplotlib may be missing (a bare GPU machine): then the row is left out
