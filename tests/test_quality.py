@@ -70,6 +70,8 @@ def test_quick_quality_benchmark(tmp_path, capsys):
         assert s["n_reachable"] <= s["n"] and s["success"] <= s["n_reachable"]
     assert 0.0 <= t["top1"]["rate"] <= t["top1"]["rate_planned"] <= 1.0
     assert t["top_any"]["success"] == sum(c["top"]["success"] > 0 for c in planned) >= t["top1"]["success"]
+    assert t["any_verified"]["success"] == sum(any(e["success"] for e in c["episodes"].values()) for c in planned)
+    assert t["any_verified"]["success"] >= t["top_any"]["success"]
     per = r["per_object"]
     assert set(per) == {c["object"] for c in cases}
     assert sum(o["cases"] for o in per.values()) == t["cases"]

@@ -351,7 +351,9 @@ def totals(cases: list[dict]) -> dict:
     Wilson intervals, and the outcome reasons of each selection. ``top1`` counts every case (a
     perception failure or no feasible grasp is a failure; ``rate_planned`` is over the planned
     cases); ``top``, ``random``, ``worst`` count episodes of the planned cases; ``top_any``: cases
-    where at least one of the top-k lifted the object."""
+    where at least one of the top-k lifted the object; ``any_verified``: cases where any simulated
+    candidate (top, random or worst) lifted it, the ceiling a re-ranking of the sampled
+    candidates could reach (an estimate from below of what the hand can grasp at all)."""
     from ..sim import OutcomeReason
 
     names = OutcomeReason.names()
@@ -371,6 +373,9 @@ def totals(cases: list[dict]) -> dict:
     any_ok = sum(c["top"]["success"] > 0 for c in planned)
     out["top_any"] = {"success": any_ok, "n": len(cases), "rate": any_ok / len(cases) if cases else float("nan"),
                       "ci95": wilson(any_ok, len(cases))}
+    any_v = sum(any(e["success"] for e in c["episodes"].values()) for c in planned)
+    out["any_verified"] = {"success": any_v, "n": len(cases), "rate": any_v / len(cases) if cases else float("nan"),
+                           "ci95": wilson(any_v, len(cases))}
     return out
 
 
@@ -562,6 +567,9 @@ def _print_totals(r: dict) -> None:
               f"({pct(s['rate_reachable'])} of reachable)  reasons: {reasons(s['reasons'])}")
     s = t["top_any"]
     print(f"  any of top-{TOP}    {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} (cases)")
+    s = t["any_verified"]
+    print(f"  any simulated    {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} (cases where any of the "
+          f"top, random and worst candidates lifted the object: the sampled ceiling of a re-ranking)")
 
 
 def _print_timings(r: dict) -> None:
