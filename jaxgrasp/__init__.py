@@ -2,6 +2,7 @@
 
 from .errors import ConfigError, InputError, JaxgraspError, PerceptionError, SimulationError
 from .kernel import evaluate
+from .neighbours import Obstacles
 from .planner import Planner, PlanResult
 from .select import best, best_per_gripper, top_k
 from .types import Candidates, Grasp, Gripper, ObjectCloud, Reason, Search, bucket_size
@@ -20,6 +21,6 @@ def enable_cache(path=None):
 
 __all__ = [
     "evaluate", "Planner", "PlanResult", "enable_cache", "best", "top_k", "best_per_gripper",
-    "Candidates", "Grasp", "Gripper", "ObjectCloud", "Reason", "Search", "bucket_size",
+    "Candidates", "Grasp", "Gripper", "ObjectCloud", "Obstacles", "Reason", "Search", "bucket_size",
     "ConfigError", "InputError", "JaxgraspError", "PerceptionError", "SimulationError",
 ]

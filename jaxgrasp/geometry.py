@@ -31,7 +31,7 @@ import jax.numpy as jnp
 
 __all__ = [
     "first_axis", "axes", "dot3", "project", "band", "centre_part", "point_bits", "collision_part",
-    "grasped_slices", "Slices", "slices_part", "slope", "force_balance", "object_centre", "open_hand", "in_reach", "raised", "hand_depth", "support_floor",
+    "grasped_slices", "Slices", "slices_part", "slope", "force_balance", "object_centre", "open_hand", "in_reach", "in_hand_path", "raised", "hand_depth", "support_floor",
 ]
 
 
@@ -268,6 +268,28 @@ def open_hand(r1, r2, finger_thickness, xp=jnp):
     base_z = r1 + rad
     reach = xp.sqrt(xp.maximum((0.995 * r2 - rad) ** 2 - base_y * base_y, 0.0))
     return rad, base_y, base_z, reach
+
+
+def in_hand_path(qx, qy, dz, r2, w, wrist_radius, clearance, xp=jnp):
+    """Whether a point of *another* object at ``(q_x, q_y, q_z - z_c)`` [m] (candidate frame,
+    relative to the centre) lies in the space the hand occupies or sweeps (ALGORITHM.md 6d),
+    grown by ``clearance`` [m]:
+
+    * the **slab** ``|q_x| <= w/2 + c``, ``|q_y| <= r2 + c``, from the lower half of the disc
+      ``rho <= r2 + c`` upwards (``q_z - z_c >= -sqrt((r2 + c)^2 - q_y^2)``): the fingers, the
+      space between them (a neighbour there would be grasped too), the palm, and everything
+      above along the approach;
+    * the **wrist column** ``q_x^2 + q_y^2 <= (R_w + c)^2`` from ``q_z - z_c >= r2`` upwards
+      (``R_w`` = ``wrist_radius``: the flange adapter, the arm's last link and the approach).
+
+    Both are open upwards: the hand comes down along ``-z`` from its pre-grasp and the arm is
+    behind it. Any broadcastable shapes; ``r2, w, wrist_radius, clearance`` [m]."""
+    rr = r2 + clearance
+    slab = (xp.abs(qx) <= 0.5 * w + clearance) & (xp.abs(qy) <= rr)
+    fingers = slab & (dz >= -xp.sqrt(xp.maximum(rr * rr - qy * qy, 0.0)))
+    wr = wrist_radius + clearance
+    wrist = (qx * qx + qy * qy <= wr * wr) & (dz >= r2)
+    return fingers | wrist
 
 
 def raised(contact, lift, max_lift, xp=jnp):

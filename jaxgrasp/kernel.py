@@ -733,12 +733,14 @@ def _reasons(rows, search: Search, *, live, has_band, flags, scored, below=False
     precedence order) that each candidate fails, OK where none. Stages: ``live`` (False:
     padding), ``below`` (``approach_below``), ``has_band``, ``hits`` (``hits_support``),
     ``scored``; point rules: their bit of ``flags``, where active under ``search``.
-    ``unreachable`` is never set here (:func:`jaxgrasp.select.ranking`). Broadcastable arrays."""
+    ``unreachable`` and ``hits_neighbour`` are never set here (:func:`jaxgrasp.select.reachable_ranking`,
+    :mod:`jaxgrasp.neighbours`). Broadcastable arrays."""
     bits = {r.name: 1 << i for i, r in enumerate(point_rules(rows))}
     false = jnp.zeros((), bool)
     stage = {Reason.PADDING: lambda: ~live, Reason.NO_BAND_POINTS: lambda: ~has_band,
              Reason.TOO_FEW_SLICES: lambda: ~scored, Reason.APPROACH_BELOW: lambda: jnp.asarray(below),
-             Reason.HITS_SUPPORT: lambda: jnp.asarray(hits), Reason.UNREACHABLE: lambda: false}
+             Reason.HITS_SUPPORT: lambda: jnp.asarray(hits), Reason.UNREACHABLE: lambda: false,
+             Reason.HITS_NEIGHBOUR: lambda: false}
     conds, codes = [], []
     for r in rows:
         if r.code == Reason.OK:
@@ -879,7 +881,7 @@ def _grasp_indices(cloud: ObjectCloud, indices):
 
 def evaluate(
     cloud: ObjectCloud, gripper: Gripper, search: Search = Search(), indices=None, *, devices=None,
-    progress=None,
+    progress=None, obstacles=None,
 ) -> Candidates:
     """Evaluate every candidate grasp of ``cloud`` at once.
 
@@ -900,6 +902,10 @@ def evaluate(
         ``total`` in candidates); otherwise once at the end. Reasons do not depend on it, and
         the floats only to rounding (a chunk groups its grasp points differently, and the
         first-axis sums run over each group's shared neighbours).
+      obstacles: the other objects of the scene (:class:`jaxgrasp.neighbours.Obstacles`, or
+        ``(n, 3)`` points [m], camera frame; perception's ``PerceptionResult.obstacles``), or
+        None: feasible candidates whose hand path holds one are ``hits_neighbour``
+        (:mod:`jaxgrasp.neighbours`, one more jitted call on the feasible candidates).
 
     Returns:
       :class:`Candidates` with leading axes ``(G, M, K)``, ``K = search.num_angles``.
@@ -916,6 +922,12 @@ def evaluate(
         raise InputError(f"gripper: expected a Gripper, got {type(gripper).__name__}")
     if not isinstance(search, Search):
         raise InputError(f"search: expected a Search, got {type(search).__name__}")
+    if obstacles is not None:
+        from . import neighbours
+
+        obs = neighbours._as_obstacles(obstacles)
+        out = evaluate(cloud, gripper, search, indices, devices=devices, progress=progress)
+        return neighbours.apply(out, obs, search)
     if cloud.num_points < 3:
         raise InputError(f"ObjectCloud.mask: {cloud.num_points} valid point(s); at least 3 are needed")
     g = gripper.batched()

@@ -56,6 +56,7 @@ __all__ = [
     "num_slices",
     "slice_fit",
     "evaluate_candidate",
+    "neighbour_hit",
     "evaluate",
 ]
 
@@ -542,7 +543,23 @@ def _grippers(gripper) -> list[tuple[float, float, float]]:
     return [_gripper_floats(r1, r2, w)]
 
 
-def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points", plane="cloud") -> Candidates:
+def neighbour_hit(centre, axis, normal, r2: float, w: float, obstacles, search=None) -> bool:
+    """Whether an obstacle point ``obstacles (n, 3)`` [m] lies in the hand's path of one
+    candidate (centre ``(3,)`` [m], unit axis and normal ``(3,)``, camera frame; ALGORITHM.md
+    6d, :func:`jaxgrasp.geometry.in_hand_path`), float64."""
+    search = _check_search(search)
+    O = np.asarray(obstacles, np.float64).reshape(-1, 3)
+    if not len(O):
+        return False
+    c, x, z = (np.asarray(v, np.float64).reshape(3) for v in (centre, axis, normal))
+    y = np.cross(z, x)
+    d = O - c
+    return bool(np.any(geometry.in_hand_path(d @ x, d @ y, d @ z, float(r2), float(w), float(search.wrist_radius),
+                                             float(search.neighbour_clearance), xp=np)))
+
+
+def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points", plane="cloud",
+             obstacles=None) -> Candidates:
     """Evaluate every candidate with the reference, one at a time.
 
     Args:
@@ -554,6 +571,9 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
       centre: ``"points"`` or ``"hull"`` as in :func:`evaluate_candidate`.
       plane: the support plane ``(4,)`` or None; ``"cloud"`` (default): an
         :class:`ObjectCloud`'s own ``plane`` (none for a tuple).
+      obstacles: the other objects' points ``(n, 3)`` [m] (or a
+        :class:`jaxgrasp.neighbours.Obstacles`), or None: a candidate that passes every other
+        rule is ``hits_neighbour`` where :func:`neighbour_hit` (ALGORITHM.md 6d).
 
     Returns:
       :class:`Candidates` whose leaves are numpy arrays (float64): ``reason`` etc. ``(G, M, K)``,
@@ -567,6 +587,8 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
         plane = np.asarray(cloud.plane, np.float64) if isinstance(cloud, ObjectCloud) and cloud.has_plane else None
     plane = _plane_array(plane)
     grippers = _grippers(gripper)
+    O = np.zeros((0, 3)) if obstacles is None else (
+        obstacles.valid_points() if hasattr(obstacles, "valid_points") else _points_array("obstacles", obstacles, True))
     n = P.shape[0]
     if indices is None:
         idx = np.arange(n)
@@ -593,6 +615,9 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
             u0 = first_axis(P, Nrm[i], int(i), r1)
             for k in range(K):
                 res = _candidate(P, Nrm, U, int(i), k, r1, r2, w, search, u0, centre, plane)
+                if len(O) and res["reason"] == Reason.OK and neighbour_hit(
+                        res["centre"], res["axis"], Nrm[i], r2, w, O, search):
+                    res = {**res, "reason": int(Reason.HITS_NEIGHBOUR)}
                 for key, arr in out.items():
                     arr[g, m, k] = res[key]
     gr = np.asarray(grippers, dtype=np.float64).reshape(G, 3)

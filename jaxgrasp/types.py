@@ -271,6 +271,8 @@ class Search:
       hand_behind: length [m] of the wrist column behind the fingers (from ``z = r2`` along the
         normal: the flange adapter and the arm's last link), in [0, 1].
       wrist_radius: radius [m] of that column, in [0, 0.2] (the UR5's wrist link: 38 mm).
+      neighbour_clearance: the gap [m] the hand's volume keeps to the other objects of a scene
+        (``hits_neighbour``, :func:`jaxgrasp.geometry.in_hand_path`), in [0, 0.05].
     """
 
     angle_step: float = setting(math.radians(10.0), "rad", 0.0, math.pi, lo_open=True,
@@ -309,6 +311,8 @@ class Search:
                                       help="finger thickness / (r2 - r1) of the hand volume (copied from sim.finger_thickness)")
     hand_behind: float = setting(0.15, "m", 0.0, 1.0, help="wrist column behind the fingers (flange adapter, last link)")
     wrist_radius: float = setting(0.038, "m", 0.0, 0.2, help="radius of the wrist column (UR5 wrist: 38 mm)")
+    neighbour_clearance: float = setting(0.005, "m", 0.0, 0.05,
+                                         help="gap the hand keeps to the other objects of a scene (hits_neighbour)")
 
     def __post_init__(self):
         check(self)

@@ -59,10 +59,11 @@ GRIPPERS = dict(r1=np.array([0.03, 0.045]), r2=np.array([0.045, 0.065]), w=np.ar
 
 def test_builtin_table():
     assert Reason.names() == ["ok", "no_band_points", "fingers_collide", "corridor_collides", "too_few_slices",
-                              "padding", "approach_below", "hits_support", "palm_collides", "unreachable"]
+                              "padding", "approach_below", "hits_support", "palm_collides", "unreachable",
+                              "hits_neighbour"]
     assert [r.name for r in rules.table()] == ["padding", "approach_below", "no_band_points", "hits_support",
                                                "fingers_collide", "palm_collides", "corridor_collides",
-                                               "too_few_slices", "unreachable", "ok"]
+                                               "too_few_slices", "hits_neighbour", "unreachable", "ok"]
     assert [r.name for r in rules.point_rules()] == ["fingers_collide", "corridor_collides", "palm_collides"]
     assert rules.bit("fingers_collide") == 0 and rules.bit("corridor_collides") == 1
     assert rules.bit("palm_collides") == 2
@@ -70,7 +71,7 @@ def test_builtin_table():
 
 
 def test_registered_rule_in_kernel_reference_and_counts(deep, passes):
-    assert deep.code == 10 and rules.bit("deep_inside") == 3
+    assert deep.code == 11 and rules.bit("deep_inside") == 3
     with jax.enable_x64(True):
         cloud, idx = _cloud()
         g = Gripper(**GRIPPERS)
@@ -187,5 +188,5 @@ def test_register_checks_its_arguments(deep):
     with pytest.raises(InputError, match="not a registered rule"):
         rules.unregister("fingers_collide")
     with rules.registered("later", deep_inside, colour=COLOUR) as later:
-        assert later.code == 11 and later.precedence > deep.precedence
+        assert later.code == 12 and later.precedence > deep.precedence
         assert [r.name for r in rules.point_rules()][-2:] == ["deep_inside", "later"]

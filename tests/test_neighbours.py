@@ -1,0 +1,137 @@
+"""hits_neighbour (jaxgrasp.neighbours, ALGORITHM.md 6d): the hand against the other objects of a
+scene, kernel = reference."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from jaxgrasp import geometry, kernel, neighbours, reference, select, synthetic
+from jaxgrasp.errors import InputError
+from jaxgrasp.neighbours import Obstacles
+from jaxgrasp.rules import Reason
+from jaxgrasp.sweep import count_compiles
+from jaxgrasp.types import Gripper, ObjectCloud, Search
+
+GRIPPER = Gripper(0.04, 0.06, 0.05)
+SEARCH = Search.from_degrees(20.0)
+
+
+@pytest.fixture(scope="module")
+def can():
+    """A standing can (radius 3 cm) seen by the synthetic camera, with its table plane."""
+    cloud, info = synthetic.cylinder(radius=0.03, length=0.12, standing=True)
+    return cloud
+
+
+def _horizontal(v, plane):
+    m = np.asarray(plane[:3], np.float64)
+    h = np.asarray(v, np.float64) - (np.asarray(v, np.float64) @ m) * m
+    return h / np.linalg.norm(h)
+
+
+def _shifted(cloud: ObjectCloud, offset) -> np.ndarray:
+    """A copy of the object (its seen and unseen points) moved by ``offset (3,)`` [m]."""
+    return np.concatenate([cloud.valid_points(), cloud.valid_unseen()]).astype(np.float64) + offset
+
+
+def test_in_hand_path_regions():
+    r2, w, rw, c = 0.06, 0.05, 0.038, 0.0
+    pts = np.array([
+        [0.0, 0.0, 0.0],      # the centre: between the fingers
+        [0.0, 0.055, -0.01],  # at a finger
+        [0.0, 0.0, -0.059],   # the bottom of the disc
+        [0.0, 0.0, -0.061],   # below it
+        [0.0, 0.059, 0.5],    # high above, in the slab: the approach
+        [0.026, 0.0, 0.0],    # beside the slab (w/2 = 0.025), below the wrist column
+        [0.03, 0.0, 0.07],    # beside the slab, in the wrist column (r2 up)
+        [0.03, 0.03, 0.07],   # beside the slab, outside the column's radius
+        [0.0, 0.061, 0.0],    # beyond r2 across
+    ])
+    got = geometry.in_hand_path(pts[:, 0], pts[:, 1], pts[:, 2], r2, w, rw, c, xp=np)
+    assert got.tolist() == [True, True, True, False, True, False, True, False, False]
+    # the clearance grows every region
+    grown = geometry.in_hand_path(pts[:, 0], pts[:, 1], pts[:, 2], r2, w, rw, 0.005, xp=np)
+    assert grown[[3, 5, 8]].all()
+
+
+def test_a_neighbour_in_the_hand_path_rejects_the_best_grasp(can):
+    free = kernel.evaluate(can, GRIPPER, SEARCH)
+    best = select.best(free, search=SEARCH)
+    assert best is not None
+    y = _horizontal(best.pose[:3, 1], can.plane)
+    # a second can whose surface is 1.5 cm from the target's, on the closing side of the best grasp
+    near = _shifted(can, y * (2 * 0.03 + 0.015))
+    cands = kernel.evaluate(can, GRIPPER, SEARCH, obstacles=near)
+    g, m, k = best.index
+    assert int(cands.reason[g, m, k]) == Reason.HITS_NEIGHBOUR
+    r_free, r_now = np.asarray(free.reason), np.asarray(cands.reason)
+    changed = r_free != r_now
+    assert changed.any() and (r_free[changed] == Reason.OK).all() and (r_now[changed] == Reason.HITS_NEIGHBOUR).all()
+    assert (r_now == Reason.OK).any()  # grasps from the other side are still free
+    other = select.best(cands, search=SEARCH)
+    assert other is not None and other.index != best.index
+    assert cands.counts()["hits_neighbour"] == int(changed.sum())
+    # the same neighbour 1 m away changes nothing
+    far = kernel.evaluate(can, GRIPPER, SEARCH, obstacles=_shifted(can, y * 1.0))
+    np.testing.assert_array_equal(np.asarray(far.reason), r_free)
+    # no obstacles: the same as none given
+    none = kernel.evaluate(can, GRIPPER, SEARCH, obstacles=np.zeros((0, 3)))
+    np.testing.assert_array_equal(np.asarray(none.reason), r_free)
+
+
+def test_kernel_equals_reference_in_clutter(can):
+    rng = np.random.default_rng(3)
+    idx = rng.choice(can.num_points, size=24, replace=False)
+    plane = np.asarray(can.plane, np.float64)
+    up = plane[:3]
+    side = _horizontal(np.cross(up, [1.0, 0.0, 0.0]), plane)
+    other = _horizontal(np.cross(up, side), plane)
+    # two neighbours: one 1 cm from the can (touching the hand on that side), one 5 cm away
+    obstacles = Obstacles.create(np.concatenate([_shifted(can, side * 0.07), _shifted(can, -other * 0.11)]),
+                                 ids=np.repeat([1, 2], [can.num_points + can.num_unseen] * 2))
+    grippers = Gripper(np.array([0.035, 0.04]), np.array([0.05, 0.06]), np.array([0.04, 0.05]))
+    with jax.enable_x64(True):
+        c64 = ObjectCloud.create(can.valid_points().astype(np.float64), can.valid_normals().astype(np.float64),
+                                 can.valid_unseen().astype(np.float64), plane=plane)
+        kc = kernel.evaluate(c64, grippers, SEARCH, indices=idx, obstacles=obstacles)
+        rc = reference.evaluate(c64, grippers, SEARCH, indices=idx, obstacles=obstacles)
+    kr = np.asarray(kc.reason)
+    np.testing.assert_array_equal(kr, rc.reason)
+    assert (kr == Reason.HITS_NEIGHBOUR).any() and (kr == Reason.OK).any()
+
+
+def test_a_gripper_sweep_does_not_recompile_the_neighbour_test(can):
+    near = _shifted(can, np.array([0.07, 0.0, 0.0]))
+    kernel.evaluate(can, GRIPPER, SEARCH, obstacles=near)
+    with count_compiles() as n:
+        for r1 in (0.036, 0.042):
+            kernel.evaluate(can, Gripper(r1, r1 + 0.02, 0.05), SEARCH, obstacles=near)
+    assert n.count == 0
+
+
+def test_obstacles_create_validates():
+    o = Obstacles.create(np.ones((5, 3)), ids=np.array([1, 1, 2, 2, 2]))
+    assert o.num_points == 5 and o.points.shape[0] >= 5 and (o.ids[5:] == -1).all()
+    assert Obstacles.create(np.zeros((0, 3))).num_points == 0
+    with pytest.raises(InputError, match=r"Obstacles.points: expected shape \(n, 3\)"):
+        Obstacles.create(np.ones((4, 2)))
+    with pytest.raises(InputError, match="non-finite"):
+        Obstacles.create(np.array([[0.0, np.nan, 0.0]]))
+    with pytest.raises(InputError, match="Obstacles.ids"):
+        Obstacles.create(np.ones((3, 3)), ids=np.array([0, 1]))
+    with pytest.raises(InputError, match="Obstacles.ids"):
+        Obstacles.create(np.ones((2, 3)), ids=np.array([0, -2]))
+
+
+def test_hits_pads_feasible_and_obstacles(can):
+    c = kernel.evaluate(can, GRIPPER, SEARCH)
+    flat = np.flatnonzero(np.asarray(c.reason).ravel() == Reason.OK)
+    big = _shifted(can, np.array([0.065, 0.0, 0.0]))
+    assert big.shape[0] > neighbours.BLOCK  # several blocks of obstacle points
+    got = neighbours.hits(c, big, SEARCH, flat[:7])
+    want = [reference.neighbour_hit(np.asarray(c.centre).reshape(-1, 3)[f], np.asarray(c.axis).reshape(-1, 3)[f],
+                                    np.asarray(c.normal)[(f % (c.shape[1] * c.shape[2])) // c.shape[2]],
+                                    0.06, 0.05, big, SEARCH) for f in flat[:7]]
+    assert got.tolist() == want
