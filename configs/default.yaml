@@ -73,6 +73,7 @@ preprocess:                     # ALGORITHM.md section 1 (jaxgrasp.perception.Pr
   plane_max_tilt_deg: 30.0      # [deg] plane normal vs world up, when the camera pose is known
   cluster_eps: 0.01             # [m] Euclidean clustering distance
   cluster_min_points: 10
+  min_object_points: 30         # fewest points of a cluster kept as an object (smaller ones are dropped)
   outlier_neighbors: 20         # statistical outlier removal: neighbours (0: off)
   outlier_std: 2.5              # and threshold [std]
   max_table_fraction: 0.2       # a cluster with more of its points at table height, away from the object, is refused

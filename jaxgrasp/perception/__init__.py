@@ -14,7 +14,7 @@ import importlib
 
 # light modules (open3d inside their functions)
 from .camera import NO_NOISE, CameraConfig, CameraNoise, Rendering, render
-from .preprocess import PreprocessConfig, Preprocessed, Step, preprocess
+from .preprocess import PreprocessConfig, Preprocessed, SceneObject, Step, preprocess
 from .unseen import Unseen, UnseenConfig, unseen_points
 
 # modules that import open3d: loaded on first use of one of their names
@@ -27,7 +27,7 @@ _WHERE = {name: module for module, names in _LAZY.items() for name in names}
 
 __all__ = [
     "NO_NOISE", "CameraConfig", "CameraNoise", "Rendering", "render",
-    "PreprocessConfig", "Preprocessed", "Step", "preprocess",
+    "PreprocessConfig", "Preprocessed", "SceneObject", "Step", "preprocess",
     "Unseen", "UnseenConfig", "unseen_points",
     *_WHERE,
 ]

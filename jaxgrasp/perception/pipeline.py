@@ -1,8 +1,13 @@
 """The whole perception path: a file, an array or a rendered scene -> :class:`ObjectCloud`.
 
-``read -> preprocess (voxel, distance, table plane, far side, largest cluster, normals) ->
+``read -> preprocess (voxel, distance, table plane, far side, clusters -> target, normals) ->
 unseen part -> ObjectCloud.create`` (camera frame, camera centre at the origin), with the number of
 points each step kept and its time.
+
+Every cluster of at least ``preprocess.min_object_points`` points is an object
+(:class:`~.preprocess.SceneObject`, ids by descending size); ``target`` picks the one planned on
+(the largest by default). Each other object gets its unseen part the same way the target does,
+and its seen and unseen points together are the obstacles (:attr:`PerceptionResult.obstacles`).
 
 The world frame (z up, table top z = 0) is the camera pose given with the input when there is one,
 else it is estimated from the RANSAC support plane (:func:`~.preprocess.table_frame`), so that
@@ -22,6 +27,7 @@ from ..objects.base import Intrinsics, TableScene
 from ..types import ObjectCloud
 from .camera import NO_NOISE, CameraNoise, Rendering, render
 from .io import RawCloud, read_cloud
+from ..errors import PerceptionError
 from .preprocess import PreprocessConfig, Step, preprocess, table_frame
 from .unseen import UnseenConfig, unseen_points
 
@@ -44,7 +50,8 @@ class PerceptionResult:
       steps: per-step :class:`Step` reports, including ``boundary`` and ``unseen``.
       camera_pose: ``(4, 4)`` world-from-camera if known (given with the input), else None.
       source: the input's name.
-      seconds: wall time per stage [s]: ``read``, ``preprocess``, ``unseen``, ``cloud``, ``total``.
+      seconds: wall time per stage [s]: ``read``, ``preprocess``, ``unseen``, ``cloud``,
+        ``obstacles`` (the other objects' unseen parts), ``total``.
       rendering: the virtual camera's :class:`Rendering` when the input was a scene.
       table_frame: ``(4, 4)`` world-from-camera estimated from the support plane
         (:func:`~jaxgrasp.perception.preprocess.table_frame`: z up along the plane's normal,
@@ -53,6 +60,14 @@ class PerceptionResult:
       depth_noise: depth-noise std estimated from the table [m]
         (:func:`~jaxgrasp.perception.preprocess.table_noise`), or None.
       plane_band: the table band removed [m], or None without a plane.
+      objects: every :class:`~jaxgrasp.perception.preprocess.SceneObject` of the scene (the
+        clusters of at least ``min_object_points`` points; camera frame, metres), the target
+        included, by id (descending size).
+      target_id: the id of the target (the object of ``cloud``, ``points``, ``unseen``).
+      obstacles: ``(No, 3)`` float64 points [m], camera frame, of every other object: its seen
+        points (preprocessed as the target's) and its unseen part (:func:`unseen_points` as for
+        the target), by ascending id, each object's seen points first; empty for a lone object.
+      obstacle_ids: ``(No,)`` int the object id of each obstacle point.
     """
 
     cloud: ObjectCloud
@@ -69,6 +84,10 @@ class PerceptionResult:
     table_frame: Optional[np.ndarray] = None
     depth_noise: Optional[float] = None
     plane_band: Optional[float] = None
+    objects: tuple = ()
+    target_id: int = 0
+    obstacles: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
+    obstacle_ids: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
 
     @property
     def world_pose(self) -> Optional[np.ndarray]:
@@ -95,7 +114,8 @@ class PerceptionResult:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        """JSON-ready summary (counts, timings, plane)."""
+        """JSON-ready summary (counts, timings, plane; the objects with id, count, centroid and box
+        [m, camera frame], the target's id and the number of obstacle points, not the points)."""
         return {
             "source": self.source,
             "steps": [dataclasses.asdict(s) for s in self.steps],
@@ -106,50 +126,87 @@ class PerceptionResult:
             "world_frame": self.world_frame,
             "depth_noise_m": self.depth_noise,
             "plane_band_m": self.plane_band,
+            "objects": [o.to_dict() for o in self.objects],
+            "target_id": self.target_id,
+            "obstacle_points": int(len(self.obstacles)),
         }
 
 
+def _obstacles(pre, unseen: UnseenConfig, voxel: float, source: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(obstacles (No, 3) [m] camera frame, obstacle_ids (No,) int)``: each other object's seen
+    points (``pre.other_points``) and its unseen part, by ascending id. An object whose boundary is
+    too small for :func:`unseen_points` (a :class:`PerceptionError` for the target) keeps its seen
+    points only: a neighbour never makes the target's perception fail."""
+    pts, ids = [np.zeros((0, 3))], [np.zeros(0, int)]
+    for i in np.unique(pre.other_ids):
+        sel = pre.other_ids == i
+        seen = pre.other_points[sel]
+        try:
+            hidden = unseen_points(seen, pre.other_normals[sel], pre.plane, unseen, voxel,
+                                   f"{source} (object {int(i)})").points
+        except PerceptionError:
+            hidden = np.zeros((0, 3))
+        pts += [seen, hidden]
+        ids.append(np.full(len(seen) + len(hidden), int(i), int))
+    return np.concatenate(pts), np.concatenate(ids)
+
+
 def perceive(raw: RawCloud, config: PreprocessConfig = PreprocessConfig(),
-             unseen: UnseenConfig = UnseenConfig(), *, read_seconds: float = 0.0) -> PerceptionResult:
-    """Preprocess ``raw`` and add its unseen part; see :func:`cloud_from_file`."""
+             unseen: UnseenConfig = UnseenConfig(), *, read_seconds: float = 0.0,
+             target="largest") -> PerceptionResult:
+    """Preprocess ``raw`` and add its unseen part, and the obstacles (the other objects, seen and
+    unseen); see :func:`cloud_from_file`. ``target``: the object planned on, see
+    :func:`~jaxgrasp.perception.preprocess.preprocess` (``"largest"``, ``"nearest"``, an id or a
+    ``(3,)`` point [m] in the camera frame)."""
     t0 = time.perf_counter()
-    pre = preprocess(raw.points, config, raw.camera_pose, raw.source, intrinsics=raw.intrinsics)
+    pre = preprocess(raw.points, config, raw.camera_pose, raw.source, intrinsics=raw.intrinsics, target=target)
     t1 = time.perf_counter()
     un = unseen_points(pre.points, pre.normals, pre.plane, unseen, config.voxel_size or DEFAULT_STEP, raw.source)
     t2 = time.perf_counter()
     cloud = ObjectCloud.create(pre.points, pre.normals, un.points, np.zeros(3), pre.plane, min_points=config.min_points)
     t3 = time.perf_counter()
+    obstacles, obstacle_ids = _obstacles(pre, unseen, config.voxel_size or DEFAULT_STEP, raw.source)
+    t4 = time.perf_counter()
     steps = pre.steps + (
         Step("boundary", len(un.boundary), "boundary_radius/boundary_angle_deg", t2 - t1),
         Step("unseen", len(un.points), "step/depth/voxel_size", 0.0),
     )
     seconds = {"read": read_seconds, "preprocess": t1 - t0, "unseen": t2 - t1, "cloud": t3 - t2,
-               "total": read_seconds + t3 - t0}
+               "obstacles": t4 - t3, "total": read_seconds + t4 - t0}
     frame = None if pre.plane is None else table_frame(pre.plane, pre.points)
     return PerceptionResult(cloud, pre.points, pre.normals, un.boundary, un.points, pre.plane, steps,
                             raw.camera_pose, raw.source, seconds, table_frame=frame,
-                            depth_noise=pre.depth_noise, plane_band=pre.plane_band)
+                            depth_noise=pre.depth_noise, plane_band=pre.plane_band,
+                            objects=pre.objects, target_id=pre.target_id,
+                            obstacles=obstacles, obstacle_ids=obstacle_ids)
 
 
 def cloud_from_file(path, config: PreprocessConfig = PreprocessConfig(), unseen: UnseenConfig = UnseenConfig(),
-                    intrinsics: Optional[Intrinsics] = None, camera_pose=None) -> PerceptionResult:
+                    intrinsics: Optional[Intrinsics] = None, camera_pose=None, *,
+                    target="largest") -> PerceptionResult:
     """Read a point cloud or depth image (see :mod:`jaxgrasp.perception.io`) and run the pipeline.
 
+    ``target``: the object planned on (``"largest"``, ``"nearest"``, an id or a ``(3,)`` point [m]
+    in the camera frame; :func:`~jaxgrasp.perception.preprocess.preprocess`); the other objects
+    are :attr:`PerceptionResult.obstacles`.
+
     Returns a :class:`PerceptionResult`; raises :class:`~jaxgrasp.errors.InputError` for a bad
-    file and :class:`~jaxgrasp.errors.PerceptionError` for a step that leaves too few points.
+    file or ``target`` and :class:`~jaxgrasp.errors.PerceptionError` for a step that leaves too
+    few points.
     """
     t0 = time.perf_counter()
     raw = read_cloud(path, intrinsics, camera_pose)
-    return perceive(raw, config, unseen, read_seconds=time.perf_counter() - t0)
+    return perceive(raw, config, unseen, read_seconds=time.perf_counter() - t0, target=target)
 
 
 def cloud_from_scene(scene: TableScene, noise: Optional[CameraNoise] = NO_NOISE,
                      config: PreprocessConfig = PreprocessConfig(), unseen: UnseenConfig = UnseenConfig(),
-                     ) -> PerceptionResult:
-    """Render ``scene`` with the virtual camera and run the pipeline on the returns."""
+                     *, target="largest") -> PerceptionResult:
+    """Render ``scene`` with the virtual camera and run the pipeline on the returns (``target``: as
+    for :func:`cloud_from_file`)."""
     t0 = time.perf_counter()
     rendering = render(scene, noise)
     raw = RawCloud(rendering.points, np.asarray(scene.camera_pose, float), f"scene:{scene.obj.name}",
                    scene.intrinsics)
-    res = perceive(raw, config, unseen, read_seconds=time.perf_counter() - t0)
+    res = perceive(raw, config, unseen, read_seconds=time.perf_counter() - t0, target=target)
     return dataclasses.replace(res, rendering=rendering)

@@ -25,7 +25,14 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
 6. ``outliers``: statistical outlier removal (open3d ``remove_statistical_outlier``: a point
    whose mean distance to its ``outlier_neighbors`` nearest neighbours exceeds the cloud's mean
    by ``outlier_std`` standard deviations is removed): flying pixels and speckle.
-7. ``largest_cluster``: DBSCAN (open3d ``cluster_dbscan``), keep the largest cluster. The cluster
+7. ``largest_cluster``: DBSCAN (open3d ``cluster_dbscan``) labels every cluster; each cluster of at
+   least ``min_object_points`` points is an object (:class:`SceneObject`), ids ``0, 1, 2, ...`` by
+   descending size (ties: nearer centroid first), the smaller ones are dropped. The ``target``
+   argument picks the object planned on: ``"largest"`` (the default: the largest cluster, id 0),
+   ``"nearest"`` (centroid nearest the camera), an id, or a point near the object; the step is
+   named ``largest_cluster`` for the default and ``target_cluster`` otherwise, and keeps the
+   target's points. The other objects go on through the steps below, each on its own, and are
+   returned apart (:attr:`Preprocessed.other_points`). The target
    is then checked (:func:`check_cluster`): a cluster that is table (all of it within the band
    plus two noise sigmas of the plane, or more than ``max_table_fraction`` of it at that height
    and away from its higher points),
@@ -56,11 +63,11 @@ from typing import Optional
 import numpy as np
 
 from ..cloudcheck import check_metres, check_not_degenerate
-from ..errors import PerceptionError
+from ..errors import InputError, PerceptionError
 from ..settings import check, fail, qualified, setting
 
-__all__ = ["PreprocessConfig", "Step", "Preprocessed", "preprocess", "voxel_down_sample", "table_frame",
-           "table_noise", "check_cluster", "smooth_surface", "flying_pixels"]
+__all__ = ["PreprocessConfig", "Step", "SceneObject", "Preprocessed", "preprocess", "voxel_down_sample",
+           "table_frame", "table_noise", "check_cluster", "smooth_surface", "flying_pixels", "TARGET_RADIUS"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,6 +115,8 @@ class PreprocessConfig:
       cluster_eps: DBSCAN neighbourhood radius [m], in (0, 0.2]: points closer than this join a
         cluster.
       cluster_min_points: DBSCAN core-point neighbour count, >= 1.
+      min_object_points: fewest points of a cluster kept as an object (:class:`SceneObject`: a
+        target or an obstacle), >= 1; smaller clusters are dropped.
       normal_radius: radius of the normal-estimation neighbourhood [m], in (0, 0.2].
       normal_max_nn: at most this many neighbours per normal, in [3, 1000].
       min_points: fewest object points any step may leave (the search's need), >= 3.
@@ -146,6 +155,8 @@ class PreprocessConfig:
                                         help="plane normal vs world up, when the camera pose is known")
     cluster_eps: float = setting(0.01, "m", 0.0, 0.2, lo_open=True, help="Euclidean (DBSCAN) clustering distance")
     cluster_min_points: int = setting(10, lo=1, kind=int, help="DBSCAN core-point neighbour count")
+    min_object_points: int = setting(30, lo=1, kind=int,
+                                     help="fewest points of a cluster kept as an object (smaller ones are dropped)")
     normal_radius: float = setting(0.01, "m", 0.0, 0.2, lo_open=True, help="normal estimation radius")
     normal_max_nn: int = setting(30, "", 3, 1000, kind=int, help="at most this many neighbours per normal")
     min_points: int = setting(50, lo=3, kind=int, help="fewest points a step may leave")
@@ -173,12 +184,68 @@ class Step:
     seconds: float = 0.0
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class SceneObject:
+    """One object of the scene: a cluster of at least ``min_object_points`` points of the
+    clustering step (:func:`preprocess` step 7), camera frame, metres.
+
+    Attributes:
+      id: its id, ``0, 1, 2, ...`` by descending ``count`` (ties: the nearer centroid first).
+      count: its number of points as clustered (before smoothing and normals).
+      centroid: ``(3,)`` float64 mean of those points [m], camera frame.
+      bbox_min: ``(3,)`` float64 lower corner of their axis-aligned box [m], camera frame.
+      bbox_max: ``(3,)`` float64 upper corner [m], camera frame.
+
+    The arrays are read-only; two objects are equal when all fields are.
+    """
+
+    id: int
+    count: int
+    centroid: np.ndarray
+    bbox_min: np.ndarray
+    bbox_max: np.ndarray
+
+    def __post_init__(self):
+        for name in ("centroid", "bbox_min", "bbox_max"):
+            a = np.array(getattr(self, name), np.float64).reshape(3)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+        object.__setattr__(self, "id", int(self.id))
+        object.__setattr__(self, "count", int(self.count))
+
+    def __eq__(self, other):
+        if not isinstance(other, SceneObject):
+            return NotImplemented
+        return (self.id, self.count) == (other.id, other.count) and all(
+            np.array_equal(getattr(self, k), getattr(other, k)) for k in ("centroid", "bbox_min", "bbox_max"))
+
+    __hash__ = None
+
+    @property
+    def distance(self) -> float:
+        """Distance of :attr:`centroid` from the camera centre (the origin) [m]."""
+        return float(np.linalg.norm(self.centroid))
+
+    def to_dict(self) -> dict:
+        """JSON-ready: id, count, centroid, bbox_min, bbox_max (camera frame, metres)."""
+        return {"id": self.id, "count": self.count, "centroid": self.centroid.tolist(),
+                "bbox_min": self.bbox_min.tolist(), "bbox_max": self.bbox_max.tolist()}
+
+
+def _empty_points() -> np.ndarray:
+    return np.zeros((0, 3))
+
+
+def _empty_ids() -> np.ndarray:
+    return np.zeros(0, int)
+
+
 @dataclasses.dataclass(frozen=True)
 class Preprocessed:
     """Output of :func:`preprocess` (camera frame, metres).
 
     Attributes:
-      points: ``(n, 3)`` float64 object points.
+      points: ``(n, 3)`` float64 points of the target object.
       normals: ``(n, 3)`` float64 unit normals, ``n . (0 - p) >= 0`` (towards the camera).
       plane: ``(4,)`` support plane ``(a, b, c, d)``, ``a x + b y + c z + d = 0``, unit normal
         oriented towards the camera (``d > 0``), or None when ``remove_table`` is off.
@@ -187,6 +254,12 @@ class Preprocessed:
       depth_noise: the depth noise std along the rays estimated from the table [m]
         (:func:`table_noise`), or None without a plane.
       plane_band: the table band used [m], or None without a plane.
+      other_points: ``(k, 3)`` float64 points of every object but the target [m], camera frame,
+        smoothed (when the target is) and with normals each on its own, by ascending id.
+      other_normals: ``(k, 3)`` float64 their unit normals, towards the camera.
+      other_ids: ``(k,)`` int the object id (:attr:`SceneObject.id`) of each of them.
+      objects: every :class:`SceneObject` of the scene, the target included, by id.
+      target_id: the target's id (an index of ``objects``).
     """
 
     points: np.ndarray
@@ -196,6 +269,11 @@ class Preprocessed:
     stages: Optional[dict] = None
     depth_noise: Optional[float] = None
     plane_band: Optional[float] = None
+    other_points: np.ndarray = dataclasses.field(default_factory=_empty_points)
+    other_normals: np.ndarray = dataclasses.field(default_factory=_empty_points)
+    other_ids: np.ndarray = dataclasses.field(default_factory=_empty_ids)
+    objects: tuple = ()
+    target_id: int = 0
 
 
 def _pcd(points: np.ndarray) -> "o3d.geometry.PointCloud":
@@ -348,6 +426,121 @@ def smooth_surface(points: np.ndarray, k: int, radius: float) -> np.ndarray:
     return pts - np.where(cnt >= 6, off, 0.0)[:, None] * n
 
 
+#: [m] a target point (``preprocess(target=(x, y, z))``) farther than this from every object point
+#: selects nothing and is refused
+TARGET_RADIUS = 0.05
+
+_TARGET_CHOICES = ("valid: 'largest' (the default), 'nearest' (the object nearest the camera), an object id "
+                   "(int, 0 <= id < number of objects) or a point (x, y, z) [m] in the camera frame within "
+                   f"{TARGET_RADIUS:g} m of the object")
+
+
+def _parse_target(target):
+    """``"largest"``, ``"nearest"``, an int id or a ``(3,)`` float64 point [m], camera frame, from
+    the ``target`` argument of :func:`preprocess`; :class:`InputError` naming ``target`` otherwise.
+    The id's range is checked once the objects are known (:func:`_select_target`)."""
+    if isinstance(target, str):
+        if target in ("largest", "nearest"):
+            return target
+        raise InputError(f"target: {target!r} is not valid; {_TARGET_CHOICES}")
+    if isinstance(target, (bool, np.bool_)):
+        raise InputError(f"target: {target!r} is not valid (a bool, not an id); {_TARGET_CHOICES}")
+    if isinstance(target, (int, np.integer)):
+        return int(target)
+    try:
+        a = np.asarray(target)
+        if a.ndim == 0 and np.issubdtype(a.dtype, np.integer):
+            return int(a)
+        a = a.astype(np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"target: {target!r} is not valid; {_TARGET_CHOICES}") from None
+    if a.ndim == 0:
+        raise InputError(f"target: {target!r} is not valid (an id must be an int); {_TARGET_CHOICES}")
+    if a.shape != (3,):
+        raise InputError(f"target: a point must have 3 coordinates (x, y, z) [m] in the camera frame, got shape "
+                         f"{a.shape}; {_TARGET_CHOICES}")
+    if not np.isfinite(a).all():
+        raise InputError(f"target: the point {a.tolist()} must be finite; {_TARGET_CHOICES}")
+    return a
+
+
+def _ids_text(n: int) -> str:
+    return "no objects" if n == 0 else "1 object (id 0)" if n == 1 else f"{n} objects (ids 0-{n - 1})"
+
+
+def _scene_objects(pts: np.ndarray, labels: np.ndarray, min_object_points: int):
+    """The clusters of DBSCAN ``labels`` ``(n,)`` (-1: noise) of ``pts`` ``(n, 3)`` [m] ranked by
+    descending size, ties by ascending centroid distance to the origin (then label): ``(ranked
+    labels, objects, oid)`` with ``objects`` the :class:`SceneObject` of the clusters of at least
+    ``min_object_points`` points (ids: their ranks) and ``oid`` ``(n,)`` int the object id of each
+    point (-1: noise or a dropped cluster)."""
+    oid = np.full(len(pts), -1, int)
+    good = labels >= 0
+    if not good.any():
+        return [], (), oid
+    lab = labels[good]
+    sizes = np.bincount(lab)
+    present = np.flatnonzero(sizes)
+    cent = np.stack([np.bincount(lab, weights=pts[good, j], minlength=len(sizes)) for j in range(3)], axis=1)
+    cent = cent[present] / sizes[present, None]
+    order = np.lexsort((present, np.linalg.norm(cent, axis=1), -sizes[present]))
+    ranked = [int(present[i]) for i in order]
+    objects = []
+    for rank, (i, label) in enumerate(zip(order, ranked)):
+        if sizes[label] < min_object_points:
+            break  # ranked by size: all later ones are smaller
+        member = labels == label
+        q = pts[member]
+        oid[member] = rank
+        objects.append(SceneObject(rank, int(sizes[label]), cent[i], q.min(0), q.max(0)))
+    return ranked, tuple(objects), oid
+
+
+def _select_target(target, objects: tuple, pts: np.ndarray, oid: np.ndarray):
+    """The id of the object ``target`` (parsed by :func:`_parse_target`, not ``"largest"``) names
+    among ``objects`` (none: None); :class:`InputError` naming ``target`` for an id out of range or
+    a point farther than :data:`TARGET_RADIUS` from every object point of ``pts`` ``(n, 3)``
+    (object ids ``oid`` ``(n,)``)."""
+    n = len(objects)
+    if n == 0:
+        return None
+    if isinstance(target, str):  # "nearest": centroid nearest the camera centre
+        return int(np.argmin([o.distance for o in objects]))
+    if isinstance(target, int):
+        if not 0 <= target < n:
+            raise InputError(f"target: id {target} out of range: the scene has {_ids_text(n)}")
+        return target
+    member = oid >= 0
+    d = np.linalg.norm(pts[member] - target, axis=1)
+    j = int(np.argmin(d))
+    tid = int(oid[member][j])
+    if d[j] > TARGET_RADIUS:
+        where = ", ".join(f"{o.id} ({', '.join(f'{x:.3f}' for x in o.centroid)})" for o in objects[:10])
+        raise InputError(
+            f"target: the point ({', '.join(f'{x:.3f}' for x in target)}) m lies {d[j]:.3f} m from the nearest "
+            f"object point (object {tid}), farther than {TARGET_RADIUS:g} m: it names no object; the scene has "
+            f"{_ids_text(n)}, centroids [m, camera frame]: {where}{' ...' if n > 10 else ''}")
+    return tid
+
+
+def _with_normals(pts: np.ndarray, config: "PreprocessConfig") -> tuple[np.ndarray, np.ndarray]:
+    """``(points, normals)``: ``(m, 3)`` points [m] (camera frame) with unit normals from a hybrid
+    radius/k-nearest neighbourhood, oriented towards the camera; points without a normal dropped."""
+    import open3d as o3d
+
+    c = config
+    pcd = _pcd(pts)
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=c.normal_radius, max_nn=c.normal_max_nn))
+    pcd.orient_normals_towards_camera_location(np.zeros(3))
+    nrm = np.asarray(pcd.normals)
+    length = np.linalg.norm(nrm, axis=1)
+    ok = np.isfinite(length) & (length > 1e-9)
+    pts, nrm = pts[ok], nrm[ok] / length[ok, None]
+    flip = np.einsum("ij,ij->i", nrm, -pts) < 0
+    nrm[flip] *= -1
+    return pts, nrm
+
+
 def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[float], noise: Optional[float],
                   config: "PreprocessConfig", intrinsics=None, source: str = "cloud") -> None:
     """Refuse an object cluster ``(n, 3)`` [m] (camera frame) that is not an object on the table,
@@ -413,7 +606,8 @@ def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[f
 
 
 def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pose=None,
-               source: str = "cloud", keep_stages: bool = False, intrinsics=None) -> Preprocessed:
+               source: str = "cloud", keep_stages: bool = False, intrinsics=None,
+               target="largest") -> Preprocessed:
     """Run the preprocessing steps on ``(n, 3)`` camera-frame points [m].
 
     Args:
@@ -426,15 +620,23 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
       intrinsics: the camera's :class:`~jaxgrasp.objects.base.Intrinsics` when known (a depth
         image or a rendering): enables the flying-pixel filter (on the image grid) and the
         image-border check of the cluster.
+      target: the object planned on, among the clusters of at least ``min_object_points``
+        points (:class:`SceneObject`, ids by descending size): ``"largest"`` (id 0, the
+        default), ``"nearest"`` (centroid nearest the camera centre, the origin), an int id
+        ``0 <= id < len(objects)``, or a ``(3,)`` point [m] in the camera frame (the object with
+        the point nearest to it, within :data:`TARGET_RADIUS`). The other objects are returned
+        in :attr:`Preprocessed.other_points`.
 
     Raises :class:`PerceptionError` when a step leaves fewer than ``config.min_points`` points,
     or the input is degenerate (all points coincide, or lie on a line:
     :func:`jaxgrasp.cloudcheck.check_not_degenerate`); :class:`~jaxgrasp.errors.InputError` when
-    it looks like millimetres (:func:`jaxgrasp.cloudcheck.check_metres`).
+    it looks like millimetres (:func:`jaxgrasp.cloudcheck.check_metres`) or ``target`` is not
+    valid (not one of the choices, an id out of range, a point near no object).
     """
     import open3d as o3d
 
     c = config
+    target = _parse_target(target)  # before any work: a bad value is refused at once
     steps: list[Step] = []
     stages: dict = {}
     t0 = time.perf_counter()
@@ -549,13 +751,28 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
            f"raise outlier_std={c.outlier_std:g} or set outlier_neighbors=0")
 
     labels = np.asarray(_pcd(pts).cluster_dbscan(c.cluster_eps, c.cluster_min_points), int)
-    if (labels >= 0).any():
-        biggest = np.bincount(labels[labels >= 0]).argmax()
-        pts = pts[labels == biggest]
+    ranked, objects, oid = _scene_objects(pts, labels, c.min_object_points)
+    clustered = pts
+    if isinstance(target, str) and target == "largest":  # today's step, unchanged
+        tid = 0
+        pts = pts[labels == ranked[0]] if ranked else pts[:0]
+        record("largest_cluster", pts, "cluster_eps/cluster_min_points",
+               f"increase cluster_eps={c.cluster_eps:g} m or decrease cluster_min_points={c.cluster_min_points}")
+        if not objects:  # only when min_object_points > min_points
+            raise PerceptionError(
+                f"{source}: step 'largest_cluster': the largest cluster has {len(pts)} points, fewer than "
+                f"min_object_points={c.min_object_points}: no object is left; decrease min_object_points "
+                "(parameter min_object_points)")
     else:
-        pts = pts[:0]
-    record("largest_cluster", pts, "cluster_eps/cluster_min_points",
-           f"increase cluster_eps={c.cluster_eps:g} m or decrease cluster_min_points={c.cluster_min_points}")
+        tid = _select_target(target, objects, clustered, oid)
+        pts = clustered[oid == tid] if tid is not None else clustered[:0]
+        how = "nearest the camera" if isinstance(target, str) else f"id {target}" if isinstance(target, int) else \
+            "at (" + ", ".join(f"{x:.3f}" for x in target) + ") m"
+        which = "none" if tid is None else f"object {tid} of {len(objects)}"
+        record("target_cluster", pts, f"cluster_eps/cluster_min_points/min_object_points (target {how}: {which})",
+               f"no cluster of at least min_object_points={c.min_object_points} points: increase "
+               f"cluster_eps={c.cluster_eps:g} m or decrease cluster_min_points={c.cluster_min_points} or "
+               "min_object_points")
     check_cluster(pts, plane, band, noise, c, intrinsics, source)
 
     smooth = c.smooth_neighbors > 0 and noise is not None and noise > c.smooth_above
@@ -564,18 +781,24 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     record("smooth", pts, "smooth_neighbors/smooth_radius/smooth_above" + ("" if smooth else " (not needed)"),
            "set smooth_neighbors=0")
 
-    pcd = _pcd(pts)
-    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=c.normal_radius, max_nn=c.normal_max_nn))
-    pcd.orient_normals_towards_camera_location(np.zeros(3))
-    nrm = np.asarray(pcd.normals)
-    length = np.linalg.norm(nrm, axis=1)
-    ok = np.isfinite(length) & (length > 1e-9)
-    pts, nrm = pts[ok], nrm[ok] / length[ok, None]
-    flip = np.einsum("ij,ij->i", nrm, -pts) < 0
-    nrm[flip] *= -1
+    pts, nrm = _with_normals(pts, c)
     record("normals", pts, "normal_radius/normal_max_nn",
            f"increase normal_radius={c.normal_radius:g} m")
-    return Preprocessed(pts, nrm, plane, tuple(steps), stages if keep_stages else None, noise, band)
+
+    # the other objects: the same steps after the clustering, each on its own
+    other_p, other_n, other_i = [_empty_points()], [_empty_points()], [_empty_ids()]
+    for o in objects:
+        if o.id == tid:
+            continue
+        q = clustered[oid == o.id]
+        if smooth:
+            q = smooth_surface(q, c.smooth_neighbors, c.smooth_radius)
+        q, qn = _with_normals(q, c)
+        other_p.append(q)
+        other_n.append(qn)
+        other_i.append(np.full(len(q), o.id, int))
+    return Preprocessed(pts, nrm, plane, tuple(steps), stages if keep_stages else None, noise, band,
+                        np.concatenate(other_p), np.concatenate(other_n), np.concatenate(other_i), objects, tid)
 
 
 def table_frame(plane, points) -> np.ndarray:
