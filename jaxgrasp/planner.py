@@ -84,6 +84,9 @@ class PlanResult:
       world_pose: ``(4, 4)`` world-from-camera (z up, table top at z = 0) when known, else None.
       seconds: wall times [s]: ``perception`` (reading and perception), ``kernel`` (compile
         included on a cloud shape's first call), ``select``, ``total``.
+      obstacles: the other objects of the scene the kernel tested (``hits_neighbour``,
+        :class:`jaxgrasp.neighbours.Obstacles`, camera frame [m]), or None when perception found
+        no other object.
     """
 
     label: str
@@ -97,6 +100,7 @@ class PlanResult:
     centre: Any
     world_pose: Optional[np.ndarray]
     seconds: dict
+    obstacles: Any = None
 
     @property
     def grasp(self):
@@ -113,7 +117,8 @@ class PlanResult:
             "gripper_m": dict(zip(("r1", "r2", "w"), g.values())),
             "search": {"angle_step_deg": s.angle_step_deg, "slice_step_m": s.slice_step,
                        "num_angles": int(cands.shape[2]), "num_grasp_points": int(cands.shape[1])},
-            "cloud": {"points": self.cloud.num_points, "unseen": self.cloud.num_unseen},
+            "cloud": {"points": self.cloud.num_points, "unseen": self.cloud.num_unseen,
+                      "obstacle_points": 0 if self.obstacles is None else self.obstacles.num_points},
             "perception": None if res is None else res.to_dict(),
             "reasons": cands.counts(),
             "grasp": None if grasp is None else grasp.to_dict(),
@@ -172,13 +177,17 @@ class Planner:
       progress: None, or ``progress(done, total, message)``: called while a long kernel call
         runs (above the warning bound of :data:`jaxgrasp.workload.LIMITS`: it then runs in
         chunks, :func:`jaxgrasp.kernel.evaluate`'s ``progress``); shorter calls do not call it.
+      target: which object of a scene to grasp (where perception runs): ``"largest"``
+        (default), ``"nearest"`` (to the camera), an object id or a point ``(3,)`` [m], camera
+        frame (:func:`jaxgrasp.sources.load_object_cloud`); the other objects are obstacles
+        (``hits_neighbour``, ALGORITHM.md 6d).
 
     Raises:
       InputError: a bad count or configuration (naming the option).
     """
 
     def __init__(self, config=None, *, presets=(), overrides=(), num_normals: int | None = None, top_k: int = 1,
-                 devices=None, progress=None):
+                 devices=None, progress=None, target="largest"):
         from .commands import check_normals
         from .config import load_config
 
@@ -194,6 +203,7 @@ class Planner:
         self.top_k = int(top_k)
         self.devices = devices
         self.progress = progress
+        self.target = target
         self.gripper = config.gripper_value()
         self.search = config.search_value()
 
@@ -235,14 +245,19 @@ class Planner:
         for batch in (FIRST_CHUNK, 64):
             reachable(np.repeat(grasp[None], batch, axis=0), sizes, arm)
 
-    def plan(self, source, top_k: int | None = None) -> PlanResult:
+    def plan(self, source, top_k: int | None = None, target=None, obstacles=None) -> PlanResult:
         """Plan on ``source``: a file (``.ply``, ``.pcd``, ``.npz``/``.npy`` points, a depth
         image, a saved ObjectCloud), ``object:NAME``, ``shape:NAME``, or an
         :class:`~jaxgrasp.types.ObjectCloud` (camera frame, metres; used as it is). Returns a
-        :class:`PlanResult` with the ``top_k`` (default: the planner's) best reachable grasps."""
+        :class:`PlanResult` with the ``top_k`` (default: the planner's) best reachable grasps.
+        ``target``: the object to grasp (default: the planner's; see :class:`Planner`);
+        ``obstacles``: other objects' points ``(n, 3)`` [m] or
+        :class:`~jaxgrasp.neighbours.Obstacles` (camera frame) to avoid, in place of those
+        perception found."""
         import jax
 
         from .kernel import evaluate
+        from .neighbours import Obstacles
         from .select import choose, reference
         from .sources import LoadedCloud, grasp_indices, load_object_cloud
         from .types import ObjectCloud
@@ -251,7 +266,15 @@ class Planner:
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
             raise InputError(f"top_k: must be an integer >= 1, got {k!r}")
         t0 = time.perf_counter()
-        got = LoadedCloud(source, "cloud") if isinstance(source, ObjectCloud) else load_object_cloud(source, self.config)
+        target = self.target if target is None else target
+        got = (LoadedCloud(source, "cloud") if isinstance(source, ObjectCloud)
+               else load_object_cloud(source, self.config, target))
+        if obstacles is None:
+            obstacles = got.obstacles
+        elif not isinstance(obstacles, Obstacles):
+            obstacles = Obstacles.create(obstacles)
+        if obstacles is not None and obstacles.num_points == 0:
+            obstacles = None
         t1 = time.perf_counter()
         cloud = coarse_padding(got.cloud)
         indices = grasp_indices(cloud, self.num_normals)
@@ -265,7 +288,8 @@ class Planner:
                 progress = self.progress  # a long call: in chunks, with progress
                 if indices is None:
                     indices = np.flatnonzero(np.asarray(cloud.mask)).astype(np.int32)
-        cands = evaluate(cloud, self.gripper, self.search, indices, devices=self.devices, progress=progress)
+        cands = evaluate(cloud, self.gripper, self.search, indices, devices=self.devices, progress=progress,
+                         obstacles=obstacles)
         jax.block_until_ready(cands.reason)
         t2 = time.perf_counter()
         arm, centre = got.arm(self.config), reference(cloud)
@@ -275,4 +299,5 @@ class Planner:
             label=got.label, cloud=cloud, perception=got.perception, scene=got.scene, candidates=cands,
             grasps=list(grasps), indices=indices, arm=arm, centre=centre, world_pose=got.world_pose,
             seconds={"perception": t1 - t0, "kernel": t2 - t1, "select": t3 - t2, "total": t3 - t0},
+            obstacles=obstacles,
         )

@@ -52,6 +52,19 @@ class LoadedCloud:
     info: Any = None
 
     @property
+    def obstacles(self):
+        """The other objects of the scene (:class:`jaxgrasp.neighbours.Obstacles`: their seen and
+        unseen points, camera frame [m], with object ids), or None when perception found none
+        (or did not run)."""
+        res = self.perception
+        pts = None if res is None else getattr(res, "obstacles", None)
+        if pts is None or len(pts) == 0:
+            return None
+        from .neighbours import Obstacles
+
+        return Obstacles.create(pts, getattr(res, "obstacle_ids", None))
+
+    @property
     def world_pose(self) -> Optional[np.ndarray]:
         """``(4, 4)`` world-from-camera (z up, table top at the scene's ``table_z``, else 0): the
         library scene's camera, else the perception's (the pose given with the input, else its
@@ -89,7 +102,7 @@ class LoadedCloud:
         return arm_for_cloud(Twc, obj, sim, episode, table_z)
 
 
-def load_object_cloud(source, cfg=None) -> LoadedCloud:
+def load_object_cloud(source, cfg=None, target="largest") -> LoadedCloud:
     """The :class:`LoadedCloud` of ``source`` (see the module docstring for the kinds).
 
     Args:
@@ -97,6 +110,10 @@ def load_object_cloud(source, cfg=None) -> LoadedCloud:
       cfg: a :class:`jaxgrasp.config.Config` (its ``preprocess`` and ``camera`` sections); None:
         ``configs/default.yaml``, read only when the source needs it. Its
         ``preprocess.min_points`` also applies to a saved ObjectCloud.
+      target: which object of a scene to plan for, where the perception pipeline runs
+        (:func:`jaxgrasp.perception.preprocess.preprocess`): ``"largest"``, ``"nearest"`` (to
+        the camera), an object id (int) or a point ``(3,)`` [m] in the camera frame; the other
+        objects become :attr:`LoadedCloud.obstacles`.
 
     Raises:
       InputError: a missing file, an unknown object or shape, or an unreadable input.
@@ -105,7 +122,7 @@ def load_object_cloud(source, cfg=None) -> LoadedCloud:
     if source is None or text.startswith("shape:"):
         return _synthetic(text.split(":", 1)[1] if text else "")
     if text.startswith("object:"):
-        return _library_object(text.split(":", 1)[1], _config(cfg))
+        return _library_object(text.split(":", 1)[1], _config(cfg), target)
     path = Path(text)
     if not path.exists():
         raise InputError(f"{path}: file does not exist")
@@ -122,7 +139,7 @@ def load_object_cloud(source, cfg=None) -> LoadedCloud:
     intr = None
     if path.suffix.lower() in (".png", ".npy") and not sidecar_path(path).exists():
         intr = cfg.camera.intrinsics()  # a depth image without sidecar: the configuration's camera
-    res = cloud_from_file(path, pre, unseen, intrinsics=intr)
+    res = cloud_from_file(path, pre, unseen, intrinsics=intr, target=target)
     return LoadedCloud(res.cloud, path.stem, perception=res)
 
 
@@ -134,14 +151,14 @@ def _config(cfg):
     return load_config()
 
 
-def _library_object(name: str, cfg) -> LoadedCloud:
+def _library_object(name: str, cfg, target="largest") -> LoadedCloud:
     from .objects import get_object, make_scene
     from .perception import cloud_from_scene
 
     intr, view, noise = cfg.camera.native()
     pre, unseen = cfg.preprocess, cfg.unseen
     scene = make_scene(get_object(name), view, intr)
-    res = cloud_from_scene(scene, noise, pre, unseen)
+    res = cloud_from_scene(scene, noise, pre, unseen, target=target)
     return LoadedCloud(res.cloud, scene.obj.name, perception=res, scene=scene)
 
 

@@ -395,7 +395,7 @@ def test_perception_receives_the_preset_settings(monkeypatch):
         seen["view"], seen["intr"] = view, intr
         return "scene"
 
-    def cloud_from_scene(scene, noise, pre, unseen):
+    def cloud_from_scene(scene, noise, pre, unseen, target="largest"):
         seen.update(noise=noise, pre=pre, unseen=unseen)
         raise Stop
 

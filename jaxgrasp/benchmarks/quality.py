@@ -142,29 +142,47 @@ def _repad(cloud, unseen_minimum: int = 256, points_minimum: int = 256):
     return coarse_padding(cloud, points_minimum, unseen_minimum)
 
 
+def view_config(cfg, view: dict):
+    """``(intrinsics, ViewConfig, noise)`` of one view dict (:func:`make_views`), the object at
+    yaw 0, the view's own noise seed."""
+    intr, base_view, noise = cfg.camera.native()
+    v = dataclasses.replace(base_view, distance=view["distance"], elevation_deg=view["elevation_deg"],
+                            azimuth_deg=view["azimuth_deg"], object_yaw_deg=0.0)
+    return intr, v, dataclasses.replace(noise, seed=view["noise_seed"])
+
+
 def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256)) -> dict:
-    """Render, perceive, evaluate and select on one view; returns the case record (without
-    outcomes) with, under ``_poses`` and ``_scene``, the world poses to simulate (flat candidate
-    index -> pose) and the scene (working fields, dropped by :func:`_finish_case`)."""
+    """Render, perceive, evaluate and select on one view of ``obj`` alone on the table; see
+    :func:`plan_scene`."""
+    from ..objects import make_scene
+
+    intr, v, noise = view_config(cfg, view)
+    return plan_scene(make_scene(obj, v, intr), view, noise, cfg, normals, rng, timing, pad)
+
+
+def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, pad=(256, 256), target="largest",
+               obstacles: bool = True) -> dict:
+    """Render ``scene`` with ``noise``, perceive (``target``: which object, see
+    :func:`jaxgrasp.perception.preprocess.preprocess`), evaluate (with the other objects as
+    obstacles unless ``obstacles`` is False: the hand blind to them) and select; returns the case
+    record (without outcomes) with, under ``_poses`` and ``_scene``, the world poses to simulate
+    (flat candidate index -> pose) and the scene (working fields, dropped by
+    :func:`_finish_case`)."""
     import jax
 
     from ..errors import JaxgraspError
     from ..kernel import evaluate
-    from ..objects import make_scene
+    from ..neighbours import Obstacles
     from ..perception import cloud_from_scene
     from ..select import reference, ranking, reachable_ranking, to_grasp
     from ..sources import grasp_indices
     from ..sweep import count_compiles
 
-    intr, base_view, noise = cfg.camera.native()
-    v = dataclasses.replace(base_view, distance=view["distance"], elevation_deg=view["elevation_deg"],
-                            azimuth_deg=view["azimuth_deg"], object_yaw_deg=0.0)
-    noise = dataclasses.replace(noise, seed=view["noise_seed"])
+    obj = scene.obj
     case = {"object": obj.name, "view": dict(view), "status": "ok", "error": None, "stage": None}
     t0 = time.perf_counter()
     try:
-        scene = make_scene(obj, v, intr)
-        res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen)
+        res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=target)
     except (JaxgraspError, ValueError, RuntimeError) as exc:
         timing["perception_s"] += time.perf_counter() - t0
         case.update(status=PERCEPTION_FAILED, stage="perception", error=f"{type(exc).__name__}: {exc}")
@@ -173,12 +191,16 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
     cloud = _repad(res.cloud, unseen_minimum=pad[1], points_minimum=pad[0])
     case["points"], case["unseen"] = cloud.num_points, cloud.num_unseen
     case["padded"] = [int(cloud.points.shape[0]), int(cloud.unseen.shape[0])]
+    obs_pts = np.asarray(getattr(res, "obstacles", np.zeros((0, 3))))
+    case["objects_seen"] = len(getattr(res, "objects", ())) or 1
+    case["obstacle_points"] = int(len(obs_pts))
+    obs = Obstacles.create(obs_pts, getattr(res, "obstacle_ids", None)) if obstacles and len(obs_pts) else None
     gripper, search = cfg.gripper_value(), cfg.search_value()
     try:
         idx = grasp_indices(cloud, normals)
 
         def call():
-            c = evaluate(cloud, gripper, search, idx)
+            c = evaluate(cloud, gripper, search, idx, obstacles=obs)
             jax.block_until_ready(c.reason)
             return c
 

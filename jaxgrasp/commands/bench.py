@@ -1,11 +1,12 @@
 """``jaxgrasp bench``: kernel vs reference (default), or ``--table1``, ``--sweep``, ``--verify``,
-``--devices``, ``--quality``, ``--perception``, ``--latency`` (see each mode's module in :mod:`jaxgrasp.benchmarks`)."""
+``--devices``, ``--quality`` (``--clutter``), ``--perception``, ``--latency`` (see each mode's module in :mod:`jaxgrasp.benchmarks`)."""
 
 from __future__ import annotations
 
 import importlib
 
-_MODES = {  # flag -> module of jaxgrasp.benchmarks
+_MODES = {  # flag -> module of jaxgrasp.benchmarks (the first flag given decides)
+    "clutter": "clutter",  # --quality --clutter
     "table1": "table1",
     "sweep": "sweep",
     "verify": "verify",

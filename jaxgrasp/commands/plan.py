@@ -52,7 +52,37 @@ def register(subparsers) -> None:
                    help="also write PREFIX.html: an interactive 3-D view (self-contained, opens in a browser)")
     p.add_argument("--unseen-png", action="store_true",
                    help="also write PREFIX.unseen.png: seen, boundary and unseen points from two viewpoints")
+    p.add_argument("--target", default="largest", metavar="largest|nearest|ID|X,Y,Z", type=parse_target,
+                   help="which object of a scene to grasp: the largest cluster (default), the one nearest the "
+                        "camera, an object id (0 = largest; the objects are listed in the output), or the object "
+                        "nearest a point X,Y,Z [m] in the camera frame; every other object is an obstacle the "
+                        "hand must not touch (hits_neighbour)")
     p.set_defaults(func=run)
+
+
+def parse_target(text: str):
+    """``--target``: ``"largest"``, ``"nearest"``, an object id (int >= 0) or a point
+    ``X,Y,Z`` [m] (camera frame) as a ``(3,)`` float array."""
+    import argparse
+
+    import numpy as np
+
+    t = str(text).strip().lower()
+    if t in ("largest", "nearest"):
+        return t
+    if t.isdigit():
+        return int(t)
+    parts = t.split(",")
+    if len(parts) == 3:
+        try:
+            xyz = np.array([float(v) for v in parts])
+        except ValueError:
+            xyz = None
+        if xyz is not None and np.isfinite(xyz).all():
+            return xyz
+    raise argparse.ArgumentTypeError(
+        f"expected largest, nearest, an object id (an integer >= 0) or a point X,Y,Z in metres (camera frame), "
+        f"got {text!r}")
 
 
 def plan(source: str, cfg, num_normals: int | None = None) -> dict:
@@ -103,6 +133,14 @@ def _print(src: str, r) -> None:
     print(f"jaxgrasp plan {src}")
     if res is not None:
         print(res.report())
+        objects = getattr(res, "objects", ())
+        if len(objects) > 1:
+            print(f"objects: {len(objects)} (target id {res.target_id}; the others are obstacles, "
+                  f"{0 if r.obstacles is None else r.obstacles.num_points} points with their unseen parts)")
+            for o in objects:
+                c = np.asarray(o.centroid)
+                print(f"  id {o.id}: {o.count} points, centroid [m] (camera) {np.array2string(c, precision=3)}"
+                      + ("  <- target" if o.id == res.target_id else ""))
     else:
         print(f"saved ObjectCloud: {r.cloud.num_points} points, {r.cloud.num_unseen} unseen")
     G, M, K = cands.shape
@@ -167,7 +205,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(*args.preset, overrides=args.overrides)
     from . import progress_bar
 
-    planner = Planner(cfg, num_normals=args.normals, progress=progress_bar("kernel"))  # shown on long calls only
+    planner = Planner(cfg, num_normals=args.normals, progress=progress_bar("kernel"),  # shown on long calls only
+                      target=args.target)
     prefixes = _prefixes(args)
     several = len(args.sources) > 1
     found, failed = 0, 0
