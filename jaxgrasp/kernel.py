@@ -47,6 +47,7 @@ Doing exactly the same work with less:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import math
 import warnings
@@ -68,7 +69,7 @@ from .types import Candidates, Gripper, ObjectCloud, Search, bucket_size
 from .workload import WorkloadWarning, check_workload
 
 __all__ = [
-    "evaluate", "PROGRESS_CHUNK", "evaluate_planned", "evaluate_sharded", "plan_for", "device_mesh", "neighbour_counts",
+    "evaluate", "evaluate_objects", "PROGRESS_CHUNK", "evaluate_planned", "evaluate_sharded", "plan_for", "device_mesh", "neighbour_counts",
     "Plan", "plan_sizes", "group_size", "capacity_bucket", "BLOCK", "GROUP", "FUSED",
 ]
 
@@ -991,6 +992,93 @@ def evaluate(
         break
     n = real_m if real_m is not None else M0
     return out if n == out.reason.shape[1] else _head(out, n)
+
+
+@functools.partial(jax.jit, static_argnames=("search", "plan"))
+def _evaluate_objects(clouds: ObjectCloud, gripper: Gripper, idx, idx_mask, search: Search, plan: Plan):
+    """:func:`evaluate_planned` vmapped over a leading object axis of ``clouds`` (stacked, same
+    padded shapes), ``idx``, ``idx_mask`` ``(O, M)``; the gripper is shared."""
+    return jax.vmap(lambda c, i, m: evaluate_planned(c, gripper, i, m, search, plan))(clouds, idx, idx_mask)
+
+
+def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indices=None, *,
+                     obstacles=None) -> list[Candidates]:
+    """Every candidate of several objects in ONE jitted call: the object is one more batch axis.
+
+    Args:
+      clouds: a sequence of ``O`` :class:`ObjectCloud` (camera frame, metres; e.g.
+        :meth:`jaxgrasp.perception.PerceptionResult.object_clouds` of a scene), padded here to one
+        shape (powers of two, :func:`jaxgrasp.planner.coarse_padding`).
+      gripper, search: as :func:`evaluate` (one gripper batch for every object).
+      indices: None (every point of each object), an int (an evenly strided subsample of that
+        many grasp points per object, :func:`jaxgrasp.sources.grasp_indices`), or a sequence of
+        ``O`` index arrays into each cloud's points.
+      obstacles: None, or a sequence of ``O`` obstacle sets (``(n, 3)`` points [m] or
+        :class:`jaxgrasp.neighbours.Obstacles`, e.g. the other objects' points) tested after the
+        kernel as :func:`evaluate` does (``hits_neighbour``).
+
+    Returns ``O`` :class:`Candidates`, each ``(G, M_o, K)`` over that object's grasp points: the
+    same reasons as one :func:`evaluate` call per object (tested), from one compiled program
+    whose capacities cover every object (the call is repeated with a larger plan if one did not
+    fit, as :func:`evaluate` does).
+    """
+    from . import neighbours
+    from .planner import coarse_padding
+    from .sources import grasp_indices
+
+    clouds = list(clouds)
+    if not clouds:
+        raise InputError("clouds: at least one ObjectCloud is needed")
+    for i, c in enumerate(clouds):
+        if not isinstance(c, ObjectCloud):
+            raise InputError(f"clouds[{i}]: expected an ObjectCloud, got {type(c).__name__}")
+    if not isinstance(gripper, Gripper):
+        raise InputError(f"gripper: expected a Gripper, got {type(gripper).__name__}")
+    if not isinstance(search, Search):
+        raise InputError(f"search: expected a Search, got {type(search).__name__}")
+    O = len(clouds)
+    if obstacles is not None and len(obstacles) != O:
+        raise InputError(f"obstacles: expected one obstacle set per cloud ({O}), got {len(obstacles)}")
+    if indices is None or isinstance(indices, (int, np.integer)):
+        indices = [grasp_indices(c, None if indices is None else int(indices)) for c in clouds]
+    elif len(indices) != O:
+        raise InputError(f"indices: expected one index array per cloud ({O}), got {len(indices)}")
+    first = [coarse_padding(c) for c in clouds]
+    N = max(int(c.points.shape[0]) for c in first)
+    U = max(int(c.unseen.shape[0]) for c in first)
+    padded = [coarse_padding(c, N, U) for c in first]
+    g = gripper.batched()
+    group = group_size()
+    rows = [_grasp_indices(c, i) for c, i in zip(padded, indices)]
+    M = round_up(max(r[0].shape[0] for r in rows), group)
+    idx, msk = (np.stack(a) for a in zip(*(_pad_to(r[0], r[1], M) for r in rows)))
+    real = [r[2] if r[2] is not None else int(r[0].shape[0]) for r in rows]
+    check_workload(sum(real), search.num_angles, g.shape[0], angle_step_deg=search.angle_step_deg)
+    stack = jax.tree.map(lambda *x: jnp.stack(x), *padded)
+    ref = padded[int(np.argmax([c.num_points for c in padded]))]
+    if plans.whole_cloud_capacity() and search.neighbour_capacity is None:
+        total = plans.points_capacity(ref)
+        plan = _reuse_or_plan(ref, g, search, M, (total, total))
+    else:
+        counts = np.max([_both_counts(c, g, search, i, m, group).max(axis=0) for c, i, m in zip(padded, idx, msk)],
+                        axis=0)
+        plan = _reuse_or_plan(ref, g, search, M, (int(counts[0]), int(counts[1])))
+    while True:
+        ii, mm = zip(*(_pad_to(i, m, plan.chunk) for i, m in zip(idx, msk)))
+        out, need = _evaluate_objects(stack, g, np.stack(ii), np.stack(mm), search=search, plan=plan)
+        need = tuple(int(x) for x in np.asarray(need).max(axis=0))
+        if _fits(plan, need):
+            break
+        plan = _reuse_or_plan(ref, g, search, M, need)
+    result = []
+    for o in range(O):
+        c = jax.tree.map(lambda x: x[o], out)
+        c = dataclasses.replace(c, gripper=g)
+        c = c if real[o] == c.reason.shape[1] else _head(c, real[o])
+        if obstacles is not None and obstacles[o] is not None:
+            c = neighbours.apply(c, obstacles[o], search)
+        result.append(c)
+    return result
 
 
 def _call(name: str, fn, static: dict, args: tuple, mesh=None):

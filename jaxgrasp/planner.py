@@ -301,3 +301,58 @@ class Planner:
             seconds={"perception": t1 - t0, "kernel": t2 - t1, "select": t3 - t2, "total": t3 - t0},
             obstacles=obstacles,
         )
+
+    def plan_all(self, source, top_k: int | None = None) -> dict:
+        """Plan on EVERY object of a scene in one kernel call (:func:`jaxgrasp.kernel.evaluate_objects`:
+        the object is one more batch axis), each object's grasps tested against all the others
+        (``hits_neighbour``). ``source``: as :meth:`Planner.plan` (a file or a rendered source that
+        goes through perception). Returns ``{object id: PlanResult}`` by id (the PlanResults share
+        one ``seconds``: ``perception``, ``kernel`` for all objects, ``select`` for all, ``total``).
+
+        Raises:
+          InputError: a source without perception (a saved ObjectCloud, a synthetic shape, an
+            ObjectCloud): it holds one object."""
+        import jax
+
+        from .kernel import evaluate_objects
+        from .neighbours import Obstacles
+        from .select import choose, reference
+        from .sources import grasp_indices, load_object_cloud
+
+        k = self.top_k if top_k is None else top_k
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+            raise InputError(f"top_k: must be an integer >= 1, got {k!r}")
+        t0 = time.perf_counter()
+        got = load_object_cloud(source, self.config)
+        res = got.perception
+        if res is None:
+            raise InputError(f"plan_all: {got.label} is a single object cloud (no perception, no scene): use plan()")
+        clouds = res.object_clouds(self.config.preprocess.min_points)
+        ids = list(clouds)
+        parts = {int(res.target_id): np.concatenate([res.points, res.unseen])}
+        for i, pts, _, hidden in res.others:
+            parts[int(i)] = np.concatenate([pts, hidden])
+        obstacles = []
+        for i in ids:
+            others = [parts[j] for j in parts if j != i]
+            obstacles.append(Obstacles.create(np.concatenate(others), np.concatenate(
+                [np.full(len(parts[j]), j) for j in parts if j != i])) if others else None)
+        padded = [coarse_padding(clouds[i]) for i in ids]
+        indices = [grasp_indices(c, self.num_normals) for c in padded]
+        t1 = time.perf_counter()
+        cands = evaluate_objects(padded, self.gripper, self.search, indices, obstacles=obstacles)
+        jax.block_until_ready(cands[-1].reason)
+        t2 = time.perf_counter()
+        arm = got.arm(self.config)
+        chosen = []
+        for c, cl in zip(cands, padded):
+            centre = reference(cl)
+            grasps, marked = choose(c, int(k), arm, self.search, centre)
+            chosen.append((grasps, marked, centre))
+        t3 = time.perf_counter()
+        seconds = {"perception": t1 - t0, "kernel": t2 - t1, "select": t3 - t2, "total": t3 - t0}
+        return {i: PlanResult(label=f"{got.label}#{i}", cloud=cl, perception=res, scene=got.scene, candidates=marked,
+                              grasps=list(grasps), indices=ix, arm=arm, centre=centre, world_pose=got.world_pose,
+                              seconds=seconds, obstacles=ob)
+                for i, cl, ix, ob, (grasps, marked, centre) in zip(ids, padded, indices, obstacles, chosen)}
+

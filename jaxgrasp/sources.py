@@ -10,7 +10,10 @@
 * ``object:NAME``: a library object rendered by the configuration's virtual camera, through the
   perception pipeline;
 * ``shape:NAME`` (or None): a synthetic shape of :mod:`jaxgrasp.synthetic` (numpy only; None and
-  ``shape:`` are the demo's bottle).
+  ``shape:`` are the demo's bottle);
+* ``clutter:SEED``: a seeded table of :data:`CLUTTER_OBJECTS` development-set objects
+  (:func:`clutter_scene`) rendered by the virtual camera, through the perception pipeline (the
+  target as asked; :func:`target_point` is the arrangement's own target).
 
 :func:`grasp_indices` picks the grasp points: an evenly strided, deterministic subsample of the
 real points. The perception stack (open3d) is imported only for the sources that need it.
@@ -27,7 +30,11 @@ import numpy as np
 from .errors import InputError
 from .files import is_object_cloud_file
 
-__all__ = ["LoadedCloud", "load_object_cloud", "grasp_indices", "source_label"]
+__all__ = ["LoadedCloud", "load_object_cloud", "grasp_indices", "source_label", "clutter_scene", "target_point",
+           "CLUTTER_OBJECTS"]
+
+CLUTTER_OBJECTS = 4
+"""Objects on the table of a ``clutter:SEED`` source."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,6 +130,10 @@ def load_object_cloud(source, cfg=None, target="largest") -> LoadedCloud:
         return _synthetic(text.split(":", 1)[1] if text else "")
     if text.startswith("object:"):
         return _library_object(text.split(":", 1)[1], _config(cfg), target)
+    if text.startswith("clutter:"):
+        cfg = _config(cfg)
+        scene = clutter_scene(text.split(":", 1)[1], cfg)
+        return _rendered(scene, cfg, target, f"clutter{text.split(':', 1)[1].strip()}")
     path = Path(text)
     if not path.exists():
         raise InputError(f"{path}: file does not exist")
@@ -153,13 +164,44 @@ def _config(cfg):
 
 def _library_object(name: str, cfg, target="largest") -> LoadedCloud:
     from .objects import get_object, make_scene
+
+    intr, view, _ = cfg.camera.native()
+    scene = make_scene(get_object(name), view, intr)
+    return _rendered(scene, cfg, target, scene.obj.name)
+
+
+def _rendered(scene, cfg, target, label: str) -> LoadedCloud:
     from .perception import cloud_from_scene
 
-    intr, view, noise = cfg.camera.native()
-    pre, unseen = cfg.preprocess, cfg.unseen
-    scene = make_scene(get_object(name), view, intr)
-    res = cloud_from_scene(scene, noise, pre, unseen, target=target)
-    return LoadedCloud(res.cloud, scene.obj.name, perception=res, scene=scene)
+    _, _, noise = cfg.camera.native()
+    res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=target)
+    return LoadedCloud(res.cloud, label, perception=res, scene=scene)
+
+
+def clutter_scene(seed, cfg=None):
+    """The :class:`~jaxgrasp.objects.base.TableScene` of ``clutter:SEED``: :data:`CLUTTER_OBJECTS`
+    development-set objects drawn and arranged from ``seed`` (an integer >= 0;
+    :func:`jaxgrasp.objects.scene.clutter_names`, :func:`~jaxgrasp.objects.scene.make_clutter_scene`),
+    seen by the configuration's camera (``cfg``: a :class:`jaxgrasp.config.Config`, default
+    ``configs/default.yaml``)."""
+    from .objects.scene import clutter_names, make_clutter_scene
+
+    text = str(seed).strip()
+    if not text.isdigit():
+        raise InputError(f"clutter:SEED: the seed must be an integer >= 0, got {seed!r}")
+    cfg = _config(cfg)
+    intr, view, _ = cfg.camera.native()
+    return make_clutter_scene(clutter_names(CLUTTER_OBJECTS, int(text)), int(text), view=view, intrinsics=intr)
+
+
+def target_point(scene) -> np.ndarray:
+    """``(3,)`` the bounding-box centre [m] of ``scene``'s own target object (``scene.obj``) in its
+    camera frame: ``target=`` this point plans on that object (the object nearest it)."""
+    from .objects.scene import object_bounds
+
+    lo, hi = object_bounds(scene.obj)
+    centre_w = np.asarray(scene.object_pose, float) @ np.r_[(lo + hi) / 2, 1.0]
+    return (np.linalg.inv(np.asarray(scene.camera_pose, float)) @ centre_w)[:3]
 
 
 def _synthetic(name: str) -> LoadedCloud:

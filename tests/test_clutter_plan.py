@@ -86,3 +86,26 @@ def test_plan_command_target(scene_file, tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main(["plan", str(scene_file), "--target", "biggest"])
     assert e.value.code == 2 and "--target" in capsys.readouterr().err
+
+
+def test_plan_all_objects_in_one_call(scene_file, planner):
+    from jaxgrasp import kernel
+    from jaxgrasp.sweep import count_compiles
+
+    every = planner.plan_all(scene_file)
+    assert sorted(every) == [0, 1, 2]
+    single = planner.plan(scene_file, target=1)
+    one = every[1]
+    # the same candidates as planning object 1 alone with the others as obstacles
+    np.testing.assert_array_equal(np.asarray(one.candidates.reason), np.asarray(single.candidates.reason))
+    assert set(np.unique(one.obstacles.ids[one.obstacles.mask])) == {0, 2}
+    for i, r in every.items():
+        for g in r.grasps:
+            assert not reference.neighbour_hit(g.pose[:3, 3], g.pose[:3, 0], g.pose[:3, 2], g.gripper[1],
+                                               g.gripper[2], r.obstacles.valid_points(), planner.search)
+    # one compiled program for every object: a second scene call compiles nothing
+    with count_compiles() as n:
+        planner.plan_all(scene_file)
+    assert n.count == 0
+    with pytest.raises(InputError, match="clouds"):
+        kernel.evaluate_objects([], planner.gripper)

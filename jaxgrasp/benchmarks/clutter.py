@@ -52,15 +52,6 @@ def add_arguments(p) -> None:
                    help="--clutter: also run every case with the obstacles left out of the kernel, for comparison")
 
 
-def _target_point(scene) -> np.ndarray:
-    """``(3,)`` the true target's bounding-box centre [m] in the scene's camera frame."""
-    from ..objects.scene import object_bounds
-
-    lo, hi = object_bounds(scene.obj)
-    centre_w = np.asarray(scene.object_pose, float) @ np.r_[(lo + hi) / 2, 1.0]
-    return (np.linalg.inv(np.asarray(scene.camera_pose, float)) @ centre_w)[:3]
-
-
 def arrangements(count: int, seed: int) -> list[tuple[list[str], int]]:
     """``count`` seeded ``(names, scene_seed)`` pairs: 3-6 objects each (the first the target)."""
     from ..objects.scene import clutter_names
@@ -128,6 +119,7 @@ def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: i
     ``obstacles=False``: the kernel blind to the neighbours. ``on_scene(index, names, cases)`` is
     called after each arrangement."""
     from ..objects.scene import make_clutter_scene
+    from ..sources import target_point
 
     backend = backend or cfg.verify.backend
     timing = {"perception_s": 0.0, "reach_s": 0.0, "kernel_compiles": 0, "kernel_compile_s": 0.0, "kernel_steady_s": [],
@@ -141,7 +133,7 @@ def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: i
         for j, view in enumerate(q.make_views(names[0], views, seed + 1000 * (s + 1), cfg.camera)):
             intr, v, noise = q.view_config(cfg, view)
             scene = make_clutter_scene(names, scene_seed, view=v, intrinsics=intr)
-            case = q.plan_scene(scene, view, noise, cfg, normals, rng, timing, pad, target=_target_point(scene),
+            case = q.plan_scene(scene, view, noise, cfg, normals, rng, timing, pad, target=target_point(scene),
                                 obstacles=obstacles)
             case.update(view_index=j, scene_index=s, scene_seed=scene_seed, names=list(names), objects=len(names))
             mine.append(case)

@@ -6,7 +6,10 @@ normals, unseen part), every candidate evaluated by the kernel, the best grasp c
 record and a PNG figure written. ``--synthetic`` uses the numpy-only synthetic bottle instead
 (no open3d needed). ``--verify`` checks the top grasps in physics (MuJoCo, UR5 + under-actuated
 gripper) with the preset's ``verify`` (backend, top_k, threads, episode) and ``sim`` sections,
-and prints a success table.
+and prints a success table. ``--clutter SEED`` plans on a seeded table of several objects
+(``clutter:SEED``, :func:`jaxgrasp.sources.clutter_scene`): the arrangement's target is grasped,
+the others are obstacles, and ``--verify`` simulates every object (success: the target lifted and
+no neighbour disturbed).
 """
 
 from __future__ import annotations
@@ -31,6 +34,9 @@ def register(subparsers) -> None:
                    help="library object (spray_bottle, electric_drill, table_tennis_racket, toy_gun, water_bottle)")
     p.add_argument("--synthetic", action="store_true",
                    help="use the numpy-only synthetic bottle (no open3d, no physics scene)")
+    p.add_argument("--clutter", type=int, nargs="?", const=0, default=None, metavar="SEED",
+                   help="a seeded table of several objects (default seed 0): grasp the arrangement's target "
+                        "without touching the others")
     p.add_argument("--preset", action="append", default=[], metavar="NAME",
                    help="preset(s) merged over configs/default.yaml, e.g. grippers/lacquey_fetch")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
@@ -61,7 +67,16 @@ def run(args: argparse.Namespace) -> int:
     k = args.top_k if args.top_k is not None else vc.top_k
     backend = args.backend or vc.backend
     planner = Planner(cfg, num_normals=check_normals(args.normals), top_k=k if args.verify else 1)
-    r = planner.plan(None if args.synthetic else f"object:{args.object}")  # counts() include unreachable
+    if args.clutter is not None:
+        from ..sources import clutter_scene, target_point
+
+        if args.synthetic:
+            raise InputError("--clutter: not with --synthetic (the clutter table is rendered)")
+        if args.clutter < 0:
+            raise InputError(f"--clutter: the seed must be >= 0, got {args.clutter}")
+        r = planner.plan(f"clutter:{args.clutter}", target=target_point(clutter_scene(args.clutter, cfg)))
+    else:
+        r = planner.plan(None if args.synthetic else f"object:{args.object}")  # counts() include unreachable
     cloud, res, scene, cands, chosen, grasp = r.cloud, r.perception, r.scene, r.candidates, r.grasps, r.grasp
     label = "synthetic_bottle" if args.synthetic else r.label
     gripper = planner.gripper
@@ -71,6 +86,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"jaxgrasp demo: {label}")
     if res is not None:
         print(res.report())
+    if scene is not None and getattr(scene, "others", ()):
+        names = [scene.obj.name] + [o.name for o, _ in scene.others]
+        print(f"table: {', '.join(names)} (target {scene.obj.name}: perception's object {res.target_id} of "
+              f"{len(res.objects)}; {0 if r.obstacles is None else r.obstacles.num_points} obstacle points)")
     print(f"cloud: {cloud.num_points} points, {cloud.num_unseen} unseen points")
     r1, r2, w = gripper.values()
     print(f"gripper: r1 = {r1:.4f} m, r2 = {r2:.4f} m, w = {w:.4f} m")
@@ -107,12 +126,18 @@ def run(args: argparse.Namespace) -> int:
             outcomes = verify(grasps, scene, config=cfg.sim, **dict(vc.options(), backend=backend))
             t5 = time.perf_counter()
             print(f"verify: {len(grasps)} grasps on the {backend.upper()} backend in {t5 - t4:.2f} s")
-            print(f"  {'rank':>4} {'sigma_deg':>9} {'success':>8}  reason")
+            clutter = bool(getattr(scene, "others", ()))
+            print(f"  {'rank':>4} {'sigma_deg':>9} {'success':>8}  reason" + ("  (neighbours)" if clutter else ""))
             for i, (g_, o) in enumerate(zip(grasps, outcomes)):
-                print(f"  {i:>4} {np.degrees(g_.sigma):>9.3f} {str(bool(o.success)):>8}  {o.reason_name}")
+                extra = ""
+                if clutter:
+                    extra = (f"  disturbed {bool(o.disturbed)}, touched {bool(o.touched_others)}, moved "
+                             f"{o.others_displacement * 1e3:.1f} mm")
+                print(f"  {i:>4} {np.degrees(g_.sigma):>9.3f} {str(bool(o.success)):>8}  {o.reason_name}{extra}")
             record["verify"] = [
                 {"rank": i, "sigma_deg": float(np.degrees(g_.sigma)), "success": bool(o.success),
-                 "reason": o.reason_name}
+                 "reason": o.reason_name,
+                 **({"disturbed": bool(o.disturbed), "touched_others": bool(o.touched_others)} if clutter else {})}
                 for i, (g_, o) in enumerate(zip(grasps, outcomes))
             ]
     # the figure first, the record (naming it) last: a killed run never leaves a record without its figure

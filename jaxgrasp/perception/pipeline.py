@@ -68,6 +68,9 @@ class PerceptionResult:
         points (preprocessed as the target's) and its unseen part (:func:`unseen_points` as for
         the target), by ascending id, each object's seen points first; empty for a lone object.
       obstacle_ids: ``(No,)`` int the object id of each obstacle point.
+      others: per other object, by ascending id, ``(id, points (n, 3), normals (n, 3), unseen
+        (u, 3))`` [m], camera frame (its part of :attr:`obstacles`, split); see
+        :meth:`object_clouds`.
     """
 
     cloud: ObjectCloud
@@ -88,6 +91,17 @@ class PerceptionResult:
     target_id: int = 0
     obstacles: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
     obstacle_ids: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    others: tuple = ()
+
+    def object_clouds(self, min_points: int = 3) -> dict:
+        """``{id: ObjectCloud}`` of every object of the scene (the target's is :attr:`cloud`; each
+        other one built from its seen points, normals and unseen part, with the scene's plane),
+        by id; an object with fewer than ``min_points`` points is left out."""
+        out = {int(self.target_id): self.cloud}
+        for i, pts, nrm, hidden in self.others:
+            if len(pts) >= max(3, min_points):
+                out[int(i)] = ObjectCloud.create(pts, nrm, hidden, np.zeros(3), self.plane, min_points=min_points)
+        return dict(sorted(out.items()))
 
     @property
     def world_pose(self) -> Optional[np.ndarray]:
@@ -132,12 +146,13 @@ class PerceptionResult:
         }
 
 
-def _obstacles(pre, unseen: UnseenConfig, voxel: float, source: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(obstacles (No, 3) [m] camera frame, obstacle_ids (No,) int)``: each other object's seen
-    points (``pre.other_points``) and its unseen part, by ascending id. An object whose boundary is
-    too small for :func:`unseen_points` (a :class:`PerceptionError` for the target) keeps its seen
-    points only: a neighbour never makes the target's perception fail."""
-    pts, ids = [np.zeros((0, 3))], [np.zeros(0, int)]
+def _obstacles(pre, unseen: UnseenConfig, voxel: float, source: str) -> tuple[np.ndarray, np.ndarray, tuple]:
+    """``(obstacles (No, 3) [m] camera frame, obstacle_ids (No,) int, others)``: each other
+    object's seen points (``pre.other_points``) and its unseen part, by ascending id, and the same
+    split per object (:attr:`PerceptionResult.others`). An object whose boundary is too small for
+    :func:`unseen_points` (a :class:`PerceptionError` for the target) keeps its seen points only: a
+    neighbour never makes the target's perception fail."""
+    pts, ids, others = [np.zeros((0, 3))], [np.zeros(0, int)], []
     for i in np.unique(pre.other_ids):
         sel = pre.other_ids == i
         seen = pre.other_points[sel]
@@ -148,7 +163,8 @@ def _obstacles(pre, unseen: UnseenConfig, voxel: float, source: str) -> tuple[np
             hidden = np.zeros((0, 3))
         pts += [seen, hidden]
         ids.append(np.full(len(seen) + len(hidden), int(i), int))
-    return np.concatenate(pts), np.concatenate(ids)
+        others.append((int(i), seen, pre.other_normals[sel], hidden))
+    return np.concatenate(pts), np.concatenate(ids), tuple(others)
 
 
 def perceive(raw: RawCloud, config: PreprocessConfig = PreprocessConfig(),
@@ -165,7 +181,7 @@ def perceive(raw: RawCloud, config: PreprocessConfig = PreprocessConfig(),
     t2 = time.perf_counter()
     cloud = ObjectCloud.create(pre.points, pre.normals, un.points, np.zeros(3), pre.plane, min_points=config.min_points)
     t3 = time.perf_counter()
-    obstacles, obstacle_ids = _obstacles(pre, unseen, config.voxel_size or DEFAULT_STEP, raw.source)
+    obstacles, obstacle_ids, others = _obstacles(pre, unseen, config.voxel_size or DEFAULT_STEP, raw.source)
     t4 = time.perf_counter()
     steps = pre.steps + (
         Step("boundary", len(un.boundary), "boundary_radius/boundary_angle_deg", t2 - t1),
@@ -178,7 +194,7 @@ def perceive(raw: RawCloud, config: PreprocessConfig = PreprocessConfig(),
                             raw.camera_pose, raw.source, seconds, table_frame=frame,
                             depth_noise=pre.depth_noise, plane_band=pre.plane_band,
                             objects=pre.objects, target_id=pre.target_id,
-                            obstacles=obstacles, obstacle_ids=obstacle_ids)
+                            obstacles=obstacles, obstacle_ids=obstacle_ids, others=others)
 
 
 def cloud_from_file(path, config: PreprocessConfig = PreprocessConfig(), unseen: UnseenConfig = UnseenConfig(),
