@@ -135,3 +135,27 @@ def test_hits_pads_feasible_and_obstacles(can):
                                     np.asarray(c.normal)[(f % (c.shape[1] * c.shape[2])) // c.shape[2]],
                                     0.06, 0.05, big, SEARCH) for f in flat[:7]]
     assert got.tolist() == want
+
+
+def test_evaluate_objects_equals_one_call_per_object(can, monkeypatch):
+    """Every object in one call (the object axis vmapped) gives the reasons of one evaluate call
+    per object, obstacles included; here with the fused Pallas kernels of the GPU path (in
+    Pallas' interpreter on a CPU; the XLA passes: tests/test_clutter_plan.py)."""
+    passes = "fused"
+    from jaxgrasp.sources import grasp_indices
+
+    for backend in ("cpu", "gpu"):
+        monkeypatch.setitem(kernel.FUSED, backend, 64 if passes == "fused" else 0)
+    monkeypatch.setattr(kernel, "_PLANS", {})
+    lying = synthetic.cylinder(radius=0.02, length=0.15)[0]
+    s = Search.from_degrees(30.0)
+    obstacles = [_shifted(lying, 0.0), None]
+    outs = kernel.evaluate_objects([can, lying], GRIPPER, s, 40, obstacles=obstacles)
+    assert all(bool(p.fused_tile) == (passes == "fused") for p in kernel._PLANS.values())
+    for cloud, obs, got in zip([can, lying], obstacles, outs):
+        one = kernel.evaluate(cloud, GRIPPER, s, grasp_indices(cloud, 40), obstacles=obs)
+        assert got.shape == one.shape
+        np.testing.assert_array_equal(np.asarray(got.reason), np.asarray(one.reason))
+        np.testing.assert_allclose(np.asarray(got.z_c), np.asarray(one.z_c), atol=1e-5, equal_nan=True)
+    with pytest.raises(InputError, match="obstacles: expected one obstacle set per cloud"):
+        kernel.evaluate_objects([can, lying], GRIPPER, s, 40, obstacles=[None])
