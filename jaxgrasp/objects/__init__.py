@@ -2,7 +2,8 @@
 
 The paper's five test objects from primitives (:mod:`.library`), the household development set
 (:mod:`.household`; :func:`get_object` and ``object:NAME`` know both), meshes of primitives for the
-virtual camera (:mod:`.mesh`), users' mesh files (:mod:`.meshfile`), and scenes (:mod:`.scene`).
+virtual camera (:mod:`.mesh`), users' mesh files (:mod:`.meshfile`), and scenes (:mod:`.scene`:
+one object, or a seeded clutter of several with :func:`make_clutter_scene`).
 """
 
 from .base import PRIMITIVE_KINDS, Intrinsics, ObjectModel, Primitive, TableScene
@@ -10,7 +11,7 @@ from .household import HOUSEHOLD, household_names
 from .library import OBJECTS, development_names, development_set, get_object, object_names
 from .mesh import object_mesh, primitive_mesh, scene_meshes, table_mesh
 from .meshfile import object_from_mesh, read_mesh, write_mesh
-from .scene import ViewConfig, look_at, make_scene
+from .scene import ViewConfig, clutter_names, look_at, make_clutter_scene, make_scene
 
 __all__ = [
     "PRIMITIVE_KINDS", "Intrinsics", "ObjectModel", "Primitive", "TableScene",
@@ -18,5 +19,5 @@ __all__ = [
     "HOUSEHOLD", "development_names", "development_set", "household_names",
     "object_mesh", "primitive_mesh", "scene_meshes", "table_mesh",
     "object_from_mesh", "read_mesh", "write_mesh",
-    "ViewConfig", "look_at", "make_scene",
+    "ViewConfig", "look_at", "make_scene", "make_clutter_scene", "clutter_names",
 ]

@@ -126,16 +126,22 @@ class Intrinsics:
 
 @dataclasses.dataclass(frozen=True)
 class TableScene:
-    """An object on a table seen by one camera (world frame: z up, table top at ``table_z``).
+    """An object on a table seen by one camera (world frame: z up, table top at ``table_z``),
+    optionally with other objects beside it (clutter).
 
     Attributes:
-      obj: the object.
+      obj: the object (the target: the one to grasp).
       object_pose: ``(4, 4)`` world-from-object transform [m] (object frame rests on the table).
       camera_pose: ``(4, 4)`` world-from-camera transform [m]; camera looks along its +z, image
         x right, y down (OpenCV convention).
       intrinsics: the camera's :class:`Intrinsics`.
       table_z: world height of the table top [m].
       table_half_extent: half side of the square table top [m].
+      others: the other objects on the table, a tuple of ``(ObjectModel, pose)`` pairs, ``pose``
+        ``(4, 4)`` world-from-object [m] (stored as float64 arrays); empty (the default) for a
+        single object. The camera renders them (:func:`jaxgrasp.perception.camera.render`) and
+        physics simulates them as free bodies (:func:`jaxgrasp.sim.build_scene`); see
+        :func:`jaxgrasp.objects.scene.make_clutter_scene` for seeded arrangements.
     """
 
     obj: ObjectModel
@@ -144,6 +150,36 @@ class TableScene:
     intrinsics: Intrinsics = Intrinsics()
     table_z: float = 0.0
     table_half_extent: float = 0.4
+    others: tuple = ()
+
+    def __post_init__(self):
+        others = []
+        for i, item in enumerate(tuple(self.others or ())):
+            try:
+                obj, pose = item
+            except (TypeError, ValueError):
+                raise InputError(f"TableScene.others[{i}]: must be an (ObjectModel, (4, 4) pose) pair, "
+                                 f"got {type(item).__name__}") from None
+            if not isinstance(obj, ObjectModel):
+                raise InputError(f"TableScene.others[{i}]: the first item must be an ObjectModel, "
+                                 f"got {type(obj).__name__}")
+            T = np.asarray(pose, float)
+            if T.shape != (4, 4) or not np.isfinite(T).all():
+                raise InputError(f"TableScene.others[{i}]: pose must be a finite (4, 4) world-from-object "
+                                 f"transform [m], got shape {T.shape}")
+            others.append((obj, T))
+        object.__setattr__(self, "others", tuple(others))
+
+    @property
+    def objects(self) -> tuple:
+        """Every object on the table with its pose: ``((obj, object_pose), *others)``, the target
+        first; each pose ``(4, 4)`` world-from-object [m]."""
+        return ((self.obj, np.asarray(self.object_pose, float)),) + tuple(self.others)
+
+    @property
+    def n_objects(self) -> int:
+        """Number of objects on the table (the target and the others)."""
+        return 1 + len(self.others)
 
     def camera_to_world(self, T_cam: np.ndarray) -> np.ndarray:
         """Map ``(..., 4, 4)`` poses from the camera frame to the world frame."""

@@ -1,4 +1,4 @@
-"""Virtual depth camera: ray-cast a :class:`TableScene` (object + table) with open3d.
+"""Virtual depth camera: ray-cast a :class:`TableScene` (object, its neighbours, table) with open3d.
 
 One ray per pixel centre from the camera origin, direction ``((u - cx)/fx, (v - cy)/fy, 1)`` in
 the camera frame (OpenCV: x right, y down, z forward), so the hit distance along the ray is the
@@ -18,6 +18,12 @@ gives the same image):
 * depth quantisation to steps of ``quantization z^2`` (disparity-based sensors resolve disparity,
   not depth).
 
+Several objects (``TableScene.others``): every object is cast; the target's pixels keep
+:data:`OBJECT_LABEL`, the ``i``-th other object's (``scene.others[i]``) get
+``OTHER_LABEL + i`` (:func:`other_label`), and ``Rendering.object_index`` gives each pixel's
+object (0 the target, ``1 + i`` other ``i``, -1 table, flying pixel or no return). The point
+cloud holds every return, all objects included (perception separates them by clustering).
+
 Named sensor profiles (:data:`SENSOR_PROFILES`, also ``configs/camera/*.yaml``): a structured-light,
 a stereo and a time-of-flight camera, with the figures they are based on.
 
@@ -33,17 +39,25 @@ import warnings
 import numpy as np
 
 from ..objects.base import Intrinsics, TableScene
-from ..objects.mesh import scene_meshes, transform_points
+from ..objects.mesh import object_mesh, scene_meshes, transform_points
 from ..objects.scene import ViewConfig
 from ..settings import check, fail, setting
 
 __all__ = ["CameraNoise", "NO_NOISE", "SENSOR_PROFILES", "sensor_profile", "CameraConfig", "Rendering", "render",
-           "pixel_rays"]
+           "pixel_rays", "other_label", "OTHER_LABEL"]
 
 OBJECT_LABEL = 0  #: ``Rendering.labels`` value of object pixels
 TABLE_LABEL = 1  #: ``Rendering.labels`` value of table pixels
 FLYING_LABEL = 2  #: ``Rendering.labels`` value of flying pixels (a depth mixed between two surfaces)
 NO_RETURN = -1  #: ``Rendering.labels`` value of pixels without a return
+#: ``Rendering.labels`` value of the first other object's pixels (``scene.others[0]``); other
+#: ``i`` is ``OTHER_LABEL + i`` (:func:`other_label`).
+OTHER_LABEL = 3
+
+
+def other_label(i: int) -> int:
+    """``Rendering.labels`` value of the pixels of ``scene.others[i]`` (``OTHER_LABEL + i``)."""
+    return OTHER_LABEL + int(i)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,13 +203,17 @@ class Rendering:
 
     Attributes:
       depth: ``(H, W)`` float32 depth [m] along the camera's z; 0 where there is no return.
-      labels: ``(H, W)`` int8: 0 object, 1 table, 2 flying pixel (mixed depth), -1 no return.
-      points: ``(n, 3)`` float64 returns [m], camera frame, row-major pixel order (``depth > 0``).
+      labels: ``(H, W)`` int8: 0 object (the target), 1 table, 2 flying pixel (mixed depth), -1 no
+        return, ``OTHER_LABEL + i`` (3, 4, ...) the ``i``-th of ``scene.others``.
+      points: ``(n, 3)`` float64 returns [m], camera frame, row-major pixel order (``depth > 0``);
+        every object's returns and the table's.
       point_labels: ``(n,)`` int8 label of each point.
       intrinsics: the camera's :class:`Intrinsics`.
       camera_pose: ``(4, 4)`` world-from-camera [m].
       object_vertices, object_faces: ``(V, 3)`` [m] / ``(F, 3)`` object mesh in the camera frame
-        (for tests and figures).
+        (for tests and figures); the target's.
+      others_meshes: one ``(vertices (V, 3) [m], faces (F, 3))`` pair per other object, camera
+        frame, in the order of ``scene.others`` (empty for a single object).
     """
 
     depth: np.ndarray
@@ -206,11 +224,33 @@ class Rendering:
     camera_pose: np.ndarray
     object_vertices: np.ndarray
     object_faces: np.ndarray
+    others_meshes: tuple = ()
 
     @property
     def object_points(self) -> np.ndarray:
-        """``(n_obj, 3)`` returns that hit the object [m], camera frame."""
+        """``(n_obj, 3)`` returns that hit the object (the target) [m], camera frame."""
         return self.points[self.point_labels == OBJECT_LABEL]
+
+    @property
+    def object_index(self) -> np.ndarray:
+        """``(H, W)`` int8 object of each pixel: 0 the target, ``1 + i`` the ``i``-th of
+        ``scene.others``, -1 table, flying pixel or no return."""
+        return _object_index(self.labels)
+
+    @property
+    def point_object_index(self) -> np.ndarray:
+        """``(n,)`` int8 object of each point (as :attr:`object_index`)."""
+        return _object_index(self.point_labels)
+
+    def other_points(self, i: int) -> np.ndarray:
+        """``(n_i, 3)`` returns that hit ``scene.others[i]`` [m], camera frame."""
+        return self.points[self.point_labels == other_label(i)]
+
+
+def _object_index(labels: np.ndarray) -> np.ndarray:
+    lab = np.asarray(labels)
+    out = np.where(lab >= OTHER_LABEL, lab.astype(np.int16) - OTHER_LABEL + 1, -1)
+    return np.where(lab == OBJECT_LABEL, 0, out).astype(np.int8)
 
 
 def pixel_rays(intrinsics: Intrinsics) -> np.ndarray:
@@ -308,7 +348,8 @@ def render(scene: TableScene, noise: CameraNoise | None = NO_NOISE, resolution: 
     """Ray-cast ``scene`` from its camera.
 
     Args:
-      scene: object on a table and a camera (world-from-camera pose, intrinsics).
+      scene: object on a table and a camera (world-from-camera pose, intrinsics); its
+        ``others`` are cast too (labels ``OTHER_LABEL + i``, see :class:`Rendering`).
       noise: sensor model; ``None`` or :data:`NO_NOISE` for exact depths.
       resolution: segments around round primitives in the object's mesh.
 
@@ -323,6 +364,17 @@ def render(scene: TableScene, noise: CameraNoise | None = NO_NOISE, resolution: 
     rc = o3d.t.geometry.RaycastingScene()
     obj_id = _add(rc, ov_c, of)
     table_id = _add(rc, tv_c, tf)
+    others, other_ids = [], []
+    if len(scene.others) > 127 - OTHER_LABEL:
+        from ..errors import InputError
+
+        raise InputError(f"scene.others: at most {127 - OTHER_LABEL} other objects can be labelled, "
+                         f"got {len(scene.others)}")
+    for o, T in scene.others:
+        v, f = object_mesh(o, resolution)
+        v_c = transform_points(cam_from_world @ np.asarray(T, float), v)
+        others.append((v_c, f))
+        other_ids.append(_add(rc, v_c, f))
     dirs = pixel_rays(intr)
     rays = np.concatenate([np.zeros_like(dirs), dirs], -1).astype(np.float32)
     hit = rc.cast_rays(o3d.core.Tensor(rays))
@@ -333,6 +385,8 @@ def render(scene: TableScene, noise: CameraNoise | None = NO_NOISE, resolution: 
     labels = np.full(t.shape, NO_RETURN, np.int8)
     labels[valid & (gid == obj_id)] = OBJECT_LABEL
     labels[valid & (gid == table_id)] = TABLE_LABEL
+    for i, gi in enumerate(other_ids):
+        labels[valid & (gid == gi)] = other_label(i)
     depth = np.where(valid, t, 0.0)
     pts = None
     if noise is not None and noise != NO_NOISE:
@@ -352,4 +406,5 @@ def render(scene: TableScene, noise: CameraNoise | None = NO_NOISE, resolution: 
         camera_pose=np.asarray(scene.camera_pose, float),
         object_vertices=ov_c,
         object_faces=of,
+        others_meshes=tuple(others),
     )

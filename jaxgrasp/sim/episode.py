@@ -24,10 +24,12 @@ downward tug ``1 + k`` weights (2 g with the default). 1780 physics steps of 2 m
 (3.56 s simulated); a record every ``tick`` = 20 steps (40 ms).
 
 Every ``tick`` steps the backend records a row (object pose, hand pose, contact
-flags). :func:`judge` turns the rows into an :class:`Outcome`; reasons are checked in
-the order of :class:`OutcomeReason` and the first failure names the outcome. The object's pose
-is judged *relative to the hand* (the hand site = the grasp frame): the reference is its pose in
-the hand at the end of ``close_hold`` (grasp made, not yet lifted).
+flags, and the poses of the other objects of a cluttered scene). :func:`judge` turns the rows
+into an :class:`Outcome`; reasons are checked in the order of :class:`OutcomeReason` and the
+first failure names the outcome. The object's pose is judged *relative to the hand* (the hand
+site = the grasp frame): the reference is its pose in the hand at the end of ``close_hold``
+(grasp made, not yet lifted). The other objects do not enter the reason: the outcome reports
+whether any was disturbed (moved or tilted past the knock-over limits) or touched.
 """
 
 from __future__ import annotations
@@ -44,11 +46,13 @@ from .ur5 import HOME, JOINT_LIMITS, SERVO_LEAD
 
 __all__ = [
     "EpisodeConfig", "OutcomeReason", "Outcome", "EpisodePlan", "Phases", "plan_episodes", "controls",
-    "judge", "FLAG_NAMES", "grasp_flip", "disturbance", "GRAVITY",
+    "judge", "FLAG_NAMES", "grasp_flip", "disturbance", "GRAVITY", "OTHERS_ROLE",
 ]
 
-#: contact flags recorded per tick, in this order.
-FLAG_NAMES = ("table_hand", "table_arm", "object_left", "object_right", "object_palm")
+#: contact flags recorded per tick, in this order ("object" is the target; "others" the other
+#: objects of a cluttered scene: ``others_hand`` the hand (palm, mount or a finger) touches one,
+#: ``others_arm`` the arm does).
+FLAG_NAMES = ("table_hand", "table_arm", "object_left", "object_right", "object_palm", "others_hand", "others_arm")
 
 #: gravity [m/s^2] (MuJoCo's default), the unit of ``tug_force``.
 GRAVITY = 9.81
@@ -417,17 +421,23 @@ def disturbance(phases: Phases, cfg: EpisodeConfig, mass: float, gravity: float 
     return f.astype(dtype)
 
 
+#: :func:`contact_roles` code of the other objects' geoms.
+OTHERS_ROLE = 7
+
+
 def contact_roles(scene) -> np.ndarray:
-    """``(ngeom,)`` int role per geom: 0 other, 1 table, 2 object, 3 arm, 4 palm/mount,
-    5 left finger, 6 right finger."""
+    """``(ngeom,)`` int role per geom: 0 unclassified, 1 table, 2 object (the target), 3 arm,
+    4 palm/mount, 5 left finger, 6 right finger, 7 (:data:`OTHERS_ROLE`) another object of a
+    cluttered scene."""
     roles = np.zeros(scene.model.ngeom, np.int32)
-    for code, key in ((1, "table"), (2, "object"), (3, "arm"), (4, "palm"), (5, "left"), (6, "right")):
-        roles[scene.groups[key]] = code
+    for code, key in ((1, "table"), (2, "object"), (3, "arm"), (4, "palm"), (5, "left"), (6, "right"),
+                      (OTHERS_ROLE, "others")):
+        roles[scene.groups.get(key, np.zeros(0, np.int32))] = code
     return roles
 
 
 def contact_flags(role_pairs, active, xp=np):
-    """``(5,)`` bool flags (:data:`FLAG_NAMES`) from contact geom roles ``(n, 2)`` and
+    """``(7,)`` bool flags (:data:`FLAG_NAMES`) from contact geom roles ``(n, 2)`` and
     ``active`` ``(n,)`` (penetrating contacts). ``xp`` is numpy or jax.numpy."""
     a, b = role_pairs[:, 0], role_pairs[:, 1]
 
@@ -443,6 +453,8 @@ def contact_flags(role_pairs, active, xp=np):
         pair(2, (5,)),
         pair(2, (6,)),
         pair(2, (4,)),
+        pair(OTHERS_ROLE, (4, 5, 6)),
+        pair(OTHERS_ROLE, (3,)),
     ])
 
 
@@ -470,6 +482,16 @@ class Outcome:
       approximate: the object was a convex proxy of a point cloud.
       backend: ``"cpu"`` or ``"mjx"``.
       index: position of the grasp in the verified batch.
+      others_displacement: the largest displacement [m] of any other object (a neighbour of a
+        cluttered scene, ``TableScene.others``) from its initial position, over the whole
+        episode (0 without others; nan when not simulated).
+      others_tilt_deg: the largest tilt [deg] of any other object's z axis from its initial
+        orientation, over the whole episode (0 without others; nan when not simulated).
+      disturbed: some other object moved more than ``knock_distance`` or tilted more than
+        ``knock_tilt_deg`` (:class:`EpisodeConfig`), or its state became non-finite. ``success``
+        does not include it: success in clutter is ``success and not disturbed``.
+      touched_others: the hand or the arm touched another object at some record of the episode
+        (contacts are sampled every ``tick`` steps).
     """
 
     success: bool
@@ -487,6 +509,10 @@ class Outcome:
     index: int
     shift: float = float("nan")
     rotation_deg: float = float("nan")
+    others_displacement: float = float("nan")
+    others_tilt_deg: float = float("nan")
+    disturbed: bool = False
+    touched_others: bool = False
 
     @property
     def reason_name(self) -> str:
@@ -502,6 +528,8 @@ class Outcome:
             "touching": [bool(t) for t in self.touching], "reachable": bool(self.reachable),
             "q_grasp_rad": np.asarray(self.q_grasp).tolist(), "flipped": bool(self.flipped),
             "approximate": bool(self.approximate), "backend": self.backend,
+            "others_displacement_m": float(self.others_displacement), "others_tilt_deg": float(self.others_tilt_deg),
+            "disturbed": bool(self.disturbed), "touched_others": bool(self.touched_others),
         }
 
 
@@ -556,10 +584,17 @@ def _recent(flag: np.ndarray, i: int, w: int) -> bool:
 
 
 def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, backend: str,
-          approximate: bool = False, offset: int = 0) -> list[Outcome]:
+          approximate: bool = False, offset: int = 0, others_start=None) -> list[Outcome]:
     """Outcomes from records: ``obj_pos`` ``(B, T, 3)``, ``obj_quat`` ``(B, T, 4)``, ``hand_pos``
-    ``(B, T, 3)``, ``hand_mat`` ``(B, T, 3, 3)``, ``flags`` ``(B, T, 5)`` bool
-    (T = ``phases.nticks``; row ``i`` after step ``(i+1) tick - 1``).
+    ``(B, T, 3)``, ``hand_mat`` ``(B, T, 3, 3)``, ``flags`` ``(B, T, 7)`` bool (:data:`FLAG_NAMES`;
+    a record of the 5 flags before the other objects' reads as theirs unset), and optionally
+    ``others_pos`` ``(B, T, K, 3)`` [m] / ``others_quat`` ``(B, T, K, 4)`` (w, x, y, z) of the other
+    objects, world frame (T = ``phases.nticks``; row ``i`` after step ``(i+1) tick - 1``).
+    ``others_start``: ``(positions (K, 3) [m], quaternions (K, 4))`` of the other objects at the
+    start (:meth:`SimScene.others_start`); None takes the first record row.
+
+    The other objects do not change ``success`` or ``reason``; they give
+    ``others_displacement``, ``others_tilt_deg``, ``disturbed`` and ``touched_others``.
 
     Checked in the order of :class:`OutcomeReason`: unreachable, unstable (non-finite state),
     hit_table (hand on the table up to ``contact_window`` after the approach, or the arm at
@@ -574,6 +609,19 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
     hpos = np.asarray(records["hand_pos"], float)
     hmat = np.asarray(records["hand_mat"], float).reshape(pos.shape[:2] + (3, 3))
     flags = np.asarray(records["flags"], bool)
+    if flags.shape[-1] < len(FLAG_NAMES):
+        flags = np.concatenate([flags, np.zeros(flags.shape[:-1] + (len(FLAG_NAMES) - flags.shape[-1],), bool)], -1)
+    opos = records.get("others_pos")
+    oquat = records.get("others_quat")
+    if opos is None or oquat is None:
+        opos, oquat = np.zeros(pos.shape[:2] + (0, 3)), np.zeros(pos.shape[:2] + (0, 4))
+    opos, oquat = np.asarray(opos, float), np.asarray(oquat, float)
+    if others_start is None:
+        p0s, q0s = opos[:, 0], oquat[:, 0]  # (B, K, 3), (B, K, 4)
+    else:
+        p0, q0 = (np.asarray(x, float) for x in others_start)
+        p0s = np.broadcast_to(p0.reshape(-1, 3), (pos.shape[0],) + p0.reshape(-1, 3).shape)
+        q0s = np.broadcast_to(q0.reshape(-1, 4), (pos.shape[0],) + q0.reshape(-1, 4).shape)
     b = phases.bounds
     i_settle = phases.tick_at(b["settle"])
     i_app = phases.tick_at(b["approach"])
@@ -601,10 +649,18 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
             sh = rot = np.full(pos.shape[1], np.nan)
         shift, rotation = float(sh[i_end]), float(rot[i_end])
         held = lambda i: _recent(F["object_left"][e], i, w) and _recent(F["object_right"][e], i, w)  # noqa: E731
+        if opos.shape[2] == 0:
+            o_disp = o_tilt = 0.0
+        else:
+            with np.errstate(invalid="ignore"):
+                o_disp = float(np.linalg.norm(opos[e] - p0s[e][None], axis=-1).max())
+                o_tilt = float(_tilt_deg(q0s[e][None], oquat[e]).max())
+        touched = bool((F["others_hand"][e] | F["others_arm"][e]).any())
         if not reachable:
             reason = OutcomeReason.UNREACHABLE
-            lift = final = disp = tilt = shift = rotation = float("nan")
+            lift = final = disp = tilt = shift = rotation = o_disp = o_tilt = float("nan")
             touch = (False, False)
+            touched = False
         elif not finite:
             reason = OutcomeReason.UNSTABLE
         elif F["table_hand"][e, : i_app + w + 1].any() or F["table_arm"][e].any():
@@ -642,6 +698,10 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
                 index=offset + e,
                 shift=shift,
                 rotation_deg=rotation,
+                others_displacement=o_disp,
+                others_tilt_deg=o_tilt,
+                disturbed=bool(reachable and not (o_disp <= cfg.knock_distance and o_tilt <= cfg.knock_tilt_deg)),
+                touched_others=touched,
             )
         )
     return out

@@ -1,13 +1,22 @@
-"""The physics scene: table, object, UR5 and generated hand, as one MJCF model.
+"""The physics scene: table, object (and its neighbours), UR5 and generated hand, as one MJCF model.
 
 World frame: z up, table top at ``table_z`` (a plane: MJX collides planes with every primitive).
 The UR5 stands on the table at ``SimScene.base_pose``; by default ``SimConfig.base_distance``
 from the object towards the camera (the robot works from the side the camera sees), its base -x
 axis facing the object (the UR5's home pose reaches along its base -x).
 
-Collision filtering (``contype``/``conaffinity`` bits): table 1, object 2, hand 4, arm 8. Pairs
-that collide: object-table, hand-table, arm-table, hand-object. Arm-object, arm-hand, arm-arm
-and hand-hand are off (few contacts; MJX evaluates every enabled pair at every step).
+Collision filtering (``contype``/``conaffinity`` bits): table 1, object 2, hand 4, arm 8, other
+objects 16. Pairs that collide: object-table, hand-table, arm-table, hand-object. Arm-object,
+arm-hand, arm-arm and hand-hand are off (few contacts; MJX evaluates every enabled pair at every
+step).
+
+Other objects (``TableScene.others``, clutter): each is a free body ``other{k}`` (free joint
+``other{k}``, geoms ``other{k}_{i}``) with the target's geom conventions (density from its mass,
+the object friction, torsion, priority and solref of the target, explicit ``<pair>`` per part with
+the table). They collide with the table, the target, each other, the hand and the arm: unlike
+the target, which the arm cannot reach before the hand, a neighbour can stand where the arm
+passes (forearm and wrist over a tall neighbour), and that must count. With no others the model
+is exactly the single-object one.
 
 Contact parameters:
 
@@ -43,6 +52,7 @@ TABLE_BITS = (1, 0)
 OBJECT_BITS = (2, 0)  # object-table contacts come from explicit pairs (their own friction)
 HAND_BITS = (4, 3)
 ARM_BITS = (8, 1)
+OTHER_BITS = (16, 2 | 4 | 8 | 16)  # other objects: with the target, the hand, the arm and each other
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,12 +116,18 @@ class SimScene:
       approximate: True when the object is a convex proxy of a point cloud.
       arm_qadr, finger_qadr: qpos addresses of the 6 arm joints and the 4 finger joints.
       obj_qadr: qpos address of the object's free joint (7 values: position, quaternion w x y z).
-      groups: geom ids per role: ``table``, ``object``, ``arm``, ``hand``, ``left``, ``right``,
-        ``palm`` (``left``/``right``: the phalanx pads of each finger).
+      groups: geom ids per role: ``table``, ``object`` (the target), ``arm``, ``hand``, ``left``,
+        ``right``, ``palm`` (``left``/``right``: the phalanx pads of each finger), ``others``
+        (every geom of the other objects; empty without them).
       hand_site: site id of the hand frame.
       nu: number of actuators (6 arm position servos, then ``grip``).
       config: the :class:`SimConfig` it was built with.
-      obj: the :class:`ObjectModel` simulated.
+      obj: the :class:`ObjectModel` simulated (the target).
+      others: the other objects, ``(ObjectModel, pose (4, 4) world-from-object [m])`` pairs in
+        the order of ``TableScene.others`` (empty for a single object).
+      others_qadr: ``(K,)`` int qpos addresses of the other objects' free joints (7 values each:
+        position [m], quaternion w x y z), in the order of ``others``.
+      others_geoms: per other object, the ``(n_k,)`` int32 geom ids of its parts.
     """
 
     model: object
@@ -129,6 +145,21 @@ class SimScene:
     nu: int
     config: SimConfig
     obj: ObjectModel = None
+    others: tuple = ()
+    others_qadr: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
+    others_geoms: tuple = ()
+
+    @property
+    def n_others(self) -> int:
+        """Number of other objects (K)."""
+        return len(self.others)
+
+    def others_start(self) -> tuple[np.ndarray, np.ndarray]:
+        """Initial poses of the other objects: positions ``(K, 3)`` [m] and quaternions ``(K, 4)``
+        (w, x, y, z), world frame (the model's ``qpos0`` at :attr:`others_qadr`)."""
+        q0 = np.asarray(self.model.qpos0, float)
+        a = np.asarray(self.others_qadr, np.int64)
+        return (q0[a[:, None] + np.arange(3)].reshape(-1, 3), q0[a[:, None] + 3 + np.arange(4)].reshape(-1, 4))
 
     def world_to_base(self, T_world: np.ndarray) -> np.ndarray:
         """Map ``(..., 4, 4)`` world poses into the arm base frame."""
@@ -232,7 +263,12 @@ def proxy_object(points, table_z: float = 0.0, mass: Optional[float] = None, fri
     return obj, T
 
 
-def _object_xml(obj: ObjectModel, pose: np.ndarray, config: "SimConfig" = None):
+def _object_xml(obj: ObjectModel, pose: np.ndarray, config: "SimConfig" = None, *, body: str = "object",
+                geom: str = "obj", mesh: str = "obj_mesh", bits: tuple = OBJECT_BITS,
+                rgba: str = "0.85 0.45 0.2 1"):
+    """MJCF ``(assets, body, pairs)`` of one free object: body and free joint ``body``, geoms
+    ``{geom}{i}``, mesh assets ``{mesh}{i}``, collision bits ``bits`` (contype, conaffinity);
+    the defaults are the target's."""
     config = SimConfig() if config is None else config
     vol = object_volume(obj)
     if vol <= 0:
@@ -242,32 +278,32 @@ def _object_xml(obj: ObjectModel, pose: np.ndarray, config: "SimConfig" = None):
     torsion = config.object_torsion
     condim = 4 if torsion > 0 else 3
     assets, geoms, pairs = [], [], []
-    ct, ca = OBJECT_BITS
+    ct, ca = bits
     for i, p in enumerate(obj.parts):
         common = (
-            f'name="obj{i}" pos="{_fmt(p.pos)}" quat="{_fmt(p.quat)}" density="{density:.9g}" '
+            f'name="{geom}{i}" pos="{_fmt(p.pos)}" quat="{_fmt(p.quat)}" density="{density:.9g}" '
             f'friction="{mu:.6g} {torsion:.6g} 0.0001" condim="{condim}" priority="2" solref="0.005 1" '
-            f'contype="{ct}" conaffinity="{ca}" rgba="0.85 0.45 0.2 1"'
+            f'contype="{ct}" conaffinity="{ca}" rgba="{rgba}"'
         )
         pairs.append(
-            f'<pair geom1="table" geom2="obj{i}" condim="3" solref="0.005 1" '
+            f'<pair geom1="table" geom2="{geom}{i}" condim="3" solref="0.005 1" '
             f'friction="{config.table_friction:.6g} {config.table_friction:.6g} 0.005 0.0001 0.0001"/>'
         )
         if p.kind == "mesh":
             assets.append(
-                f'<mesh name="obj_mesh{i}" vertex="{_fmt(np.asarray(p.vertices))}" '
+                f'<mesh name="{mesh}{i}" vertex="{_fmt(np.asarray(p.vertices))}" '
                 f'face="{" ".join(str(int(k)) for k in np.ravel(p.faces))}"/>'
             )
-            geoms.append(f'<geom type="mesh" mesh="obj_mesh{i}" {common}/>')
+            geoms.append(f'<geom type="mesh" mesh="{mesh}{i}" {common}/>')
         else:
             geoms.append(f'<geom type="{p.kind}" size="{_fmt(p.size)}" {common}/>')
     pos = np.asarray(pose)[:3, 3]
     quat = _mat_to_quat(np.asarray(pose)[:3, :3])
-    body = (
-        f'<body name="object" pos="{_fmt(pos)}" quat="{_fmt(quat)}">\n'
-        f'  <freejoint name="object"/>\n  ' + "\n  ".join(geoms) + "\n</body>"
+    xml = (
+        f'<body name="{body}" pos="{_fmt(pos)}" quat="{_fmt(quat)}">\n'
+        f'  <freejoint name="{body}"/>\n  ' + "\n  ".join(geoms) + "\n</body>"
     )
-    return "\n".join(assets), body, "\n".join(pairs)
+    return "\n".join(assets), xml, "\n".join(pairs)
 
 
 def default_base_pose(object_pose: np.ndarray, camera_pose: Optional[np.ndarray], table_z: float,
@@ -297,21 +333,23 @@ def default_base_pose(object_pose: np.ndarray, camera_pose: Optional[np.ndarray]
 
 def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig = SimConfig(), *,
                 obj: Optional[ObjectModel] = None, object_pose=None, table_z: float = 0.0,
-                camera_pose=None, approximate: bool = False) -> SimScene:
-    """Compile the physics scene for one object and one gripper.
+                camera_pose=None, approximate: bool = False, others=()) -> SimScene:
+    """Compile the physics scene for one object (the target), its neighbours and one gripper.
 
     Args:
-      scene: a :class:`TableScene` (object, its pose, the camera, the table height), or None and
-        give ``obj``/``object_pose``/``table_z``/``camera_pose`` directly (e.g. a
-        :func:`proxy_object` of a bare cloud, with ``approximate=True``).
+      scene: a :class:`TableScene` (object, its pose, the other objects, the camera, the table
+        height), or None and give ``obj``/``object_pose``/``table_z``/``camera_pose``/``others``
+        directly (e.g. a :func:`proxy_object` of a bare cloud, with ``approximate=True``).
       gripper: a single :class:`jaxgrasp.Gripper` or ``(r1, r2, w)`` [m].
       config: :class:`SimConfig`.
+      others: without ``scene``: other objects, ``(ObjectModel, pose (4, 4) world-from-object
+        [m])`` pairs, each simulated as a free body (see the module's notes).
     """
     import mujoco
 
     if scene is not None:
-        obj, object_pose, table_z, camera_pose = (
-            scene.obj, scene.object_pose, scene.table_z, scene.camera_pose,
+        obj, object_pose, table_z, camera_pose, others = (
+            scene.obj, scene.object_pose, scene.table_z, scene.camera_pose, scene.others,
         )
     if obj is None or object_pose is None:
         raise InputError("build_scene: give a TableScene, or obj and object_pose")
@@ -320,12 +358,20 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
     object_pose = np.asarray(object_pose, float)
     if object_pose.shape != (4, 4):
         raise InputError(f"object_pose: expected (4, 4), got {object_pose.shape}")
+    if scene is None and others:  # validated as TableScene.others are
+        others = TableScene(obj=obj, object_pose=object_pose, camera_pose=None, others=others).others
     hand = config.hand(gripper)
     base = default_base_pose(object_pose, camera_pose, table_z, config)
     arm_bodies, arm_acts = arm_mjcf(collide=ARM_BITS)
     hand_bodies, tendon, grip = gripper_mjcf(hand, collide=HAND_BITS)
     arm_bodies = arm_bodies.replace("{hand}", hand_bodies)
     assets, obj_body, pairs = _object_xml(obj, object_pose, config)
+    others = tuple(others or ())
+    for k, (o, T) in enumerate(others):
+        a_k, b_k, p_k = _object_xml(o, T, config, body=f"other{k}", geom=f"other{k}_", mesh=f"other{k}_mesh",
+                                    bits=OTHER_BITS, rgba="0.35 0.55 0.75 1")
+        assets, obj_body, pairs = (
+            "\n".join(x for x in (assets, a_k) if x), obj_body + "\n" + b_k, "\n".join(x for x in (pairs, p_k) if x))
     bq = _mat_to_quat(base[:3, :3])
     tc, ta = TABLE_BITS
     xml = f"""<mujoco model="jaxgrasp_verify">
@@ -362,11 +408,15 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
         raise SimulationError(f"MJCF of the verification scene does not compile: {exc}") from None
 
     # exact total mass whatever MuJoCo's own volume of the parts: scale mass and inertia
-    ob = model.body("object").id
-    if model.body_mass[ob] > 0:
-        ratio = obj.mass / model.body_mass[ob]
-        model.body_mass[ob] *= ratio
-        model.body_inertia[ob] *= ratio
+    scaled = False
+    for name, o in (("object", obj),) + tuple((f"other{k}", o) for k, (o, _) in enumerate(others)):
+        ob = model.body(name).id
+        if model.body_mass[ob] > 0:
+            ratio = o.mass / model.body_mass[ob]
+            model.body_mass[ob] *= ratio
+            model.body_inertia[ob] *= ratio
+            scaled = True
+    if scaled:
         mujoco.mj_setConst(model, mujoco.MjData(model))
 
     def ids(prefix_test):
@@ -383,7 +433,9 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
         "left": ids(lambda n: n.startswith(("L1_", "L2_"))),
         "right": ids(lambda n: n.startswith(("R1_", "R2_"))),
         "palm": ids(lambda n: n.startswith("palm_pad") or n == "mount"),
+        "others": ids(lambda n: n.startswith("other")),
     }
+    others_geoms = tuple(ids(lambda n, k=k: n.startswith(f"other{k}_")) for k in range(len(others)))
     jadr = lambda name: int(model.jnt_qposadr[model.joint(name).id])  # noqa: E731
     from .ur5 import JOINT_NAMES
 
@@ -403,4 +455,7 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
         nu=int(model.nu),
         config=config,
         obj=obj,
+        others=others,
+        others_qadr=np.array([jadr(f"other{k}") for k in range(len(others))], dtype=np.int64),
+        others_geoms=others_geoms,
     )

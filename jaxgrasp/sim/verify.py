@@ -39,18 +39,30 @@ __all__ = ["Verifier", "verify", "verify_many", "BACKENDS"]
 
 BACKENDS = ("cpu", "mjx")
 
-#: record kinds, in the order the backends return them.
-RECORDS = ("obj_pos", "obj_quat", "hand_pos", "hand_mat", "flags")
+#: record kinds, in the order the backends return them: per episode and tick the target's
+#: position [m] and quaternion (w, x, y, z), the hand site's position [m] and rotation matrix, the
+#: contact flags (:data:`~jaxgrasp.sim.episode.FLAG_NAMES`), and the other objects' positions
+#: ``(K, 3)`` [m] and quaternions ``(K, 4)`` (K = 0 for a single object), all world frame.
+RECORDS = ("obj_pos", "obj_quat", "hand_pos", "hand_mat", "flags", "others_pos", "others_quat")
 
 
-def _empty_records(B: int, nt: int) -> dict:
+def _empty_records(B: int, nt: int, k: int = 0) -> dict:
+    """NaN / False records of ``B`` episodes of ``nt`` ticks with ``k`` other objects."""
     return {
         "obj_pos": np.full((B, nt, 3), np.nan),
         "obj_quat": np.full((B, nt, 4), np.nan),
         "hand_pos": np.full((B, nt, 3), np.nan),
         "hand_mat": np.full((B, nt, 3, 3), np.nan),
         "flags": np.zeros((B, nt, len(FLAG_NAMES)), bool),
+        "others_pos": np.full((B, nt, k, 3), np.nan),
+        "others_quat": np.full((B, nt, k, 4), np.nan),
     }
+
+
+def _others_index(scene: SimScene) -> tuple[np.ndarray, np.ndarray]:
+    """qpos indices ``(K, 3)`` of the other objects' positions and ``(K, 4)`` of their quaternions."""
+    a = np.asarray(scene.others_qadr, np.int64).reshape(-1)
+    return a[:, None] + np.arange(3), a[:, None] + 3 + np.arange(4)
 
 
 def _object_body(scene: SimScene) -> int:
@@ -90,22 +102,28 @@ def _grasp_poses(grasps) -> np.ndarray:
     return T
 
 
-def _mjx_episode(mx, qpos0, ctrl, roles, obj_qadr, hand_site, phases, nu, force=None, body=0):
-    """Records of one MJX episode: object position and orientation, hand site pose and
-    contact flags at every tick. ``mx`` the (possibly per-episode) mjx.Model, ``qpos0 (nq,)``,
-    ``ctrl (nstep, nu)``, ``force`` ``(nstep, 3)`` on body ``body`` (a constant: the same for
-    every episode) or None; traced under ``jit(vmap(...))`` by the callers."""
+def _mjx_episode(mx, qpos0, ctrl, roles, obj_qadr, hand_site, phases, nu, force=None, body=0, others=None):
+    """Records of one MJX episode (:data:`RECORDS`): object position and orientation, hand site
+    pose, contact flags and the other objects' poses at every tick. ``mx`` the (possibly
+    per-episode) mjx.Model, ``qpos0 (nq,)``, ``ctrl (nstep, nu)``, ``force`` ``(nstep, 3)`` on
+    body ``body`` (a constant: the same for every episode) or None, ``others`` the qpos indices
+    ``((K, 3), (K, 4))`` of the other objects (:func:`_others_index`; None: K = 0); traced under
+    ``jit(vmap(...))`` by the callers."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
 
     a, site, ph = obj_qadr, hand_site, phases
+    if others is None:
+        others = (np.zeros((0, 3), np.int64), np.zeros((0, 4), np.int64))
+    o_pos, o_quat = (np.asarray(i, np.int64) for i in others)
 
     def record(d):
         c = d._impl.contact if hasattr(d, "_impl") else d.contact
         fl = contact_flags(roles[c.geom], c.dist < 0, xp=jnp) if c.dist.shape[0] else jnp.zeros(
             len(FLAG_NAMES), bool)
-        return d.qpos[a:a + 3], d.qpos[a + 3:a + 7], d.site_xpos[site], d.site_xmat[site].reshape(3, 3), fl
+        return (d.qpos[a:a + 3], d.qpos[a + 3:a + 7], d.site_xpos[site], d.site_xmat[site].reshape(3, 3), fl,
+                d.qpos[o_pos], d.qpos[o_quat])
 
     d = mjx.make_data(mx).replace(qpos=qpos0, ctrl=ctrl[0])
     d = mjx.forward(mx, d)
@@ -158,6 +176,7 @@ class Verifier:
         self.roles = contact_roles(scene)
         self.body = _object_body(scene)
         self.force = _force_profile(scene, self.phases, episode)
+        self.others = _others_index(scene)
         self._mjx_fn = None
         self.timings: dict = {}
 
@@ -179,7 +198,7 @@ class Verifier:
         t1 = time.perf_counter()
         ok = np.flatnonzero(plan.ok)
         nt = self.phases.nticks
-        rec = _empty_records(B, nt)
+        rec = _empty_records(B, nt, self.scene.n_others)
         self.timings = {"plan_s": t1 - t0, "compile_s": 0.0, "sim_s": 0.0, "episodes": int(len(ok)),
                         "steps": int(len(ok)) * self.phases.nstep}
         if len(ok):
@@ -193,7 +212,8 @@ class Verifier:
                 r = self._run_mjx(qpos0, ctrl)
             for k in rec:
                 rec[k][ok] = r[k]
-        return judge(rec, plan, self.phases, self.episode, self.backend, self.scene.approximate)
+        return judge(rec, plan, self.phases, self.episode, self.backend, self.scene.approximate,
+                     others_start=self.scene.others_start())
 
     # -- CPU ------------------------------------------------------------------------------------
 
@@ -206,8 +226,9 @@ class Verifier:
         else:
             fl = np.zeros(len(FLAG_NAMES), bool)
         a, h = self.scene.obj_qadr, self.scene.hand_site
+        op, oq = self.others
         return (d.qpos[a:a + 3].copy(), d.qpos[a + 3:a + 7].copy(), d.site_xpos[h].copy(),
-                d.site_xmat[h].reshape(3, 3).copy(), fl)
+                d.site_xmat[h].reshape(3, 3).copy(), fl, d.qpos[op].copy(), d.qpos[oq].copy())
 
     def _records_of_states(self, m, d, states: np.ndarray) -> list:
         """Per record kind, the ``(T, ...)`` stack over the full-physics ``states (T, nstate)``
@@ -270,10 +291,10 @@ class Verifier:
         a = self.scene.obj_qadr
         site = self.scene.hand_site
         nu = m.nu
-        force, body = self.force, self.body
+        force, body, others = self.force, self.body, self.others
 
         def episode(qpos0, ctrl):
-            return _mjx_episode(mx, qpos0, ctrl, roles, a, site, ph, nu, force, body)
+            return _mjx_episode(mx, qpos0, ctrl, roles, a, site, ph, nu, force, body, others)
 
         return jax.jit(jax.vmap(episode))
 
@@ -375,7 +396,7 @@ def _check_same_topology(sims: Sequence[SimScene]) -> None:
         sizes = ("nq", "nv", "nu", "na", "ngeom", "nbody", "njnt", "nsite", "ntendon", "nmesh", "nhfield")
         if any(getattr(a.model, k) != getattr(b.model, k) for k in sizes) or not (
             np.array_equal(a.arm_qadr, b.arm_qadr) and a.obj_qadr == b.obj_qadr and a.hand_site == b.hand_site
-            and np.array_equal(contact_roles(a), contact_roles(b))
+            and np.array_equal(a.others_qadr, b.others_qadr) and np.array_equal(contact_roles(a), contact_roles(b))
         ):
             raise SimulationError(
                 "verify_many: the grippers' scenes differ in topology (same SimConfig.pads and object needed)"
@@ -454,11 +475,11 @@ def _mjx_many(verifiers: Sequence[Verifier], gid: np.ndarray, qpos0: np.ndarray,
     a = v0.scene.obj_qadr
     site = v0.scene.hand_site
     nu = v0.scene.model.nu
-    force, body = v0.force, v0.body
+    force, body, others = v0.force, v0.body, v0.others
 
     def episode(qpos, u_all, g):
         mx = jax.tree_util.tree_unflatten(treedef, [l[g] if b else l for l, b in zip(leaves, batched)])
-        return _mjx_episode(mx, qpos, u_all, roles, a, site, ph, nu, force, body)
+        return _mjx_episode(mx, qpos, u_all, roles, a, site, ph, nu, force, body, others)
 
     dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
     q, u, g = jnp.asarray(qpos0, dtype), jnp.asarray(ctrl, dtype), jnp.asarray(gid, jnp.int32)
@@ -551,7 +572,7 @@ def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: 
     stats["plan_s"] = time.perf_counter() - t0
     ph = verifiers[0].phases
     nt = ph.nticks
-    recs = [_empty_records(len(idx), nt) for idx in groups]
+    recs = [_empty_records(len(idx), nt, verifiers[0].scene.n_others) for idx in groups]
     if gid:
         gid, qpos0, ctrl = np.concatenate(gid), np.concatenate(q0s), np.concatenate(ctrls)
         stats["episodes"] = int(len(gid))
@@ -584,7 +605,8 @@ def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: 
                 recs[g][k][oks[g]] = r[k][sel]
     out: list = [None] * B
     for g, (v, plan, idx) in enumerate(zip(verifiers, plans, groups)):
-        res = judge(recs[g], plan, v.phases, episode, backend, v.scene.approximate)
+        res = judge(recs[g], plan, v.phases, episode, backend, v.scene.approximate,
+                    others_start=v.scene.others_start())
         for i, o in zip(idx, res):
             out[int(i)] = dataclasses.replace(o, index=int(i))
     return out
