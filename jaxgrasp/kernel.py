@@ -1008,7 +1008,7 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
     Args:
       clouds: a sequence of ``O`` :class:`ObjectCloud` (camera frame, metres; e.g.
         :meth:`jaxgrasp.perception.PerceptionResult.object_clouds` of a scene), padded here to one
-        shape (powers of two, :func:`jaxgrasp.planner.coarse_padding`).
+        shape (powers of two, :func:`jaxgrasp.types.coarse_padding`).
       gripper, search: as :func:`evaluate` (one gripper batch for every object).
       indices: None (every point of each object), an int (an evenly strided subsample of that
         many grasp points per object, :func:`jaxgrasp.sources.grasp_indices`), or a sequence of
@@ -1023,8 +1023,8 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
     fit, as :func:`evaluate` does).
     """
     from . import neighbours
-    from .planner import coarse_padding
     from .sources import grasp_indices
+    from .types import coarse_padding
 
     clouds = list(clouds)
     if not clouds:

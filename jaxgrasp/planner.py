@@ -23,46 +23,10 @@ from typing import Any, Optional
 import numpy as np
 
 from .errors import InputError
+from .types import COARSE_MINIMUM, coarse_padding  # re-exported: the planner pads clouds this way
 
 __all__ = ["Planner", "PlanResult", "coarse_padding", "warm_cloud", "COARSE_MINIMUM", "WARM_POINTS",
            "WARM_UNSEEN_RATIOS"]
-
-COARSE_MINIMUM = 256
-"""Smallest padded size of a cloud's object and unseen parts in :func:`coarse_padding`."""
-
-
-def coarse_padding(cloud, minimum: int = COARSE_MINIMUM, unseen_minimum: int | None = None):
-    """``cloud`` (an :class:`~jaxgrasp.types.ObjectCloud`) with its object points and its
-    unseen points each padded to a power of two (at least ``minimum``, and ``unseen_minimum``
-    (default ``minimum``) for the unseen part): coarser than
-    :func:`~jaxgrasp.types.bucket_size`'s two steps per octave, so that fewer kernels compile
-    across clouds. Measured on the 126 views of the development set (248-6144 object points,
-    259-16787 unseen): 20 padded shapes instead of 49, and with the whole-cloud capacities of
-    :data:`jaxgrasp.plans.CPU_WHOLE_CLOUD` 20 compiled kernels instead of 98. Padding rows are
-    masked: results are unchanged (candidates of padding grasp points, when every point is a
-    grasp point, have reason PADDING). Same frame and units as ``cloud``."""
-    import jax.numpy as jnp
-
-    from .types import ObjectCloud
-
-    def grow(a, m, least):
-        n = int(a.shape[0])
-        want = max(int(least), 1 << max(0, (n - 1).bit_length()))
-        if want == n:
-            return a, m
-        return (jnp.concatenate([jnp.asarray(a), jnp.zeros((want - n, 3), a.dtype)]),
-                jnp.concatenate([jnp.asarray(m), jnp.zeros((want - n,), bool)]))
-
-    uns, umask = grow(cloud.unseen, cloud.unseen_mask, minimum if unseen_minimum is None else unseen_minimum)
-    pts, mask = grow(cloud.points, cloud.mask, minimum)
-    nrm = cloud.normals
-    if pts.shape[0] != nrm.shape[0]:
-        pad = jnp.zeros((pts.shape[0] - nrm.shape[0], 3), nrm.dtype).at[:, 2].set(1.0)
-        nrm = jnp.concatenate([jnp.asarray(nrm), pad])
-    if pts is cloud.points and uns is cloud.unseen:
-        return cloud
-    return ObjectCloud(pts, nrm, mask, uns, umask, cloud.camera, cloud.plane)
-
 
 @dataclasses.dataclass(frozen=True)
 class PlanResult:
