@@ -34,11 +34,12 @@ import numpy as np
 
 from . import quality as q
 
-__all__ = ["add_arguments", "measure", "run", "totals", "SCENES", "VIEWS", "COUNT"]
+__all__ = ["add_arguments", "measure", "run", "totals", "speed", "SCENES", "VIEWS", "COUNT", "SPEED_OBJECTS"]
 
 SCENES = 20  #: default arrangements
 VIEWS = 2  #: default views per arrangement
 COUNT = (3, 6)  #: objects per arrangement (inclusive range)
+SPEED_OBJECTS = 6  #: objects of the speed scene (:func:`speed`)
 
 
 def add_arguments(p) -> None:
@@ -152,6 +153,60 @@ def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: i
     return {"cases": cases, "totals": totals(cases), "timings": timing, "backend": backend, "obstacles": bool(obstacles)}
 
 
+def speed(cfg, normals, seed: int = 0, repeats: int = 3) -> dict:
+    """Kernel time of every object of a :data:`SPEED_OBJECTS`-object table planned in ONE call
+    (:func:`jaxgrasp.kernel.evaluate_objects`, each object against the others) against the single
+    largest object alone (:func:`jaxgrasp.kernel.evaluate`, its obstacles too), same grasp points
+    per object (``normals``, None: every point), same padded shape: compile (first call minus
+    steady) and steady state (median of ``repeats``) apart, and their ratio."""
+    import jax
+
+    from ..kernel import evaluate, evaluate_objects
+    from ..neighbours import Obstacles
+    from ..objects.scene import clutter_names, make_clutter_scene
+    from ..perception import cloud_from_scene
+    from ..planner import coarse_padding
+    from ..sources import grasp_indices
+
+    names = clutter_names(SPEED_OBJECTS, seed)
+    intr, view, noise = cfg.camera.native()
+    res = cloud_from_scene(make_clutter_scene(names, seed, view=view, intrinsics=intr), noise, cfg.preprocess,
+                           cfg.unseen)
+    clouds = res.object_clouds(cfg.preprocess.min_points)
+    parts = {int(res.target_id): np.concatenate([res.points, res.unseen])}
+    parts.update({int(i): np.concatenate([p, u]) for i, p, _, u in res.others})
+    ids = list(clouds)
+    obstacles = [Obstacles.create(np.concatenate([parts[j] for j in parts if j != i]))
+                 if len(parts) > 1 else None for i in ids]
+    first = [coarse_padding(clouds[i]) for i in ids]
+    N = max(int(c.points.shape[0]) for c in first)
+    U = max(int(c.unseen.shape[0]) for c in first)
+    padded = [coarse_padding(c, N, U) for c in first]
+    indices = [grasp_indices(c, normals) for c in padded]
+    g, search = cfg.gripper_value(), cfg.search_value()
+    big = int(np.argmax([c.num_points for c in padded]))
+
+    def timed(fn):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        first_s = time.perf_counter() - t0
+        runs = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn())
+            runs.append(time.perf_counter() - t0)
+        steady = float(statistics.median(runs))
+        return max(0.0, first_s - steady), steady
+
+    one = timed(lambda: evaluate(padded[big], g, search, indices[big], obstacles=obstacles[big]).reason)
+    every = timed(lambda: [c.reason for c in evaluate_objects(padded, g, search, indices, obstacles=obstacles)])
+    m = [int(len(i)) if i is not None else c.num_points for i, c in zip(indices, padded)]
+    return {"objects": len(ids), "names": list(names), "points": [c.num_points for c in padded],
+            "padded": [N, U], "grasp_points": m, "angles": search.num_angles,
+            "largest": {"index": big, "compile_s": one[0], "steady_s": one[1]},
+            "all": {"compile_s": every[0], "steady_s": every[1]}, "ratio": every[1] / one[1]}
+
+
 def _pct(x) -> str:
     return "n/a" if not np.isfinite(x) else f"{100 * x:.1f} %"
 
@@ -231,6 +286,13 @@ def run(args) -> int:
               f"(median {tm['kernel_steady_median_s'] * 1e3:.0f} ms); physics wall {tm['physics_wall_s']:.1f} "
               f"({tm['episodes_simulated']} episodes); total {tm['total_s']:.1f}")
         result["blind" if not use else "obstacles"] = r
+    sp = speed(cfg, normals, seed)
+    print(f"speed: a {sp['objects']}-object table ({', '.join(sp['names'])}; object points {sp['points']}, padded "
+          f"{sp['padded'][0]} + {sp['padded'][1]}; grasp points {sp['grasp_points']} x {sp['angles']} angles): "
+          f"every object in one call {sp['all']['steady_s'] * 1e3:.0f} ms steady (compile {sp['all']['compile_s']:.1f} s), "
+          f"the largest alone {sp['largest']['steady_s'] * 1e3:.0f} ms (compile {sp['largest']['compile_s']:.1f} s): "
+          f"ratio {sp['ratio']:.2f} (target <= 2)")
+    result["speed"] = sp
     result.update({"benchmark": "quality-clutter", "device": q._device(backend, cfg.verify.threads or None),
                    "config_sources": [str(s) for s in cfg.sources], "scenes": scenes, "views": views,
                    "normals": normals, "seed": seed, "git_commit": q._commit(),
