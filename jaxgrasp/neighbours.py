@@ -30,7 +30,15 @@ from .errors import InputError
 from .rules import Reason
 from .types import Candidates, Search, bucket_size
 
-__all__ = ["Obstacles", "apply", "hits", "BLOCK", "MIN_FEASIBLE_PAD"]
+__all__ = ["Obstacles", "apply", "hits", "BLOCK", "MIN_FEASIBLE_PAD", "VOXEL"]
+
+VOXEL = 0.004
+"""[m] :meth:`Obstacles.create` keeps one point (the first) per cube of this side: every dropped
+point lies within ``sqrt(3) VOXEL`` (6.9 mm) of a kept one of its object, so a surface that
+enters the hand's path still has kept points there (the path keeps ``neighbour_clearance``,
+5 mm, besides). Measured on a standing can with two shifted copies as neighbours (11.5 k
+obstacle points, 5.4 k kept; 1514 feasible candidates, padded to 2048; 2-core CPU): 110 ms ->
+45 ms per test, the same 1486 candidates rejected."""
 
 BLOCK = 1024
 """Obstacle points per step of the jitted test (memory ``O(feasible x BLOCK)``)."""
@@ -57,10 +65,11 @@ class Obstacles:
     ids: np.ndarray
 
     @staticmethod
-    def create(points, ids=None, *, pad: bool = True) -> "Obstacles":
-        """Validate and pad ``points (n, 3)`` [m] (camera frame, finite; ``n`` may be 0) with
-        their object ids ``(n,)`` (default: all 0). ``pad``: pad ``n`` to
-        :func:`jaxgrasp.types.bucket_size` (similar scenes share a compiled program)."""
+    def create(points, ids=None, *, pad: bool = True, voxel: float = VOXEL) -> "Obstacles":
+        """Validate, thin and pad ``points (n, 3)`` [m] (camera frame, finite; ``n`` may be 0)
+        with their object ids ``(n,)`` (default: all 0). ``voxel`` [m]: keep the first point of
+        each object in each cube of this side (:data:`VOXEL`; 0: keep every point). ``pad``: pad
+        to :func:`jaxgrasp.types.bucket_size` (similar scenes share a compiled program)."""
         try:
             pts = np.asarray(points, np.float64)
         except (TypeError, ValueError) as exc:
@@ -81,6 +90,16 @@ class Obstacles:
                                  f"dtype {ids_arr.dtype}")
             if n and ids_arr.min() < 0:
                 raise InputError(f"Obstacles.ids: object ids must be >= 0, got {int(ids_arr.min())}")
+        if not (isinstance(voxel, (int, float)) and 0.0 <= voxel <= 0.05):
+            raise InputError(f"Obstacles voxel: must lie in [0, 0.05] m, got {voxel!r}")
+        if n and voxel > 0:
+            cell = np.floor(pts / voxel).astype(np.int64)
+            cell -= cell.min(axis=0)
+            span = cell.max(axis=0) + 1  # one integer per (cell, object): a 1-D unique
+            key = ((ids_arr.astype(np.int64) * span[0] + cell[:, 0]) * span[1] + cell[:, 1]) * span[2] + cell[:, 2]
+            _, first = np.unique(key, return_index=True)
+            first.sort()
+            pts, ids_arr, n = pts[first], ids_arr[first], len(first)
         size = bucket_size(n, minimum=64) if pad else max(n, 1)
         out = np.zeros((size, 3))
         out[:n] = pts

@@ -587,8 +587,13 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
         plane = np.asarray(cloud.plane, np.float64) if isinstance(cloud, ObjectCloud) and cloud.has_plane else None
     plane = _plane_array(plane)
     grippers = _grippers(gripper)
-    O = np.zeros((0, 3)) if obstacles is None else (
-        obstacles.valid_points() if hasattr(obstacles, "valid_points") else _points_array("obstacles", obstacles, True))
+    if obstacles is None:
+        O = np.zeros((0, 3))
+    else:  # the kernel's obstacle set (thinned as jaxgrasp.neighbours.Obstacles.create thins it)
+        from .neighbours import Obstacles
+
+        O = (obstacles if isinstance(obstacles, Obstacles)
+             else Obstacles.create(_points_array("obstacles", obstacles, True))).valid_points()
     n = P.shape[0]
     if indices is None:
         idx = np.arange(n)

@@ -38,7 +38,7 @@ def test_the_other_objects_are_obstacles(scene_file, planner):
     r = planner.plan(scene_file, target=1)  # box B, 5 cm from the largest box
     res = r.perception
     assert len(res.objects) == 3 and res.target_id == 1
-    assert r.obstacles is not None and r.obstacles.num_points == len(res.obstacles) > 0
+    assert r.obstacles is not None and 0 < r.obstacles.num_points <= len(res.obstacles)  # thinned (VOXEL)
     assert set(np.unique(r.obstacles.ids[r.obstacles.mask])) == {0, 2}
     counts = r.candidates.counts()
     assert counts["hits_neighbour"] > 0

@@ -112,8 +112,17 @@ def test_a_gripper_sweep_does_not_recompile_the_neighbour_test(can):
 
 
 def test_obstacles_create_validates():
-    o = Obstacles.create(np.ones((5, 3)), ids=np.array([1, 1, 2, 2, 2]))
+    spaced = np.arange(15.0).reshape(5, 3) * 0.01
+    o = Obstacles.create(spaced, ids=np.array([1, 1, 2, 2, 2]))
     assert o.num_points == 5 and o.points.shape[0] >= 5 and (o.ids[5:] == -1).all()
+    # thinning: one point per 4 mm cube and object, the first one kept
+    near = np.array([[0.0, 0.0, 0.0], [0.001, 0.001, 0.0], [0.001, 0.0, 0.001], [0.02, 0.0, 0.0]]) + 0.0005
+    t = Obstacles.create(near, ids=np.array([0, 0, 1, 0]))
+    np.testing.assert_allclose(t.valid_points(), near[[0, 2, 3]])
+    assert t.ids[t.mask].tolist() == [0, 1, 0]
+    assert Obstacles.create(near, voxel=0).num_points == 4
+    with pytest.raises(InputError, match=r"voxel: must lie in \[0, 0.05\]"):
+        Obstacles.create(near, voxel=-1.0)
     assert Obstacles.create(np.zeros((0, 3))).num_points == 0
     with pytest.raises(InputError, match=r"Obstacles.points: expected shape \(n, 3\)"):
         Obstacles.create(np.ones((4, 2)))

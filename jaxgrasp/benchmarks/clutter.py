@@ -105,7 +105,7 @@ def totals(cases: list[dict]) -> dict:
         "disturbed": rate(sum(bool(c.get("top1_disturbed")) for c in planned), len(planned)),
         "disturbed_in_lifts": rate(sum(bool(c.get("top1_disturbed")) for c in lifted), len(lifted)),
         "hits_neighbour": int(sum(c.get("reasons_kernel", {}).get("hits_neighbour", 0) for c in planned)),
-        "objects_per_scene": float(statistics.mean(c["objects"]) if cases else float("nan")),
+        "objects_per_scene": float(statistics.mean(c["objects"] for c in cases)) if cases else float("nan"),
     }
     for sel in ("top", "random"):
         k = sum(c[sel]["clutter_success"] for c in planned)
