@@ -8,7 +8,9 @@ seeded camera views of it, the whole path a user runs:
    dropping out from 75 deg incidence, all gone at 88 deg; its own noise seed per view; a preset
    with a ``camera.noise`` section, e.g. ``--preset camera/structured_light``, replaces it);
 2. **perception** (voxel, distance filter, RANSAC table, clustering, normals, unseen part), the
-   configuration's ``preprocess`` and ``unseen`` sections;
+   configuration's ``preprocess`` and ``unseen`` sections; the largest cluster is the object, any
+   other cluster (a part of the object seen apart, e.g. a mug's handle behind its body) is an
+   obstacle of the kernel (``hits_neighbour``), as ``jaxgrasp plan`` treats it;
 3. **kernel** on ``--normals`` grasp points (evenly strided) x every axis angle, the
    configuration's gripper and search, then **selection** (feasible candidates ranked by sigma_s);
 4. **physics on the true object**: the library :class:`~jaxgrasp.objects.base.ObjectModel` in its
