@@ -247,3 +247,27 @@ def test_judge_reads_records_without_others():
     old["flags"] = rec["flags"][..., :5]
     before = judge(old, plan, v.phases, SHORT, "cpu")[0]
     assert new.to_dict() == before.to_dict() and new.success
+
+
+def test_neighbours_count_until_the_end_of_the_hold():
+    """A neighbour pushed during the tugs (after the hold: they push the target, which a failed
+    grasp leaves on the table, into it) is not disturbed by the grasp; one moved before is."""
+    scene = build_scene(TableScene(obj=CAN, object_pose=np.eye(4), camera_pose=None), GRIPPER)
+    v = Verifier(scene, SHORT, "cpu")
+    from jaxgrasp.sim.episode import controls, plan_episodes
+
+    T = side(GRIPPER[0], height=0.07)[None]
+    plan = plan_episodes(T, scene, SHORT)
+    rec = v._run_cpu(v.initial_qpos(plan), controls(plan, v.phases, scene.hand.close_command))
+    nt = v.phases.nticks
+    i_hold = v.phases.tick_at(v.phases.bounds["hold"])
+    pos = np.zeros((1, nt, 1, 3))
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (1, nt, 1, 1))
+    late = dict(rec, others_pos=pos.copy(), others_quat=quat)
+    late["others_pos"][0, i_hold + 1:, 0, 0] = 0.2  # moved 20 cm during the tugs only
+    early = dict(rec, others_pos=pos.copy(), others_quat=quat)
+    early["others_pos"][0, i_hold:, 0, 0] = 0.2  # moved by the end of the hold
+    a = judge(late, plan, v.phases, SHORT, "cpu")[0]
+    b = judge(early, plan, v.phases, SHORT, "cpu")[0]
+    assert not a.disturbed and a.others_displacement == 0.0
+    assert b.disturbed and b.others_displacement == pytest.approx(0.2)

@@ -16,8 +16,10 @@ benchmark's sensor model). For every view the whole path a user runs:
 
 **Success in clutter** = the target lifted and held (the ``--quality`` verdict,
 :class:`jaxgrasp.sim.Outcome`) **and no other object disturbed** (``Outcome.disturbed``: moved
-more than ``verify.knock_distance`` or tilted more than ``verify.knock_tilt_deg`` at any time
-of the episode). Reported: top-1 success in clutter, top-1 lifts regardless of the neighbours,
+more than ``verify.knock_distance`` or tilted more than ``verify.knock_tilt_deg`` between the
+start and the end of the hold: the approach, the closing, the lift and the hold; the tugs after
+it push the target, which a failed grasp left on the table, into its neighbours, and are not
+the grasp's doing). Reported: top-1 success in clutter, top-1 lifts regardless of the neighbours,
 the hand or arm touching a neighbour (``Outcome.touched_others``), neighbours disturbed among
 the lifts, and the kernel's ``hits_neighbour`` counts. ``--clutter-blind`` runs every case a
 second time with the obstacles left out of the kernel (the hand blind to the neighbours, as

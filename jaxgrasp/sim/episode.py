@@ -29,7 +29,8 @@ into an :class:`Outcome`; reasons are checked in the order of :class:`OutcomeRea
 first failure names the outcome. The object's pose is judged *relative to the hand* (the hand
 site = the grasp frame): the reference is its pose in the hand at the end of ``close_hold``
 (grasp made, not yet lifted). The other objects do not enter the reason: the outcome reports
-whether any was disturbed (moved or tilted past the knock-over limits) or touched.
+whether any was disturbed (moved or tilted past the knock-over limits up to the end of the hold)
+or touched.
 """
 
 from __future__ import annotations
@@ -483,10 +484,11 @@ class Outcome:
       backend: ``"cpu"`` or ``"mjx"``.
       index: position of the grasp in the verified batch.
       others_displacement: the largest displacement [m] of any other object (a neighbour of a
-        cluttered scene, ``TableScene.others``) from its initial position, over the whole
-        episode (0 without others; nan when not simulated).
+        cluttered scene, ``TableScene.others``) from its initial position, from the start to the
+        end of the hold (what the grasp did: the tugs after it push the target, which a failed
+        grasp left on the table, into its neighbours; 0 without others; nan when not simulated).
       others_tilt_deg: the largest tilt [deg] of any other object's z axis from its initial
-        orientation, over the whole episode (0 without others; nan when not simulated).
+        orientation, over the same records (0 without others; nan when not simulated).
       disturbed: some other object moved more than ``knock_distance`` or tilted more than
         ``knock_tilt_deg`` (:class:`EpisodeConfig`), or its state became non-finite. ``success``
         does not include it: success in clutter is ``success and not disturbed``.
@@ -653,8 +655,8 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
             o_disp = o_tilt = 0.0
         else:
             with np.errstate(invalid="ignore"):
-                o_disp = float(np.linalg.norm(opos[e] - p0s[e][None], axis=-1).max())
-                o_tilt = float(_tilt_deg(q0s[e][None], oquat[e]).max())
+                o_disp = float(np.linalg.norm(opos[e, :i_hold + 1] - p0s[e][None], axis=-1).max())
+                o_tilt = float(_tilt_deg(q0s[e][None], oquat[e, :i_hold + 1]).max())
         touched = bool((F["others_hand"][e] | F["others_arm"][e]).any())
         if not reachable:
             reason = OutcomeReason.UNREACHABLE
