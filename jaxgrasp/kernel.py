@@ -880,6 +880,18 @@ def _grasp_indices(cloud: ObjectCloud, indices):
     return idx, m, arr.size
 
 
+def _check_arguments(clouds: dict, gripper, search) -> None:
+    """``InputError`` naming the argument unless every value of ``clouds`` (name -> value) is an
+    :class:`ObjectCloud`, ``gripper`` a :class:`Gripper` and ``search`` a :class:`Search`."""
+    for name, c in clouds.items():
+        if not isinstance(c, ObjectCloud):
+            raise InputError(f"{name}: expected an ObjectCloud, got {type(c).__name__}")
+    if not isinstance(gripper, Gripper):
+        raise InputError(f"gripper: expected a Gripper, got {type(gripper).__name__}")
+    if not isinstance(search, Search):
+        raise InputError(f"search: expected a Search, got {type(search).__name__}")
+
+
 def evaluate(
     cloud: ObjectCloud, gripper: Gripper, search: Search = Search(), indices=None, *, devices=None,
     progress=None, obstacles=None,
@@ -917,12 +929,7 @@ def evaluate(
     plan if it did not fit. Sizes are rounded up to buckets with headroom so that similar clouds
     and grippers share a compiled kernel.
     """
-    if not isinstance(cloud, ObjectCloud):
-        raise InputError(f"cloud: expected an ObjectCloud, got {type(cloud).__name__}")
-    if not isinstance(gripper, Gripper):
-        raise InputError(f"gripper: expected a Gripper, got {type(gripper).__name__}")
-    if not isinstance(search, Search):
-        raise InputError(f"search: expected a Search, got {type(search).__name__}")
+    _check_arguments({"cloud": cloud}, gripper, search)
     if obstacles is not None:
         from . import neighbours
 
@@ -1029,13 +1036,7 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
     clouds = list(clouds)
     if not clouds:
         raise InputError("clouds: at least one ObjectCloud is needed")
-    for i, c in enumerate(clouds):
-        if not isinstance(c, ObjectCloud):
-            raise InputError(f"clouds[{i}]: expected an ObjectCloud, got {type(c).__name__}")
-    if not isinstance(gripper, Gripper):
-        raise InputError(f"gripper: expected a Gripper, got {type(gripper).__name__}")
-    if not isinstance(search, Search):
-        raise InputError(f"search: expected a Search, got {type(search).__name__}")
+    _check_arguments({f"clouds[{i}]": c for i, c in enumerate(clouds)}, gripper, search)
     O = len(clouds)
     if obstacles is not None and len(obstacles) != O:
         raise InputError(f"obstacles: expected one obstacle set per cloud ({O}), got {len(obstacles)}")
