@@ -86,10 +86,22 @@ def enable(path=None) -> Path:
 
 
 def disable() -> None:
-    """Stop using the exported-program cache in this process (programs already loaded stay in
-    memory; jax's compilation cache, once initialised, stays as it is)."""
+    """Stop using both caches in this process: the exported programs (those already loaded stay
+    in memory) and jax's persistent compilation cache (its folder unset and the cache reset, so
+    that later compiles are not written there)."""
+    was = _STATE["dir"] is not None
     _STATE["dir"] = None
     _LOADED.clear()
+    if was:
+        import jax
+
+        jax.config.update("jax_compilation_cache_dir", None)
+        try:
+            from jax._src import compilation_cache
+
+            compilation_cache.reset_cache()
+        except (ImportError, AttributeError):  # another jax layout: the folder unset is enough there
+            pass
 
 
 def enabled_dir() -> Path | None:

@@ -99,6 +99,22 @@ def test_enable_refuses_an_unwritable_folder(tmp_path):
     assert programs.enabled_dir() is None
 
 
+def test_disable_stops_both_caches(tmp_path):
+    """After programs.disable() jax's persistent compilation cache is off too: a later compile
+    writes nothing to the folder (a test that turned the CLI's cache on leaves no cache behind)."""
+    import jax
+    import jax.numpy as jnp
+
+    programs.enable(tmp_path)
+    jax.jit(lambda x: x * 7.0 + 2.0)(jnp.ones(5)).block_until_ready()
+    before = sorted(p.name for p in (tmp_path / "xla").iterdir())
+    assert before
+    programs.disable()
+    assert jax.config.jax_compilation_cache_dir is None and programs.enabled_dir() is None
+    jax.jit(lambda x: x * 11.0 - 3.0)(jnp.ones(5)).block_until_ready()
+    assert sorted(p.name for p in (tmp_path / "xla").iterdir()) == before
+
+
 def test_planner_plans_clouds_and_files_repeatedly(tmp_path):
     cfg = load_config(overrides=FAST)
     planner = Planner(cfg, num_normals=24, top_k=3)
