@@ -32,3 +32,13 @@ def _program_cache_off_after_each_test():
     from jaxgrasp import programs
 
     programs.disable()
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _free_compiled_programs_after_each_module():
+    """Drop jax's in-memory compiled programs after each test module: the suite compiles several
+    hundred kernels of different shapes in one process, and keeping them all grows it by GBs."""
+    yield
+    import jax
+
+    jax.clear_caches()
