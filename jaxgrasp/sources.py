@@ -166,8 +166,8 @@ def _library_object(name: str, cfg, target="largest") -> LoadedCloud:
     from .objects import get_object, make_scene
 
     intr, view, _ = cfg.camera.native()
-    scene = make_scene(get_object(name), view, intr)
-    return _rendered(scene, cfg, target, scene.obj.name)
+    obj = get_object(name)
+    return _rendered(make_scene(obj, view, intr), cfg, target, obj.name)
 
 
 def _rendered(scene, cfg, target, label: str) -> LoadedCloud:
