@@ -293,14 +293,10 @@ class Planner:
             raise InputError(f"plan_all: {got.label} is a single object cloud (no perception, no scene): use plan()")
         clouds = res.object_clouds(self.config.preprocess.min_points)
         ids = list(clouds)
-        parts = {int(res.target_id): np.concatenate([res.points, res.unseen])}
-        for i, pts, _, hidden in res.others:
-            parts[int(i)] = np.concatenate([pts, hidden])
         obstacles = []
         for i in ids:
-            others = [parts[j] for j in parts if j != i]
-            obstacles.append(Obstacles.create(np.concatenate(others), np.concatenate(
-                [np.full(len(parts[j]), j) for j in parts if j != i])) if others else None)
+            pts, pid = res.obstacles_for(i)
+            obstacles.append(Obstacles.create(pts, pid) if len(pts) else None)
         padded = [coarse_padding(clouds[i]) for i in ids]
         indices = [grasp_indices(c, self.num_normals) for c in padded]
         t1 = time.perf_counter()

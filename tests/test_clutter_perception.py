@@ -231,6 +231,22 @@ def test_obstacles_are_the_neighbours_seen_and_unseen(results):
     assert set(one.obstacle_ids.tolist()) == {0, 2} and not _shares_any(one.obstacles, one.points)
 
 
+def test_obstacles_for_each_object_are_all_the_others(results):
+    res = results()  # target 0
+    pts, ids = res.obstacles_for(0)
+    assert np.array_equal(pts, res.obstacles) and np.array_equal(ids, res.obstacle_ids)
+    pts, ids = res.obstacles_for(2)  # as if box 2 were grasped: boxes 0 (the target) and 1
+    assert set(ids.tolist()) == {0, 1} and pts.shape == (len(ids), 3)
+    assert _contains(pts[ids == 0], res.points) and _contains(pts[ids == 0], res.unseen)
+    assert len(pts[ids == 0]) == len(res.points) + len(res.unseen)
+    assert np.array_equal(pts[ids == 1], res.obstacles[res.obstacle_ids == 1])
+    assert not _shares_any(pts, results(2).points)
+    with pytest.raises(InputError, match="object_id.*0, 1, 2"):
+        res.obstacles_for(7)
+    with pytest.raises(InputError, match="object_id"):
+        res.obstacles_for(True)
+
+
 def test_preprocessed_carries_the_other_objects(raw):
     pre = preprocess(raw.points, PRE, raw.camera_pose, target=2)
     assert pre.target_id == 2 and len(pre.objects) == 3

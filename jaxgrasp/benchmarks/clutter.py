@@ -161,7 +161,6 @@ def speed(cfg, normals, seed: int = 0, repeats: int = 3) -> dict:
     largest object alone (:func:`jaxgrasp.kernel.evaluate`, its obstacles too), same grasp points
     per object (``normals``, None: every point), same padded shape: compile (first call minus
     steady) and steady state (median of ``repeats``) apart, and their ratio."""
-    import jax
 
     from ..kernel import evaluate, evaluate_objects
     from ..neighbours import Obstacles
@@ -169,17 +168,15 @@ def speed(cfg, normals, seed: int = 0, repeats: int = 3) -> dict:
     from ..perception import cloud_from_scene
     from ..planner import coarse_padding
     from ..sources import grasp_indices
+    from .sweep import _timed
 
     names = clutter_names(SPEED_OBJECTS, seed)
     intr, view, noise = cfg.camera.native()
     res = cloud_from_scene(make_clutter_scene(names, seed, view=view, intrinsics=intr), noise, cfg.preprocess,
                            cfg.unseen)
     clouds = res.object_clouds(cfg.preprocess.min_points)
-    parts = {int(res.target_id): np.concatenate([res.points, res.unseen])}
-    parts.update({int(i): np.concatenate([p, u]) for i, p, _, u in res.others})
     ids = list(clouds)
-    obstacles = [Obstacles.create(np.concatenate([parts[j] for j in parts if j != i]))
-                 if len(parts) > 1 else None for i in ids]
+    obstacles = [Obstacles.create(*res.obstacles_for(i)) if len(res.obstacles_for(i)[0]) else None for i in ids]
     first = [coarse_padding(clouds[i]) for i in ids]
     N = max(int(c.points.shape[0]) for c in first)
     U = max(int(c.unseen.shape[0]) for c in first)
@@ -189,16 +186,8 @@ def speed(cfg, normals, seed: int = 0, repeats: int = 3) -> dict:
     big = int(np.argmax([c.num_points for c in padded]))
 
     def timed(fn):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        first_s = time.perf_counter() - t0
-        runs = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            jax.block_until_ready(fn())
-            runs.append(time.perf_counter() - t0)
-        steady = float(statistics.median(runs))
-        return max(0.0, first_s - steady), steady
+        first_s, steady, _ = _timed(fn, repeats)
+        return max(0.0, first_s - steady), float(steady)
 
     one = timed(lambda: evaluate(padded[big], g, search, indices[big], obstacles=obstacles[big]).reason)
     every = timed(lambda: [c.reason for c in evaluate_objects(padded, g, search, indices, obstacles=obstacles)])

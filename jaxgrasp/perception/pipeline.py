@@ -103,6 +103,27 @@ class PerceptionResult:
                 out[int(i)] = ObjectCloud.create(pts, nrm, hidden, np.zeros(3), self.plane, min_points=min_points)
         return dict(sorted(out.items()))
 
+    def obstacles_for(self, object_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(points (No, 3) [m] camera frame, ids (No,) int)``: the obstacles of object
+        ``object_id`` when it is the one grasped: every OTHER object's seen points and unseen
+        part (the target's included when ``object_id`` is not the target), by ascending id. For
+        the target this is :attr:`obstacles` / :attr:`obstacle_ids`; empty for a lone object.
+
+        Raises:
+          InputError: ``object_id`` is not an object of the scene."""
+        from ..errors import InputError
+
+        parts = {int(self.target_id): np.concatenate([self.points, self.unseen])}
+        for i, pts, _, hidden in self.others:
+            parts[int(i)] = np.concatenate([pts, hidden])
+        if isinstance(object_id, bool) or not isinstance(object_id, (int, np.integer)) or int(object_id) not in parts:
+            raise InputError(f"object_id: must be one of the scene's object ids {sorted(parts)}, got {object_id!r}")
+        rest = [j for j in sorted(parts) if j != int(object_id)]
+        if not rest:
+            return np.zeros((0, 3)), np.zeros(0, int)
+        return (np.concatenate([parts[j] for j in rest]).astype(np.float64),
+                np.concatenate([np.full(len(parts[j]), j, int) for j in rest]))
+
     @property
     def world_pose(self) -> Optional[np.ndarray]:
         """World-from-camera ``(4, 4)``: the given :attr:`camera_pose`, else the
