@@ -1025,9 +1025,12 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
         kernel as :func:`evaluate` does (``hits_neighbour``).
 
     Returns ``O`` :class:`Candidates`, each ``(G, M_o, K)`` over that object's grasp points: the
-    same reasons as one :func:`evaluate` call per object (tested), from one compiled program
-    whose capacities cover every object (the call is repeated with a larger plan if one did not
-    fit, as :func:`evaluate` does).
+    same reasons as one :func:`evaluate` call per object (tested). The objects are grouped by
+    their padded number of points (:func:`jaxgrasp.types.coarse_padding`, a power of two; the
+    unseen points padded to the group's largest) and each group is one vmapped, jitted call whose
+    capacities cover its objects (repeated with a larger plan if one did not fit, as
+    :func:`evaluate` does): one compiled program per size, not every object padded to the
+    largest one.
     """
     from . import neighbours
     from .sources import grasp_indices
@@ -1044,17 +1047,35 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
         indices = [grasp_indices(c, None if indices is None else int(indices)) for c in clouds]
     elif len(indices) != O:
         raise InputError(f"indices: expected one index array per cloud ({O}), got {len(indices)}")
-    first = [coarse_padding(c) for c in clouds]
-    N = max(int(c.points.shape[0]) for c in first)
-    U = max(int(c.unseen.shape[0]) for c in first)
-    padded = [coarse_padding(c, N, U) for c in first]
     g = gripper.batched()
+    # one vmapped call per size bucket (points and unseen points padded to powers of two): a
+    # small object is not padded to the largest one's size (that multiplied the work by O)
+    # (by the points' size only, the unseen part padded to the group's largest: fewer programs)
+    first = [coarse_padding(c) for c in clouds]
+    count = [int(c.points.shape[0]) if i is None else int(np.asarray(i).shape[0]) for c, i in zip(first, indices)]
+    check_workload(sum(count), search.num_angles, g.shape[0], angle_step_deg=search.angle_step_deg)
+    buckets: dict = {}
+    for o, c in enumerate(first):
+        buckets.setdefault(int(c.points.shape[0]), []).append(o)
+    result: list = [None] * O
+    for N, members in buckets.items():
+        U = max(int(first[o].unseen.shape[0]) for o in members)
+        group = [coarse_padding(first[o], N, U) for o in members]
+        for o, c in zip(members, _evaluate_group(group, g, search, [indices[o] for o in members])):
+            if obstacles is not None and obstacles[o] is not None:
+                c = neighbours.apply(c, obstacles[o], search)
+            result[o] = c
+    return result
+
+
+def _evaluate_group(padded: list, g: Gripper, search: Search, indices: list) -> list[Candidates]:
+    """:func:`evaluate_objects` of objects padded to one shape: one vmapped, jitted call (its
+    capacities cover every object; repeated with a larger plan if one did not fit)."""
     group = group_size()
     rows = [_grasp_indices(c, i) for c, i in zip(padded, indices)]
     M = round_up(max(r[0].shape[0] for r in rows), group)
     idx, msk = (np.stack(a) for a in zip(*(_pad_to(r[0], r[1], M) for r in rows)))
     real = [r[2] if r[2] is not None else int(r[0].shape[0]) for r in rows]
-    check_workload(sum(real), search.num_angles, g.shape[0], angle_step_deg=search.angle_step_deg)
     stack = jax.tree.map(lambda *x: jnp.stack(x), *padded)
     ref = padded[int(np.argmax([c.num_points for c in padded]))]
     if plans.whole_cloud_capacity() and search.neighbour_capacity is None:
@@ -1072,13 +1093,10 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
             break
         plan = _reuse_or_plan(ref, g, search, M, need)
     result = []
-    for o in range(O):
+    for o in range(len(padded)):
         c = jax.tree.map(lambda x: x[o], out)
         c = dataclasses.replace(c, gripper=g)
-        c = c if real[o] == c.reason.shape[1] else _head(c, real[o])
-        if obstacles is not None and obstacles[o] is not None:
-            c = neighbours.apply(c, obstacles[o], search)
-        result.append(c)
+        result.append(c if real[o] == c.reason.shape[1] else _head(c, real[o]))
     return result
 
 

@@ -168,3 +168,29 @@ def test_evaluate_objects_equals_one_call_per_object(can, monkeypatch):
         np.testing.assert_allclose(np.asarray(got.z_c), np.asarray(one.z_c), atol=1e-5, equal_nan=True)
     with pytest.raises(InputError, match="obstacles: expected one obstacle set per cloud"):
         kernel.evaluate_objects([can, lying], GRIPPER, s, 40, obstacles=[None])
+
+
+def test_evaluate_objects_groups_by_padded_size(can, monkeypatch):
+    """Objects are padded per size bucket, not all to the largest: one vmapped call per bucket
+    (two objects of one size share a call), the results those of one call per object."""
+    from jaxgrasp.sources import grasp_indices
+    from jaxgrasp.types import coarse_padding
+
+    small = synthetic.cylinder(radius=0.02, length=0.06)[0]
+    off = np.array([0.0, 0.002, 0.0])
+    twin = ObjectCloud.create(np.asarray(small.valid_points()) + off, np.asarray(small.valid_normals()),
+                              np.asarray(small.valid_unseen()) + off, np.zeros(3), None)
+    clouds = [can, small, twin]
+    sizes = [coarse_padding(c).points.shape[0] for c in clouds]
+    assert sizes[1] == sizes[2] < sizes[0]  # two buckets
+    calls = []
+    real = kernel._evaluate_group
+    monkeypatch.setattr(kernel, "_evaluate_group", lambda padded, *a: calls.append(
+        [p.points.shape[0] for p in padded]) or real(padded, *a))
+    s = Search.from_degrees(30.0)
+    outs = kernel.evaluate_objects(clouds, GRIPPER, s, 24)
+    assert sorted(calls) == sorted([[sizes[0]], [sizes[1], sizes[1]]])
+    for cloud, got in zip(clouds, outs):
+        one = kernel.evaluate(cloud, GRIPPER, s, grasp_indices(cloud, 24))
+        np.testing.assert_array_equal(np.asarray(got.reason), np.asarray(one.reason))
+        np.testing.assert_allclose(np.asarray(got.sigma), np.asarray(one.sigma), atol=1e-5, equal_nan=True)

@@ -159,8 +159,9 @@ def speed(cfg, normals, seed: int = 0, repeats: int = 3) -> dict:
     """Kernel time of every object of a :data:`SPEED_OBJECTS`-object table planned in ONE call
     (:func:`jaxgrasp.kernel.evaluate_objects`, each object against the others) against the single
     largest object alone (:func:`jaxgrasp.kernel.evaluate`, its obstacles too), same grasp points
-    per object (``normals``, None: every point), same padded shape: compile (first call minus
-    steady) and steady state (median of ``repeats``) apart, and their ratio."""
+    per object (``normals``, None: every point), each object padded to its own size bucket (as
+    :func:`jaxgrasp.kernel.evaluate_objects` groups them): compile (first call minus steady) and
+    steady state (median of ``repeats``) apart, and their ratio."""
 
     from ..kernel import evaluate, evaluate_objects
     from ..neighbours import Obstacles
@@ -177,10 +178,7 @@ def speed(cfg, normals, seed: int = 0, repeats: int = 3) -> dict:
     clouds = res.object_clouds(cfg.preprocess.min_points)
     ids = list(clouds)
     obstacles = [Obstacles.create(*res.obstacles_for(i)) if len(res.obstacles_for(i)[0]) else None for i in ids]
-    first = [coarse_padding(clouds[i]) for i in ids]
-    N = max(int(c.points.shape[0]) for c in first)
-    U = max(int(c.unseen.shape[0]) for c in first)
-    padded = [coarse_padding(c, N, U) for c in first]
+    padded = [coarse_padding(clouds[i]) for i in ids]  # each object its own size (evaluate_objects groups them)
     indices = [grasp_indices(c, normals) for c in padded]
     g, search = cfg.gripper_value(), cfg.search_value()
     big = int(np.argmax([c.num_points for c in padded]))
@@ -193,7 +191,7 @@ def speed(cfg, normals, seed: int = 0, repeats: int = 3) -> dict:
     every = timed(lambda: [c.reason for c in evaluate_objects(padded, g, search, indices, obstacles=obstacles)])
     m = [int(len(i)) if i is not None else c.num_points for i, c in zip(indices, padded)]
     return {"objects": len(ids), "names": list(names), "points": [c.num_points for c in padded],
-            "padded": [N, U], "grasp_points": m, "angles": search.num_angles,
+            "padded": [[int(c.points.shape[0]), int(c.unseen.shape[0])] for c in padded], "grasp_points": m, "angles": search.num_angles,
             "largest": {"index": big, "compile_s": one[0], "steady_s": one[1]},
             "all": {"compile_s": every[0], "steady_s": every[1]}, "ratio": every[1] / one[1]}
 
@@ -279,7 +277,7 @@ def run(args) -> int:
         result["blind" if not use else "obstacles"] = r
     sp = speed(cfg, normals, seed)
     print(f"speed: a {sp['objects']}-object table ({', '.join(sp['names'])}; object points {sp['points']}, padded "
-          f"{sp['padded'][0]} + {sp['padded'][1]}; grasp points {sp['grasp_points']} x {sp['angles']} angles): "
+          f"(points, unseen) {[tuple(p) for p in sp['padded']]}; grasp points {sp['grasp_points']} x {sp['angles']} angles): "
           f"every object in one call {sp['all']['steady_s'] * 1e3:.0f} ms steady (compile {sp['all']['compile_s']:.1f} s), "
           f"the largest alone {sp['largest']['steady_s'] * 1e3:.0f} ms (compile {sp['largest']['compile_s']:.1f} s): "
           f"ratio {sp['ratio']:.2f} (target <= 2)")
