@@ -18,7 +18,8 @@ def test_quick_quality_benchmark(tmp_path, capsys):
 
     js, png = tmp_path / "q.json", tmp_path / "q.png"
     # soup_can from 3 m: beyond preprocess.d_max, so the distance filter leaves nothing
-    rc = main(["bench", "--quick", "--add-view", "soup_can@3.0,45,-60", "--json", str(js), "--png", str(png)])
+    rc = main(["bench", "--quick", "--add-view", "soup_can@3.0,45,-60", "--json", str(js), "--png", str(png),
+               "--proxy-select", "2"])
     assert rc == 0
     out = capsys.readouterr().out
     assert "top-1 success" in out and "perception_failed" in out
@@ -53,6 +54,13 @@ def test_quick_quality_benchmark(tmp_path, capsys):
         assert ranks == sorted(set(ranks))
         assert ranks[-1] - (len(ranks) - 1) <= c["reasons_kernel"]["unreachable"]
         assert c["top1"] == c["episodes"][str(p["top"][0])]["reason"]
+        # the proxy check: the top-2 reachable, simulated on the cloud's proxy; its pick is the
+        # first that held there, else the top-1; every one of them verified on the true object
+        assert p["proxy_ranked"] == p["top"][:2] and len(c["proxy_outcomes"]) == len(p["proxy_ranked"])
+        held = [i for i, o in zip(p["proxy_ranked"], c["proxy_outcomes"]) if o["success"]]
+        assert all(o["reason"] in names and o["success"] == (o["reason"] == ok_name) for o in c["proxy_outcomes"])
+        assert p["proxy_pick"] == [held[0] if held else p["top"][0]]
+        assert c["proxy_pick"]["success"] == c["episodes"][str(p["proxy_pick"][0])]["success"]
         for sel in ("top", "random", "worst"):
             assert c[sel]["n"] == len(p[sel]) == len(c[sel]["reasons"])
             assert c[sel]["success"] == sum(x == ok_name for x in c[sel]["reasons"])
@@ -72,6 +80,9 @@ def test_quick_quality_benchmark(tmp_path, capsys):
     assert t["top_any"]["success"] == sum(c["top"]["success"] > 0 for c in planned) >= t["top1"]["success"]
     assert t["any_verified"]["success"] == sum(any(e["success"] for e in c["episodes"].values()) for c in planned)
     assert t["any_verified"]["success"] >= t["top_any"]["success"]
+    assert t["proxy_top1"]["n"] == len(cases) and t["proxy_top1"]["k"] == 2
+    assert t["proxy_top1"]["success"] == sum(c["proxy_pick"]["success"] for c in planned)
+    assert "proxy-checked" in out and "proxy check" in out
     per = r["per_object"]
     assert set(per) == {c["object"] for c in cases}
     assert sum(o["cases"] for o in per.values()) == t["cases"]
@@ -115,3 +126,8 @@ def test_get_object_knows_the_development_set():
                 assert len(part.vertices) <= 40, name
     with pytest.raises(InputError, match="mug"):
         get_object("no_such_object")
+
+
+def test_proxy_select_must_not_be_negative(capsys):
+    assert main(["bench", "--quick", "--proxy-select", "-1"]) == 2
+    assert "--proxy-select: must be >= 0" in capsys.readouterr().err

@@ -18,6 +18,11 @@ seeded camera views of it, the whole path a user runs:
    the top-1, the top-5, ``RANDOM`` random feasible candidates (seeded, drawn without
    replacement) and the ``WORST`` feasible ones of largest sigma_s.
 
+With ``--proxy-select K`` each case also gets the pick of the planner's own physics check: its
+top ``K`` reachable candidates simulated on a convex proxy of what it perceived (the target's
+seen and unseen points as one convex body, each other object likewise: no ground truth), the
+first that held there (else the top-1), verified on the true object (``proxy_top1``).
+
 Views: the robot stands at ``sim.base_distance`` from the object in the direction of the
 configuration's camera azimuth (``camera.azimuth_deg``, -60 deg by default: the convention of
 ``jaxgrasp verify``); view ``j`` of ``V`` has its azimuth drawn uniformly in the ``j``-th of ``V``
@@ -59,7 +64,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["NOISE", "RANDOM", "WORST", "TOP", "QUICK_OBJECTS", "add_arguments", "make_views", "measure",
-           "run", "totals", "figure", "wilson"]
+           "proxy_outcomes", "run", "totals", "figure", "wilson"]
 
 #: The camera's sensor model in this benchmark (overrides of the ``camera.noise`` section).
 NOISE = ["camera.noise.sigma_a=0.0005", "camera.noise.sigma_b=0.0028",
@@ -99,6 +104,9 @@ def add_arguments(p) -> None:
     p.add_argument("--add-view", dest="add_views", action="append", default=[], metavar="NAME@D,EL,AZ",
                    help="an extra view of object NAME: distance [m], elevation and azimuth [deg] (repeatable)")
     p.add_argument("--png", metavar="PATH", help="--quality: write the objects x views figure (PNG)")
+    p.add_argument("--proxy-select", dest="proxy_select", type=int, default=0, metavar="K",
+                   help="--quality: also pick per case the first of the top K that holds in physics on a convex "
+                        "proxy of the perceived cloud (no ground truth), and verify that pick (default 0: off)")
 
 
 # ----------------------------------------------------------------------------------- views
@@ -153,17 +161,17 @@ def view_config(cfg, view: dict):
     return intr, v, dataclasses.replace(noise, seed=view["noise_seed"])
 
 
-def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256)) -> dict:
+def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256), proxy_k: int = 0) -> dict:
     """Render, perceive, evaluate and select on one view of ``obj`` alone on the table; see
     :func:`plan_scene`."""
     from ..objects import make_scene
 
     intr, v, noise = view_config(cfg, view)
-    return plan_scene(make_scene(obj, v, intr), view, noise, cfg, normals, rng, timing, pad)
+    return plan_scene(make_scene(obj, v, intr), view, noise, cfg, normals, rng, timing, pad, proxy_k=proxy_k)
 
 
 def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, pad=(256, 256), target="largest",
-               obstacles: bool = True) -> dict:
+               obstacles: bool = True, proxy_k: int = 0) -> dict:
     """Render ``scene`` with ``noise``, perceive (``target``: which object, see
     :func:`jaxgrasp.perception.preprocess.preprocess`), evaluate (with the other objects as
     obstacles unless ``obstacles`` is False: the hand blind to them) and select; returns the case
@@ -243,6 +251,18 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
                     error="no feasible candidate" if not feasible.size else "no reachable feasible candidate")
         return case
     picks = {"top": [int(i) for i in top], "random": [int(i) for i in rand], "worst": [int(i) for i in worst]}
+    if proxy_k:
+        # the planner's own physics check (no ground truth): the top proxy_k reachable
+        # candidates simulated on a convex proxy of the perceived objects; its pick is the first
+        # that held there (the top-1 when none did)
+        ptop, cands = reachable_ranking(cands, arm, int(proxy_k), order=feasible)
+        picks["proxy_ranked"] = [int(i) for i in ptop]
+        t4 = time.perf_counter()
+        po = proxy_outcomes(res, scene, cfg, cands, ptop)
+        timing["proxy_s"] = timing.get("proxy_s", 0.0) + time.perf_counter() - t4
+        case["proxy_outcomes"] = po
+        held = [i for i, o in zip(picks["proxy_ranked"], po) if o["success"]]
+        picks["proxy_pick"] = [held[0] if held else picks["proxy_ranked"][0]]
     order = feasible
     rank = {int(f): r for r, f in enumerate(order)}
     uniq = list(dict.fromkeys(i for sel in picks.values() for i in sel))
@@ -259,6 +279,43 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
 
 
 # ----------------------------------------------------------------------------------- physics
+
+
+def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
+    """Outcomes (``{"success", "reason"}``, one per index of ``idx`` into the flattened
+    candidates ``cands``) of the episodes on a PROXY of the perceived scene: the target's seen and
+    unseen points (``res``, a :class:`jaxgrasp.perception.PerceptionResult`) as one convex body
+    (:func:`jaxgrasp.sim.proxy_object`: ``sim.object_density``, ``sim.object_friction`` or 0.5),
+    each other object's likewise, the arm where the benchmark's physics puts it. Nothing of
+    the true object is used but the camera pose and the table height."""
+    from ..errors import SimulationError
+    from ..objects.base import TableScene
+    from ..select import to_grasp
+    from ..sim import proxy_object, verify_many
+
+    pose = np.asarray(scene.camera_pose, float)
+
+    def world(p):
+        return np.asarray(p, float) @ pose[:3, :3].T + pose[:3, 3]
+    pts = world(np.concatenate([res.cloud.valid_points(), res.cloud.valid_unseen()]))
+    fr = cfg.sim.object_friction or 0.5
+    obj, T = proxy_object(pts, table_z=scene.table_z, density=cfg.sim.object_density, friction=fr)
+    others = []
+    for k, (_, p, _, u) in enumerate(getattr(res, "others", ()) or ()):
+        q = world(np.concatenate([p, u]))
+        if len(q) >= 4:
+            try:
+                others.append(proxy_object(q, table_z=scene.table_z, density=cfg.sim.object_density, friction=fr,
+                                           name=f"proxy_other{k}"))
+            except SimulationError:  # a flat sliver has no hull: it is left out of the proxy scene
+                pass
+    ps = TableScene(obj=obj, object_pose=T, camera_pose=pose, intrinsics=scene.intrinsics, table_z=scene.table_z,
+                    others=tuple(others))
+    g = cfg.gripper_value()
+    gripper = tuple(float(np.asarray(v).reshape(-1)[0]) for v in (g.r1, g.r2, g.w))
+    poses = np.stack([scene.camera_to_world(to_grasp(cands, int(i)).pose) for i in idx])
+    outs = verify_many(poses, ps, gripper, config=_sim_config(cfg, scene), frame="world", **cfg.verify.options())
+    return [{"success": bool(o.success), "reason": o.reason_name} for o in outs]
 
 
 def _sim_config(cfg, scene):
@@ -397,6 +454,10 @@ def totals(cases: list[dict]) -> dict:
     any_ok = sum(c["top"]["success"] > 0 for c in planned)
     out["top_any"] = {"success": any_ok, "n": len(cases), "rate": any_ok / len(cases) if cases else float("nan"),
                       "ci95": wilson(any_ok, len(cases))}
+    if any("proxy_pick" in c.get("picks", {}) for c in planned):
+        pk = sum(c["proxy_pick"]["success"] for c in planned if "proxy_pick" in c)
+        out["proxy_top1"] = {"success": pk, "n": len(cases), "rate": pk / len(cases), "ci95": wilson(pk, len(cases)),
+                             "k": max(len(c["picks"]["proxy_ranked"]) for c in planned if "proxy_ranked" in c["picks"])}
     any_v = sum(any(e["success"] for e in c["episodes"].values()) for c in planned)
     out["any_verified"] = {"success": any_v, "n": len(cases), "rate": any_v / len(cases) if cases else float("nan"),
                            "ci95": wilson(any_v, len(cases))}
@@ -487,11 +548,13 @@ def _device(backend: str, nthread=None) -> str:
 
 def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT_NORMALS, seed: int = 0,
             backend: str | None = None, added: dict | None = None, progress=None, on_object=None,
-            pad=(256, 256)) -> dict:
+            pad=(256, 256), proxy_k: int = 0) -> dict:
     """Run the benchmark; returns the JSON-ready result (``cases``, ``per_object``, ``totals``,
     ``timings``, ``sizes``). ``added``: object name -> extra view dicts (:func:`make_views`
     keys); ``progress(done, total, name)`` and ``on_object(name, cases)`` are called after each
-    object; ``pad``: least padded sizes (points, unseen) of the clouds (powers of two)."""
+    object; ``pad``: least padded sizes (points, unseen) of the clouds (powers of two);
+    ``proxy_k``: > 0 also picks, per case, the first of the top ``proxy_k`` that holds on a convex
+    proxy of the perceived cloud (:func:`proxy_outcomes`) and verifies that pick (``proxy_top1``)."""
     from ..objects import get_object
 
     backend = backend or cfg.verify.backend
@@ -506,7 +569,7 @@ def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT
         vlist = make_views(name, views, seed, cfg.camera) + list((added or {}).get(name, []))
         mine = []
         for j, view in enumerate(vlist):
-            case = _plan_case(obj, view, cfg, normals, rng, timing, pad)
+            case = _plan_case(obj, view, cfg, normals, rng, timing, pad, proxy_k)
             case["view_index"] = j
             mine.append(case)
         t0 = time.perf_counter()
@@ -591,6 +654,10 @@ def _print_totals(r: dict) -> None:
               f"({pct(s['rate_reachable'])} of reachable)  reasons: {reasons(s['reasons'])}")
     s = t["top_any"]
     print(f"  any of top-{TOP}    {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} (cases)")
+    s = t.get("proxy_top1")
+    if s:
+        print(f"  proxy-checked   {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} (cases: the first of the "
+              f"top-{s['k']} that held on a convex proxy of the perceived cloud, else the top-1)")
     s = t["any_verified"]
     print(f"  any simulated    {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} (cases where any of the "
           f"top, random and worst candidates lifted the object: the sampled ceiling of a re-ranking)")
@@ -604,7 +671,9 @@ def _print_timings(r: dict) -> None:
           f"{tm['kernel_steady_median_s'] * 1e3:.0f} ms); physics: IK plan {tm['physics_plan_s']:.1f}, compile "
           f"{tm['physics_compile_s']:.1f}, simulation {tm['physics_sim_s']:.1f} ({tm['episodes_simulated']} episodes, "
           f"{tm['steps_simulated']} steps, {tm['physics_calls']} physics call(s)), physics wall "
-          f"{tm.get('physics_wall_s', 0.0):.1f}; total {tm['total_s']:.1f}")
+          f"{tm.get('physics_wall_s', 0.0):.1f}"
+          + (f"; proxy check {tm['proxy_s']:.1f} (the planner's physics on the perceived clouds)" if "proxy_s" in tm else "")
+          + f"; total {tm['total_s']:.1f}")
 
 
 def _commit():
@@ -682,9 +751,12 @@ def run(args) -> int:
           f"{WORST} worst sigma; physics on the true object")
     V = views + max((len(v) for v in added.values()), default=0)
     print(_head(V), flush=True)
+    proxy_k = int(getattr(args, "proxy_select", 0) or 0)
+    if proxy_k < 0:
+        raise InputError(f"--proxy-select: must be >= 0 (0: off), got {proxy_k}")
     r = measure(cfg, names, views, normals, seed, backend, added,
                 on_object=lambda name, row: print(_row(name, row, V), flush=True),
-                pad=QUICK_PAD if quick else (256, 256))
+                pad=QUICK_PAD if quick else (256, 256), proxy_k=proxy_k)
     nstep = vc.episode().phases(cfg.sim.timestep).nstep
 
     def plain(section):
@@ -697,7 +769,7 @@ def run(args) -> int:
         "device": _device(backend, vc.threads or None),
         "config_sources": [str(s) for s in cfg.sources],
         "objects": names, "views_per_object": views, "added_views": added, "normals": normals, "seed": seed,
-        "selection": {"top": TOP, "random": RANDOM, "worst": WORST},
+        "selection": {"top": TOP, "random": RANDOM, "worst": WORST, "proxy_select": proxy_k},
         "view_sampling": {"azimuth_span_deg": AZIMUTH_SPAN, "robot_azimuth_deg": cfg.camera.azimuth_deg,
                           "elevation_deg": list(ELEVATION), "distance_m": list(DISTANCE)},
         "camera_noise": dataclasses.asdict(nz),
