@@ -121,6 +121,7 @@ sim:                            # physics and the generated hand (jaxgrasp.sim.S
   object_friction: 0.5          # object-finger sliding friction (null: each object's own)
   object_torsion: 0.002         # [m] torsional friction of the object's contacts (0: off, condim 3)
   object_density: 400.0         # [kg/m^3] density of a cloud's convex proxy
+  proxy_shape: depth_capped     # a cloud's convex proxy: depth_capped (unseen part kept to the seen width) or seen_unseen
 
 sweep:
   layout: grid                  # grid: r1 x r2_minus_r1 x w; list: zipped

@@ -82,7 +82,12 @@ def test_quick_quality_benchmark(tmp_path, capsys):
     assert t["any_verified"]["success"] >= t["top_any"]["success"]
     assert t["proxy_top1"]["n"] == len(cases) and t["proxy_top1"]["k"] == 2
     assert t["proxy_top1"]["success"] == sum(c["proxy_pick"]["success"] for c in planned)
-    assert "proxy-checked" in out and "proxy check" in out
+    assert "proxy-checked" in out and "proxy check" in out and "proxy verdicts" in out
+    a = t["proxy_agreement"]
+    pairs = [(o["success"], c["episodes"][str(i)]["success"]) for c in planned
+             for i, o in zip(c["picks"]["proxy_ranked"], c["proxy_outcomes"])]
+    assert a["episodes"] == len(pairs) and a["agree"] == sum(p == q for p, q in pairs)
+    assert a["both_held"] <= min(a["proxy_held"], a["object_held"]) and 0.0 <= a["accuracy"] <= 1.0
     per = r["per_object"]
     assert set(per) == {c["object"] for c in cases}
     assert sum(o["cases"] for o in per.values()) == t["cases"]

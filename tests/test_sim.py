@@ -181,6 +181,32 @@ def test_proxy_object_from_cloud():
     assert proxy_object(pts, table_z=0.0, mass=0.2)[0].mass == 0.2
 
 
+def test_proxy_points_cap_the_unseen_curtain():
+    """A standing can (radius 3.3 cm) seen from the side: its front half seen, the unseen part the
+    rays from its silhouette going back 12 cm. seen_unseen keeps all of them (a hull far deeper
+    than the can); depth_capped keeps the ones within the seen width behind its front."""
+    from jaxgrasp.sim import PROXY_SHAPES, proxy_points
+
+    r, cam = 0.033, np.array([-0.6, 0.0, 0.3])
+    a = np.linspace(np.pi / 2, 3 * np.pi / 2, 41)  # the half facing the camera (x < 0)
+    z = np.linspace(0.0, 0.1, 11)
+    seen = np.stack([np.repeat(r * np.cos(a)[None], 11, 0), np.repeat(r * np.sin(a)[None], 11, 0),
+                     np.repeat(z[:, None], 41, 1)], -1).reshape(-1, 3)
+    edge = seen[np.isclose(np.abs(seen[:, 1]), r, atol=1e-9) | (seen[:, 2] == 0.1)]
+    d = (edge - cam) / np.linalg.norm(edge - cam, axis=1, keepdims=True)
+    unseen = (edge[:, None] + np.linspace(0.004, 0.12, 30)[None, :, None] * d[:, None]).reshape(-1, 3)
+    unseen = unseen[unseen[:, 2] >= 0.0]
+    full = proxy_points(seen, unseen, cam, "seen_unseen")
+    capped = proxy_points(seen, unseen, cam, "depth_capped")
+    assert len(full) == len(seen) + len(unseen) and len(seen) < len(capped) < len(full)
+    assert np.ptp(full[:, 0]) > 0.14  # about 11 cm behind the silhouette
+    assert 2 * r * 0.95 <= np.ptp(capped[:, 0]) <= 2 * r * 1.1  # about the can's diameter deep
+    assert np.array_equal(proxy_points(seen, np.zeros((0, 3)), cam), seen)
+    assert PROXY_SHAPES == ("depth_capped", "seen_unseen")
+    with pytest.raises(InputError, match="shape: must be one of depth_capped, seen_unseen"):
+        proxy_points(seen, unseen, cam, "mirror")
+
+
 # ---------------------------------------------------------------------------------------------
 # physics
 

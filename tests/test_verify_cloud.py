@@ -51,6 +51,7 @@ def test_verify_bare_ply_with_a_table_uses_an_approximate_proxy(rendered, capsys
     assert rec["approximate_object"] is True
     assert rec["object"]["kind"] == "cloud proxy" and rec["object"]["approximate"] is True
     assert rec["object"]["world_frame"] == "table estimate"
+    assert rec["object"]["proxy_shape"] == "depth_capped" and 0.02 <= rec["object"]["mass_kg"] <= 5.0
     assert len(rec["grasps"]) == 2
     for g in rec["grasps"]:
         assert g["outcome"]["reason"] and isinstance(g["outcome"]["success"], bool)

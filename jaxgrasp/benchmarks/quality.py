@@ -285,24 +285,28 @@ def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
     """Outcomes (``{"success", "reason"}``, one per index of ``idx`` into the flattened
     candidates ``cands``) of the episodes on a PROXY of the perceived scene: the target's seen and
     unseen points (``res``, a :class:`jaxgrasp.perception.PerceptionResult`) as one convex body
-    (:func:`jaxgrasp.sim.proxy_object`: ``sim.object_density``, ``sim.object_friction`` or 0.5),
-    each other object's likewise, the arm where the benchmark's physics puts it. Nothing of
+    (:func:`jaxgrasp.sim.proxy_points` as ``sim.proxy_shape`` says, :func:`jaxgrasp.sim.proxy_object`:
+    ``sim.object_density``, ``sim.object_friction`` or 0.5), each other object's likewise, the arm where the benchmark's physics puts it. Nothing of
     the true object is used but the camera pose and the table height."""
     from ..errors import SimulationError
     from ..objects.base import TableScene
     from ..select import to_grasp
-    from ..sim import proxy_object, verify_many
+    from ..sim import proxy_object, proxy_points, verify_many
 
     pose = np.asarray(scene.camera_pose, float)
 
     def world(p):
-        return np.asarray(p, float) @ pose[:3, :3].T + pose[:3, 3]
-    pts = world(np.concatenate([res.cloud.valid_points(), res.cloud.valid_unseen()]))
+        return np.asarray(p, float).reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
+
+    def shape(seen, hidden):
+        return proxy_points(world(seen), world(hidden), pose[:3, 3], cfg.sim.proxy_shape)
+
+    pts = shape(res.cloud.valid_points(), res.cloud.valid_unseen())
     fr = cfg.sim.object_friction or 0.5
     obj, T = proxy_object(pts, table_z=scene.table_z, density=cfg.sim.object_density, friction=fr)
     others = []
     for k, (_, p, _, u) in enumerate(getattr(res, "others", ()) or ()):
-        q = world(np.concatenate([p, u]))
+        q = shape(p, u)
         if len(q) >= 4:
             try:
                 others.append(proxy_object(q, table_z=scene.table_z, density=cfg.sim.object_density, friction=fr,
@@ -458,6 +462,14 @@ def totals(cases: list[dict]) -> dict:
         pk = sum(c["proxy_pick"]["success"] for c in planned if "proxy_pick" in c)
         out["proxy_top1"] = {"success": pk, "n": len(cases), "rate": pk / len(cases), "ci95": wilson(pk, len(cases)),
                              "k": max(len(c["picks"]["proxy_ranked"]) for c in planned if "proxy_ranked" in c["picks"])}
+        pairs = [(o["success"], c["episodes"][str(i)]["success"]) for c in planned if "proxy_ranked" in c["picks"]
+                 for i, o in zip(c["picks"]["proxy_ranked"], c["proxy_outcomes"])]
+        tp = sum(p and t for p, t in pairs)
+        out["proxy_agreement"] = {
+            "episodes": len(pairs), "agree": sum(p == t for p, t in pairs),
+            "accuracy": sum(p == t for p, t in pairs) / len(pairs) if pairs else float("nan"),
+            "proxy_held": sum(p for p, _ in pairs), "object_held": sum(t for _, t in pairs), "both_held": tp,
+            "precision": tp / max(1, sum(p for p, _ in pairs)), "recall": tp / max(1, sum(t for _, t in pairs))}
     any_v = sum(any(e["success"] for e in c["episodes"].values()) for c in planned)
     out["any_verified"] = {"success": any_v, "n": len(cases), "rate": any_v / len(cases) if cases else float("nan"),
                            "ci95": wilson(any_v, len(cases))}
@@ -658,6 +670,10 @@ def _print_totals(r: dict) -> None:
     if s:
         print(f"  proxy-checked   {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} (cases: the first of the "
               f"top-{s['k']} that held on a convex proxy of the perceived cloud, else the top-1)")
+        a = t["proxy_agreement"]
+        print(f"  proxy verdicts  {a['agree']:>4}/{a['episodes']:<4} = {pct(a['accuracy']):>7} agree with the object's "
+              f"(held on the proxy {a['proxy_held']}, on the object {a['object_held']}, both {a['both_held']}: "
+              f"precision {pct(a['precision'])}, recall {pct(a['recall'])})")
     s = t["any_verified"]
     print(f"  any simulated    {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} (cases where any of the "
           f"top, random and worst candidates lifted the object: the sampled ceiling of a re-ranking)")

@@ -219,7 +219,7 @@ def _sim_scene(rec, cfg, gripper, mesh=None):
     import numpy as np
 
     from ..errors import InputError, SimulationError
-    from ..sim import build_scene, proxy_object
+    from ..sim import build_scene, proxy_object, proxy_points
 
     res = rec["perception"]
     lib = rec["scene"]
@@ -261,11 +261,16 @@ def _sim_scene(rec, cfg, gripper, mesh=None):
         report.update(kind="library", approximate=False, name=lib.obj.name)
         return build_scene(lib, gripper, cfg.sim), pose, report
     cloud = rec["cloud"]
-    pts = np.concatenate([cloud.valid_points(), cloud.valid_unseen()])
-    world = pts @ pose[:3, :3].T + pose[:3, 3]
-    obj, T_obj = proxy_object(world, table_z=table_z)
-    report.update(kind="cloud proxy", approximate=True,
-                  note="convex hull of the seen and unseen points: the unseen back is a guess")
+
+    def world(p):
+        return np.asarray(p, float).reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
+    shape = cfg.sim.proxy_shape
+    pts = proxy_points(world(cloud.valid_points()), world(cloud.valid_unseen()), pose[:3, 3], shape)
+    obj, T_obj = proxy_object(pts, table_z=table_z, density=cfg.sim.object_density,
+                              friction=cfg.sim.object_friction or 0.5)
+    report.update(kind="cloud proxy", approximate=True, proxy_shape=shape, mass_kg=float(obj.mass),
+                  note=f"convex hull of the seen points and the unseen part ({shape}, sim.proxy_shape): "
+                       "the unseen back is a guess")
     return build_scene(obj=obj, object_pose=T_obj, gripper=gripper, config=cfg.sim, camera_pose=pose,
                        approximate=True), pose, report
 

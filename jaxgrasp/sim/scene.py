@@ -46,7 +46,10 @@ from ..settings import setting
 from .gripper import HandConfig, HandGeometry, gripper_mjcf
 from .ur5 import arm_mjcf
 
-__all__ = ["SimConfig", "SimScene", "build_scene", "proxy_object", "object_volume"]
+__all__ = ["SimConfig", "SimScene", "build_scene", "proxy_object", "proxy_points", "object_volume", "PROXY_SHAPES"]
+
+#: How a partly seen object's convex proxy is shaped (:func:`proxy_points`, ``sim.proxy_shape``).
+PROXY_SHAPES = ("depth_capped", "seen_unseen")
 
 TABLE_BITS = (1, 0)
 OBJECT_BITS = (2, 0)  # object-table contacts come from explicit pairs (their own friction)
@@ -81,6 +84,10 @@ class SimConfig(HandConfig):
       object_density: density of a cloud's convex proxy [kg/m^3] (:func:`proxy_object`), > 0.
         Default 400: a household mix (a filled bottle's hull about 900, a mug's 400, a cereal
         box 150); library objects and meshes keep their stated mass.
+      proxy_shape: which points a bare cloud's convex proxy is the hull of, one of
+        :data:`PROXY_SHAPES` (:func:`proxy_points`). Default ``depth_capped``: its verdicts
+        agreed with the true objects' in 80 % of 1564 episodes against 72 % for
+        ``seen_unseen`` (``jaxgrasp bench --quality --proxy-select 16``).
     """
 
     timestep: float = setting(0.002, "s", 0.0, 0.01, lo_open=True, help="physics step")
@@ -96,6 +103,9 @@ class SimConfig(HandConfig):
                                     help="torsional friction of the object's contacts (0: off, condim 3)")
     object_density: float = setting(400.0, "kg/m^3", 0.0, 20000.0, lo_open=True,
                                     help="density of a cloud's convex proxy")
+    proxy_shape: str = setting("depth_capped", kind=str, choices=PROXY_SHAPES,
+                               help="a cloud's convex proxy: depth_capped (the unseen part kept to the seen width "
+                                    "behind the object's front) or seen_unseen (all of it)")
 
     def hand(self, gripper) -> HandGeometry:
         """The :class:`HandGeometry` of one gripper with these options."""
@@ -207,6 +217,41 @@ def _mat_to_quat(R: np.ndarray) -> np.ndarray:
     z = math.copysign(z, R[1, 0] - R[0, 1])
     q = np.array([w, x, y, z])
     return q / np.linalg.norm(q)
+
+
+def proxy_points(seen, unseen, camera_position, shape: str = "depth_capped") -> np.ndarray:
+    """The world points ``(n, 3)`` [m] whose convex hull (:func:`proxy_object`) stands for a
+    partly seen object in physics.
+
+    Args:
+      seen: ``(n, 3)`` the object's seen points [m], world frame (z up).
+      unseen: ``(u, 3)`` its unseen part [m], world frame: perception's rays from the silhouette
+        away from the camera, ``unseen.depth`` long (:func:`jaxgrasp.perception.unseen_points`).
+      camera_position: ``(3,)`` the camera centre [m], world frame.
+      shape: ``"seen_unseen"``: every seen and unseen point (the whole unseen curtain: a can of
+        6.7 cm seen from the side becomes a hull about 15 cm deep); ``"depth_capped"``: the
+        unseen points kept only up to ``W`` behind the object's nearest seen point, along the
+        horizontal viewing direction (from the camera to the seen points' mean), ``W`` the seen
+        points' extent across that direction: an object about as deep as it is wide (the can's
+        hull 7 cm deep).
+    """
+    if shape not in PROXY_SHAPES:
+        raise InputError(f"shape: must be one of {', '.join(PROXY_SHAPES)}, got {shape!r}")
+    seen = np.asarray(seen, float).reshape(-1, 3)
+    unseen = np.asarray(unseen, float).reshape(-1, 3)
+    cam = np.asarray(camera_position, float).reshape(3)
+    if shape == "seen_unseen" or not len(seen) or not len(unseen):
+        return np.concatenate([seen, unseen])
+    v = seen.mean(axis=0) - cam
+    v[2] = 0.0
+    n = float(np.linalg.norm(v))
+    if n < 1e-9:  # looking straight down: no horizontal viewing direction, keep all
+        return np.concatenate([seen, unseen])
+    v /= n
+    across = np.array([-v[1], v[0], 0.0])
+    front = float(((seen - cam) @ v).min())
+    width = float(np.ptp(seen @ across))
+    return np.concatenate([seen, unseen[(unseen - cam) @ v <= front + width]])
 
 
 def proxy_object(points, table_z: float = 0.0, mass: Optional[float] = None, friction: float = 0.5,
