@@ -1048,9 +1048,8 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
     elif len(indices) != O:
         raise InputError(f"indices: expected one index array per cloud ({O}), got {len(indices)}")
     g = gripper.batched()
-    # one vmapped call per size bucket (points and unseen points padded to powers of two): a
-    # small object is not padded to the largest one's size (that multiplied the work by O)
-    # (by the points' size only, the unseen part padded to the group's largest: fewer programs)
+    # one vmapped call per size of the padded points (a power of two), the unseen points padded
+    # to the group's largest: a small object is not padded to the largest one's size
     first = [coarse_padding(c) for c in clouds]
     count = [int(c.points.shape[0]) if i is None else int(np.asarray(i).shape[0]) for c, i in zip(first, indices)]
     check_workload(sum(count), search.num_angles, g.shape[0], angle_step_deg=search.angle_step_deg)

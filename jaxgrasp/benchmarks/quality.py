@@ -20,8 +20,10 @@ seeded camera views of it, the whole path a user runs:
 
 With ``--proxy-select K`` each case also gets the pick of the planner's own physics check: its
 top ``K`` reachable candidates simulated on a convex proxy of what it perceived (the target's
-seen and unseen points as one convex body, each other object likewise: no ground truth), the
-first that held there (else the top-1), verified on the true object (``proxy_top1``).
+seen points and unseen part as one convex body shaped by ``sim.proxy_shape``, each other object
+likewise: no ground truth), the first that held there (else the top-1), verified on the true
+object (``proxy_top1``); and how often the proxy's verdicts agree with the true object's
+(``proxy_agreement``: the trust a user can put in ``jaxgrasp verify`` on a bare cloud).
 
 Views: the robot stands at ``sim.base_distance`` from the object in the direction of the
 configuration's camera azimuth (``camera.azimuth_deg``, -60 deg by default: the convention of
@@ -177,7 +179,8 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
     obstacles unless ``obstacles`` is False: the hand blind to them) and select; returns the case
     record (without outcomes) with, under ``_poses`` and ``_scene``, the world poses to simulate
     (flat candidate index -> pose) and the scene (working fields, dropped by
-    :func:`_finish_case`)."""
+    :func:`_finish_case`). ``proxy_k`` > 0: the proxy check of :func:`measure` (the picks
+    ``proxy_ranked`` and ``proxy_pick``, the record's ``proxy_outcomes``)."""
     import jax
 
     from ..errors import JaxgraspError
@@ -285,8 +288,9 @@ def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
     """Outcomes (``{"success", "reason"}``, one per index of ``idx`` into the flattened
     candidates ``cands``) of the episodes on a PROXY of the perceived scene: the target's seen and
     unseen points (``res``, a :class:`jaxgrasp.perception.PerceptionResult`) as one convex body
-    (:func:`jaxgrasp.sim.proxy_points` as ``sim.proxy_shape`` says, :func:`jaxgrasp.sim.proxy_object`:
-    ``sim.object_density``, ``sim.object_friction`` or 0.5), each other object's likewise, the arm where the benchmark's physics puts it. Nothing of
+    (:func:`jaxgrasp.sim.proxy_points` shaped by ``sim.proxy_shape``;
+    :func:`jaxgrasp.sim.proxy_object` with ``sim.object_density`` and ``sim.object_friction`` or
+    0.5), each other object's likewise, the arm where the benchmark's physics puts it. Nothing of
     the true object is used but the camera pose and the table height."""
     from ..errors import SimulationError
     from ..objects.base import TableScene
@@ -740,6 +744,9 @@ def run(args) -> int:
     views = int(views if views is not None else (1 if quick else 3))
     if views < 0 or not (views * len(names) or getattr(args, "add_views", None)):
         raise InputError(f"--views: must be >= 0 and leave at least one case, got {views}")
+    proxy_k = int(getattr(args, "proxy_select", 0) or 0)
+    if proxy_k < 0:
+        raise InputError(f"--proxy-select: must be >= 0 (0: off), got {proxy_k}")
     normals = getattr(args, "normals", None) or (QUICK_NORMALS if quick else cfg.search.num_normals)
     normals = None if normals is None else int(normals)
     added: dict = {}
@@ -767,9 +774,6 @@ def run(args) -> int:
           f"{WORST} worst sigma; physics on the true object")
     V = views + max((len(v) for v in added.values()), default=0)
     print(_head(V), flush=True)
-    proxy_k = int(getattr(args, "proxy_select", 0) or 0)
-    if proxy_k < 0:
-        raise InputError(f"--proxy-select: must be >= 0 (0: off), got {proxy_k}")
     r = measure(cfg, names, views, normals, seed, backend, added,
                 on_object=lambda name, row: print(_row(name, row, V), flush=True),
                 pad=QUICK_PAD if quick else (256, 256), proxy_k=proxy_k)

@@ -86,8 +86,8 @@ class SimConfig(HandConfig):
         box 150); library objects and meshes keep their stated mass.
       proxy_shape: which points a bare cloud's convex proxy is the hull of, one of
         :data:`PROXY_SHAPES` (:func:`proxy_points`). Default ``depth_capped``: its verdicts
-        agreed with the true objects' in 80 % of 1564 episodes against 72 % for
-        ``seen_unseen`` (``jaxgrasp bench --quality --proxy-select 16``).
+        agreed with the true objects' in 79.9 % of 1562 episodes, ``seen_unseen``'s in 72.4 % of
+        1564 (``jaxgrasp bench --quality --proxy-select 16``, with ``--set sim.proxy_shape=...``).
     """
 
     timestep: float = setting(0.002, "s", 0.0, 0.01, lo_open=True, help="physics step")
