@@ -177,7 +177,10 @@ def speed(cfg, normals, seed: int = 0, repeats: int = 3) -> dict:
                            cfg.unseen)
     clouds = res.object_clouds(cfg.preprocess.min_points)
     ids = list(clouds)
-    obstacles = [Obstacles.create(*res.obstacles_for(i)) if len(res.obstacles_for(i)[0]) else None for i in ids]
+    obstacles = []
+    for i in ids:
+        pts, pid = res.obstacles_for(i)
+        obstacles.append(Obstacles.create(pts, pid) if len(pts) else None)
     padded = [coarse_padding(clouds[i]) for i in ids]  # each object its own size (evaluate_objects groups them)
     indices = [grasp_indices(c, normals) for c in padded]
     g, search = cfg.gripper_value(), cfg.search_value()
