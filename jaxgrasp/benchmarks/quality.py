@@ -288,33 +288,21 @@ def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
     """Outcomes (``{"success", "reason"}``, one per index of ``idx`` into the flattened
     candidates ``cands``) of the episodes on a PROXY of the perceived scene: the target's seen and
     unseen points (``res``, a :class:`jaxgrasp.perception.PerceptionResult`) as one convex body
-    (:func:`jaxgrasp.sim.proxy_points` shaped by ``sim.proxy_shape``;
-    :func:`jaxgrasp.sim.proxy_object` with ``sim.object_density`` and ``sim.object_friction`` or
-    0.5), each other object's likewise, the arm where the benchmark's physics puts it. Nothing of
+    (:func:`jaxgrasp.sim.cloud_proxy`: shaped by ``sim.proxy_shape``, ``sim.object_density``,
+    ``sim.object_friction``), each other object's likewise, the arm where the benchmark's physics puts it. Nothing of
     the true object is used but the camera pose and the table height."""
     from ..errors import SimulationError
     from ..objects.base import TableScene
     from ..select import to_grasp
-    from ..sim import proxy_object, proxy_points, verify_many
+    from ..sim import cloud_proxy, verify_many
 
     pose = np.asarray(scene.camera_pose, float)
-
-    def world(p):
-        return np.asarray(p, float).reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
-
-    def shape(seen, hidden):
-        return proxy_points(world(seen), world(hidden), pose[:3, 3], cfg.sim.proxy_shape)
-
-    pts = shape(res.cloud.valid_points(), res.cloud.valid_unseen())
-    fr = cfg.sim.object_friction or 0.5
-    obj, T = proxy_object(pts, table_z=scene.table_z, density=cfg.sim.object_density, friction=fr)
+    obj, T = cloud_proxy(res.cloud.valid_points(), res.cloud.valid_unseen(), pose, scene.table_z, cfg.sim)
     others = []
     for k, (_, p, _, u) in enumerate(getattr(res, "others", ()) or ()):
-        q = shape(p, u)
-        if len(q) >= 4:
+        if len(p) >= 4:  # the seen points are always kept: enough for a hull
             try:
-                others.append(proxy_object(q, table_z=scene.table_z, density=cfg.sim.object_density, friction=fr,
-                                           name=f"proxy_other{k}"))
+                others.append(cloud_proxy(p, u, pose, scene.table_z, cfg.sim, name=f"proxy_other{k}"))
             except SimulationError:  # a flat sliver has no hull: it is left out of the proxy scene
                 pass
     ps = TableScene(obj=obj, object_pose=T, camera_pose=pose, intrinsics=scene.intrinsics, table_z=scene.table_z,

@@ -219,7 +219,7 @@ def _sim_scene(rec, cfg, gripper, mesh=None):
     import numpy as np
 
     from ..errors import InputError, SimulationError
-    from ..sim import build_scene, proxy_object, proxy_points
+    from ..sim import build_scene, cloud_proxy
 
     res = rec["perception"]
     lib = rec["scene"]
@@ -261,13 +261,8 @@ def _sim_scene(rec, cfg, gripper, mesh=None):
         report.update(kind="library", approximate=False, name=lib.obj.name)
         return build_scene(lib, gripper, cfg.sim), pose, report
     cloud = rec["cloud"]
-
-    def world(p):
-        return np.asarray(p, float).reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
     shape = cfg.sim.proxy_shape
-    pts = proxy_points(world(cloud.valid_points()), world(cloud.valid_unseen()), pose[:3, 3], shape)
-    obj, T_obj = proxy_object(pts, table_z=table_z, density=cfg.sim.object_density,
-                              friction=cfg.sim.object_friction or 0.5)
+    obj, T_obj = cloud_proxy(cloud.valid_points(), cloud.valid_unseen(), pose, table_z, cfg.sim)
     report.update(kind="cloud proxy", approximate=True, proxy_shape=shape, mass_kg=float(obj.mass),
                   note=f"convex hull of the seen points and the unseen part ({shape}, sim.proxy_shape): "
                        "the unseen back is a guess")

@@ -7,7 +7,7 @@ This sub-package is the only place in jaxgrasp that imports ``mujoco`` (lazily: 
   :class:`Outcome`.
 * :func:`verify_many` -- grasps of different grippers in one parallel physics batch.
 * :class:`Verifier` -- a compiled scene on one backend, reused over batches (benchmarks, tests).
-* :func:`build_scene`, :func:`proxy_object`, :func:`proxy_points` -- the MJCF scene (and a convex proxy for a bare
+* :func:`build_scene`, :func:`cloud_proxy`, :func:`proxy_object`, :func:`proxy_points` -- the MJCF scene (and a convex proxy for a bare
   point cloud).
 * Settings: :class:`EpisodeConfig` and :class:`VerifyConfig` (the ``verify`` section),
   :class:`SimConfig` with :class:`HandConfig` (the ``sim`` section).
@@ -21,11 +21,11 @@ to the hand. Every failure keeps its reason (:class:`OutcomeReason`).
 
 from .episode import EpisodeConfig, EpisodePlan, Outcome, OutcomeReason, VerifyConfig, plan_episodes
 from .gripper import HandConfig, HandGeometry
-from .scene import PROXY_SHAPES, SimConfig, SimScene, build_scene, proxy_object, proxy_points
+from .scene import PROXY_SHAPES, SimConfig, SimScene, build_scene, cloud_proxy, proxy_object, proxy_points
 from .verify import BACKENDS, Verifier, verify, verify_many
 
 __all__ = [
     "BACKENDS", "EpisodeConfig", "EpisodePlan", "HandConfig", "HandGeometry", "Outcome", "OutcomeReason",
-    "SimConfig", "SimScene", "Verifier", "VerifyConfig", "build_scene", "plan_episodes", "proxy_object", "proxy_points", "PROXY_SHAPES",
+    "SimConfig", "SimScene", "Verifier", "VerifyConfig", "build_scene", "plan_episodes", "cloud_proxy", "proxy_object", "proxy_points", "PROXY_SHAPES",
     "verify", "verify_many",
 ]

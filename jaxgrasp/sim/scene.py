@@ -46,7 +46,7 @@ from ..settings import setting
 from .gripper import HandConfig, HandGeometry, gripper_mjcf
 from .ur5 import arm_mjcf
 
-__all__ = ["SimConfig", "SimScene", "build_scene", "proxy_object", "proxy_points", "object_volume", "PROXY_SHAPES"]
+__all__ = ["SimConfig", "SimScene", "build_scene", "cloud_proxy", "proxy_object", "proxy_points", "object_volume", "PROXY_SHAPES"]
 
 #: How a partly seen object's convex proxy is shaped (:func:`proxy_points`, ``sim.proxy_shape``).
 PROXY_SHAPES = ("depth_capped", "seen_unseen")
@@ -252,6 +252,25 @@ def proxy_points(seen, unseen, camera_position, shape: str = "depth_capped") -> 
     front = float(((seen - cam) @ v).min())
     width = float(np.ptp(seen @ across))
     return np.concatenate([seen, unseen[(unseen - cam) @ v <= front + width]])
+
+
+def cloud_proxy(seen, unseen, camera_pose, table_z: float = 0.0, config: "SimConfig" = None,
+                name: str = "cloud_proxy"):
+    """The convex proxy of one perceived object: ``(ObjectModel, world-from-object (4, 4))``.
+
+    ``seen`` ``(n, 3)`` and ``unseen`` ``(u, 3)`` [m] in the CAMERA frame, ``camera_pose``
+    ``(4, 4)`` world-from-camera; shaped by ``config.proxy_shape`` (:func:`proxy_points`), mass
+    from ``config.object_density``, friction ``config.object_friction`` (0.5 when None)
+    (:func:`proxy_object`). ``config`` default: :class:`SimConfig`."""
+    config = SimConfig() if config is None else config
+    pose = np.asarray(camera_pose, float)
+
+    def world(p):
+        return np.asarray(p, float).reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
+
+    pts = proxy_points(world(seen), world(unseen), pose[:3, 3], config.proxy_shape)
+    return proxy_object(pts, table_z=table_z, density=config.object_density,
+                        friction=config.object_friction or 0.5, name=name)
 
 
 def proxy_object(points, table_z: float = 0.0, mass: Optional[float] = None, friction: float = 0.5,
