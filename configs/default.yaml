@@ -97,6 +97,7 @@ unseen:                         # ALGORITHM.md section 2 (jaxgrasp.perception.Un
   depth: 0.0                    # [m] unseen depth L (0: largest side of the seen bounding box)
   voxel_size: 0.004             # [m] down-sampling of the unseen points (0: the preprocessing voxel size)
   clip_to_plane: true           # stop unseen rays at the table
+  depth_cap: true               # keep unseen points only within the seen width behind the object's front
   min_boundary_points: 3        # fewer boundary points is an error
 
 verify: default                 # configs/verify/default.yaml

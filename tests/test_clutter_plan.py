@@ -50,7 +50,7 @@ def test_the_other_objects_are_obstacles(scene_file, planner):
     blind = planner.plan(scene_file, target=1, obstacles=np.zeros((0, 3)))
     assert blind.obstacles is None and blind.candidates.counts()["hits_neighbour"] == 0
     was = np.asarray(r.candidates.reason) == Reason.HITS_NEIGHBOUR
-    assert (np.asarray(blind.candidates.reason)[was] == Reason.OK).all()
+    assert np.isin(np.asarray(blind.candidates.reason)[was], [Reason.OK, Reason.UNREACHABLE]).all()  # (the arm: after the kernel)
 
 
 def test_target_options(scene_file, planner):

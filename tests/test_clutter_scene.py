@@ -201,7 +201,7 @@ def test_grasp_in_clutter_lifts_target_and_detects_a_hand_in_a_neighbour(cans):
     ok, hit = v.run(np.stack([good, bad]))
     assert ok.success, ok.reason_name
     assert ok.lift >= 0.8 * SHORT.lift_height
-    assert not ok.disturbed and not ok.touched_others
+    assert not ok.disturbed and not ok.touched_others and not ok.arm_touched_others
     assert ok.others_displacement < 0.005 and ok.others_tilt_deg < 2.0
     assert hit.reachable and hit.touched_others
     d = hit.to_dict()
@@ -271,3 +271,24 @@ def test_neighbours_count_until_the_end_of_the_hold():
     b = judge(early, plan, v.phases, SHORT, "cpu")[0]
     assert not a.disturbed and a.others_displacement == 0.0
     assert b.disturbed and b.others_displacement == pytest.approx(0.2)
+
+
+def test_touches_of_the_arm_are_told_apart_from_the_hand():
+    """``touched_others`` is any robot contact with a neighbour; ``arm_touched_others`` only the
+    UR5's links' (the flags ``others_arm``), which the planner's hand volume does not cover."""
+    scene = build_scene(TableScene(obj=CAN, object_pose=np.eye(4), camera_pose=None), GRIPPER)
+    v = Verifier(scene, SHORT, "cpu")
+    from jaxgrasp.sim.episode import controls, plan_episodes
+
+    plan = plan_episodes(side(GRIPPER[0], height=0.07)[None], scene, SHORT)
+    rec = v._run_cpu(v.initial_qpos(plan), controls(plan, v.phases, scene.hand.close_command))
+    got = {}
+    for name in ("others_hand", "others_arm"):
+        flags = rec["flags"].copy()
+        flags[0, 3, FLAG_NAMES.index(name)] = True
+        got[name] = judge(dict(rec, flags=flags), plan, v.phases, SHORT, "cpu")[0]
+    clean = judge(rec, plan, v.phases, SHORT, "cpu")[0]
+    assert not clean.touched_others and not clean.arm_touched_others
+    assert got["others_hand"].touched_others and not got["others_hand"].arm_touched_others
+    assert got["others_arm"].touched_others and got["others_arm"].arm_touched_others
+    assert got["others_arm"].to_dict()["arm_touched_others"] is True

@@ -183,7 +183,7 @@ def test_unseen_behind_silhouette_along_rays(result):
 
 
 def test_unseen_clipping_and_depth(result):
-    un = unseen_points(result.points, result.normals, result.plane, UnseenConfig(clip_to_plane=False))
+    un = unseen_points(result.points, result.normals, result.plane, UnseenConfig(clip_to_plane=False, depth_cap=False))
     assert np.min(un.points @ result.plane[:3] + result.plane[3]) < -0.02  # rays pass the table
     ext = float(np.max(result.points.max(0) - result.points.min(0)))
     assert un.depth == pytest.approx(ext)
@@ -191,6 +191,68 @@ def test_unseen_clipping_and_depth(result):
     assert len(short.points) < len(un.points)
     off = unseen_points(result.points, result.normals, None, UnseenConfig(enabled=False))
     assert len(off.points) == 0
+
+
+def test_ransac_plane_finds_the_table_and_is_deterministic():
+    """A tilted plane of 3000 points with 1 mm noise and 40 % clutter above it: the fit is within
+    1 mm and 0.5 deg of the truth, the inliers are the plane's points, and every call with the
+    seed returns the same (numpy RANSAC: open3d's threaded one does not under load)."""
+    from jaxgrasp.perception.preprocess import ransac_plane
+
+    rng = np.random.default_rng(4)
+    n = np.array([0.0, -0.6, -0.8])  # towards a camera at the origin, the table 0.6 m away
+    e1, e2 = np.array([1.0, 0.0, 0.0]), np.cross(n, [1.0, 0.0, 0.0])
+    uv = rng.uniform(-0.3, 0.3, (3000, 2))
+    table = 0.6 * -n + uv[:, :1] * e1 + uv[:, 1:] * e2 + rng.normal(0, 0.001, (3000, 1)) * n
+    clutter = 0.6 * -n + rng.uniform(-0.1, 0.1, (2000, 3)) + 0.12 * n
+    pts = np.concatenate([table, clutter])
+    plane, inl = ransac_plane(pts, 0.005, 3, 200, seed=0)
+    assert np.degrees(np.arccos(abs(plane[:3] @ n))) < 0.5
+    assert abs(abs(plane[3]) - 0.6) < 0.001 and np.linalg.norm(plane[:3]) == pytest.approx(1.0)
+    assert set(inl.tolist()) >= set(np.nonzero(np.abs((table - 0.6 * -n) @ n) <= 0.004)[0].tolist())
+    assert (inl < 3000).mean() > 0.98
+    for _ in range(3):
+        again, inl2 = ransac_plane(pts, 0.005, 3, 200, seed=0)
+        assert np.array_equal(again, plane) and np.array_equal(inl2, inl)
+    line = np.c_[np.linspace(0, 1, 50), np.zeros(50), np.zeros(50)]  # collinear: no plane
+    flat, none = ransac_plane(line, 0.005, 3, 20, seed=0)
+    assert not flat.any() and none.size == 0
+
+
+def test_depth_cap_mask_keeps_the_seen_width_behind_the_front():
+    """A can of radius 3 cm 0.5 m in front of the camera (z up): its seen front half spans 6 cm
+    across, so unseen points are kept up to 6 cm behind its front (x <= 0.47 + 0.06)."""
+    from jaxgrasp.perception.unseen import depth_cap_mask
+
+    a = np.linspace(np.pi / 2, 3 * np.pi / 2, 41)
+    seen = np.c_[0.5 + 0.03 * np.cos(a), 0.03 * np.sin(a), np.full(41, 0.2)]
+    unseen = np.c_[np.linspace(0.48, 0.7, 23), np.zeros(23), np.full(23, 0.2)]
+    keep = depth_cap_mask(seen, unseen, (0.0, 0.0, 0.5), (0.0, 0.0, 1.0))  # camera above: v is horizontal
+    assert np.array_equal(keep, unseen[:, 0] <= 0.53 + 1e-9)
+    # the plane normal's length does not matter; looking straight down the normal keeps everything
+    assert np.array_equal(depth_cap_mask(seen, unseen, (0.0, 0.0, 0.5), (0.0, 0.0, 3.0)), keep)
+    assert depth_cap_mask(seen, unseen, (0.5, 0.0, 1.0), (0.0, 0.0, 1.0)).all()
+    assert depth_cap_mask(seen[:0], unseen, (0.0, 0.0, 0.5), (0.0, 0.0, 1.0)).all()
+
+
+def test_unseen_depth_cap(result):
+    """depth_cap: the unseen curtain of the spray bottle ends about the seen width behind its
+    front (along the viewing direction on the table); without a plane it keeps its depth L."""
+    full = unseen_points(result.points, result.normals, result.plane, UnseenConfig(depth_cap=False))
+    cap = unseen_points(result.points, result.normals, result.plane, UnseenConfig())
+    assert UnseenConfig().depth_cap
+    m = result.plane[:3] / np.linalg.norm(result.plane[:3])
+    v = result.points.mean(0)
+    v = v - (v @ m) * m
+    v /= np.linalg.norm(v)
+    front = float((result.points @ v).min())
+    width = float(np.ptp(result.points @ np.cross(m, v)))
+    depth = lambda u: u @ v - front  # noqa: E731
+    assert 0 < len(cap.points) < len(full.points)
+    assert depth(cap.points).max() <= width + UnseenConfig().voxel_size
+    assert depth(full.points).max() > width + 0.02
+    bare = unseen_points(result.points, result.normals, None, UnseenConfig())
+    assert np.array_equal(bare.points, unseen_points(result.points, result.normals, None, UnseenConfig(depth_cap=False)).points)
 
 
 # ---------------------------------------------------------------------------- too few points

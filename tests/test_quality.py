@@ -136,3 +136,37 @@ def test_get_object_knows_the_development_set():
 def test_proxy_select_must_not_be_negative(capsys):
     assert main(["bench", "--quick", "--proxy-select", "-1"]) == 2
     assert "--proxy-select: must be >= 0" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_quick_clutter_benchmark(tmp_path, capsys):
+    """``jaxgrasp bench --quick --clutter --scenes 1``: a seeded table of 3-6 objects, the physics
+    with every object present; totals add up from the cases (success in clutter = lifted and no
+    neighbour disturbed; the arm's touches a part of all touches), and the speed of all objects
+    in one call against the largest alone is reported."""
+    js = tmp_path / "c.json"
+    assert main(["bench", "--quick", "--clutter", "--scenes", "1", "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    for line in ("top-1 success in clutter", "top-1 touched a neighbour", "of which the arm", "neighbours disturbed",
+                 "hits_neighbour", "every object in one call"):
+        assert line in out, line
+    r = json.loads(js.read_text())
+    o = r["obstacles"]
+    cases, t = o["cases"], o["totals"]
+    assert len(cases) == t["cases"] == r["scenes"] * r["views"] == 1
+    planned = [c for c in cases if c["status"] == "ok"]
+    assert t["cases_planned"] == len(planned)
+    for c in planned:
+        assert 3 <= c["objects"] <= 6 and len(c["names"]) == c["objects"] and c["names"][0] == c["object"]
+        first = c["episodes"][str(c["picks"]["top"][0])]
+        assert c["top1_clutter_success"] == (first["success"] and not first["disturbed"])
+        assert c["top1_arm_touched_others"] == first["arm_touched_others"]
+        assert not first["arm_touched_others"] or first["touched_others"]
+    assert t["top1"]["success"] == sum(c["top1_clutter_success"] for c in planned)
+    assert t["touched_others"]["success"] == sum(c["top1_touched_others"] for c in planned)
+    assert t["arm_touched_others"]["success"] == sum(c["top1_arm_touched_others"] for c in planned)
+    assert t["arm_touched_others"]["success"] <= t["touched_others"]["success"]
+    assert t["top1"]["success"] <= t["top1_lifted"]["success"]
+    sp = r["speed"]
+    assert sp["objects"] >= 2 and sp["all"]["steady_s"] > 0 and sp["largest"]["steady_s"] > 0
+    assert math.isclose(sp["ratio"], sp["all"]["steady_s"] / sp["largest"]["steady_s"], rel_tol=1e-6)

@@ -78,6 +78,7 @@ def _finish(case: dict) -> dict:
     first = eps[str(case["picks"]["top"][0])]
     case["top1_disturbed"] = bool(first.get("disturbed", False))
     case["top1_touched_others"] = bool(first.get("touched_others", False))
+    case["top1_arm_touched_others"] = bool(first.get("arm_touched_others", False))
     case["top1_clutter_success"] = bool(first["success"]) and not case["top1_disturbed"]
     for sel, idx in case["picks"].items():
         outs = [eps[str(i)] for i in idx]
@@ -87,8 +88,8 @@ def _finish(case: dict) -> dict:
 
 def totals(cases: list[dict]) -> dict:
     """Clutter totals: ``top1`` (success in clutter: lifted and nothing disturbed), ``top1_lifted``
-    (the target lifted, neighbours regardless), ``touched_others`` and ``disturbed`` (among the
-    top-1 episodes), ``disturbed_in_lifts`` (neighbours disturbed among the top-1 lifts),
+    (the target lifted, neighbours regardless), ``touched_others``, ``arm_touched_others`` (the
+    UR5's links, not the hand) and ``disturbed`` (among the top-1 episodes), ``disturbed_in_lifts`` (neighbours disturbed among the top-1 lifts),
     ``top`` / ``random`` (episodes, success in clutter), each with a 95 % Wilson interval; and the
     kernel's ``hits_neighbour`` count."""
     planned = [c for c in cases if c["status"] == "ok"]
@@ -104,6 +105,7 @@ def totals(cases: list[dict]) -> dict:
         "top1": rate(sum(bool(c.get("top1_clutter_success")) for c in cases), n),
         "top1_lifted": rate(len(lifted), n),
         "touched_others": rate(sum(bool(c.get("top1_touched_others")) for c in planned), len(planned)),
+        "arm_touched_others": rate(sum(bool(c.get("top1_arm_touched_others")) for c in planned), len(planned)),
         "disturbed": rate(sum(bool(c.get("top1_disturbed")) for c in planned), len(planned)),
         "disturbed_in_lifts": rate(sum(bool(c.get("top1_disturbed")) for c in lifted), len(lifted)),
         "hits_neighbour": int(sum(c.get("reasons_kernel", {}).get("hits_neighbour", 0) for c in planned)),
@@ -216,6 +218,7 @@ def _print_totals(r: dict, title: str) -> None:
     print(_line("top-1 success in clutter", t["top1"], "(target lifted and held, no neighbour disturbed)"))
     print(_line("top-1 target lifted", t["top1_lifted"], "(neighbours regardless)"))
     print(_line("top-1 touched a neighbour", t["touched_others"], "(of planned cases: hand or arm contact)"))
+    print(_line("  of which the arm", t["arm_touched_others"], "(of planned cases: the UR5's links, not the hand)"))
     print(_line("top-1 disturbed a neighbour", t["disturbed"], "(of planned cases)"))
     print(_line("neighbours disturbed", t["disturbed_in_lifts"], "(of the top-1 lifts)"))
     print(_line(f"top-{q.TOP} success in clutter", t["top"], "(episodes)"))

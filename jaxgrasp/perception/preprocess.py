@@ -11,8 +11,8 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
 2. ``voxel_down_sample``: one point per ``voxel_size`` cube (open3d, centroid of each voxel).
 3. ``distance_filter``: keep points whose distance to the camera lies in ``[d_min, d_max]``
    (out of the arm's reach otherwise).
-4. ``table_plane``: RANSAC plane fit (open3d ``segment_plane``, inlier distance
-   ``plane_distance``), refined by least squares on its inliers. The depth noise is then
+4. ``table_plane``: RANSAC plane fit (:func:`ransac_plane`, seeded numpy: the same plane on every
+   run; inlier distance ``plane_distance``), refined by least squares on its inliers. The depth noise is then
    estimated from the table itself: the points *below* the plane (within ``2 plane_distance_max``)
    are table noise only (nothing of the object lies below its support), so their median distance
    is ``0.674 sigma`` of a half-normal (:func:`table_noise`, from the table within 15 cm of the points
@@ -66,7 +66,7 @@ from ..cloudcheck import check_metres, check_not_degenerate
 from ..errors import InputError, PerceptionError
 from ..settings import check, fail, qualified, setting
 
-__all__ = ["PreprocessConfig", "Step", "SceneObject", "Preprocessed", "preprocess", "voxel_down_sample",
+__all__ = ["PreprocessConfig", "Step", "SceneObject", "Preprocessed", "preprocess", "ransac_plane", "voxel_down_sample",
            "table_frame", "table_noise", "check_cluster", "smooth_surface", "flying_pixels", "TARGET_RADIUS"]
 
 
@@ -120,7 +120,7 @@ class PreprocessConfig:
       normal_radius: radius of the normal-estimation neighbourhood [m], in (0, 0.2].
       normal_max_nn: at most this many neighbours per normal, in [3, 1000].
       min_points: fewest object points any step may leave (the search's need), >= 3.
-      seed: seed of open3d's RANSAC (same seed, same plane), >= 0.
+      seed: seed of the RANSAC plane fit (:func:`ransac_plane`: same seed, same plane), >= 0.
     """
 
     flying_neighbors: int = setting(2, "", 0, 8, kind=int,
@@ -321,6 +321,68 @@ def _not_a_table(signed: np.ndarray, margin: float, window: float) -> Optional[s
         return None
     return (f"the points rise at most {max(front, 0.0) * 1e3:.1f} mm in front of it (towards the camera) while the "
             f"cloud reaches {behind * 1e3:.1f} mm behind it: nothing stands on it, it cuts through the object")
+
+
+RANSAC_CHUNK = 32
+"""Hypotheses scored together by :func:`ransac_plane` (bounds its memory: ``RANSAC_CHUNK x n``
+float32 distances); the result does not depend on it."""
+
+
+RANSAC_CONFIDENCE = 0.999999
+""":func:`ransac_plane` stops once this sure that no better hypothesis was missed."""
+
+
+def ransac_plane(points, distance: float, ransac_n: int = 3, iterations: int = 200,
+                 seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """RANSAC plane fit of ``(n, 3)`` points [m], deterministic for a given ``seed`` (numpy;
+    open3d's multi-threaded ``segment_plane`` returns a different plane now and then under CPU
+    load, even seeded). Each of ``iterations`` hypotheses is the least-squares plane through
+    ``ransac_n`` distinct points drawn by ``numpy.random.default_rng(seed)``; the best has the
+    most points within ``distance`` [m] (ties: the smaller sum of their distances, then the
+    first drawn), drawn in chunks of :data:`RANSAC_CHUNK` until :data:`RANSAC_CONFIDENCE` (or all
+    ``iterations``). Returns ``(plane (4,), inlier indices (k,))``: the best hypothesis refit by
+    least squares on its inliers (unit normal, ``plane . (x, y, z, 1) = 0``) and those inliers.
+    Degenerate hypotheses (collinear points) are skipped; with none left the plane is all zero
+    and there are no inliers."""
+    P = np.asarray(points, np.float64).reshape(-1, 3)
+    n = len(P)
+    best = np.zeros(4)
+    if n < ransac_n:
+        return best, np.zeros(0, np.int64)
+    rng = np.random.default_rng(int(seed))
+    idx = rng.integers(0, n, size=(int(iterations), int(ransac_n)))
+    for r in np.nonzero([len(set(row)) < ransac_n for row in idx.tolist()])[0]:
+        idx[r] = rng.choice(n, int(ransac_n), replace=False)  # distinct points in every hypothesis
+    origin = P.mean(0)  # distances in float32 about the cloud's mean: no loss of precision
+    Q = (P - origin).astype(np.float32)
+    key = (-1, 0.0)
+    for a in range(0, len(idx), RANSAC_CHUNK):
+        S = P[idx[a:a + RANSAC_CHUNK]] - origin  # (h, ransac_n, 3)
+        c = S.mean(1)
+        _, sv, vt = np.linalg.svd(S - c[:, None], full_matrices=False)
+        normal = vt[:, 2]
+        ok = sv[:, 1] > 1e-9  # two directions span the sample: not collinear
+        d = -np.einsum("hd,hd->h", normal, c)
+        dist = np.abs(normal.astype(np.float32) @ Q.T + d.astype(np.float32)[:, None])  # (h, n)
+        inl = dist <= distance
+        count = inl.sum(1)
+        err = np.where(inl, dist, 0.0).sum(1, dtype=np.float64)
+        for h in np.nonzero(ok)[0]:
+            k = (int(count[h]), -float(err[h]))
+            if k > key:
+                key, best = k, np.concatenate([normal[h], [d[h]]])
+        # enough hypotheses: the chance that all of them missed a better plane is below
+        # 1 - RANSAC_CONFIDENCE, with the best inlier share as the estimate (a fixed rule on the
+        # fixed draw: still deterministic)
+        w = key[0] / n
+        if w >= 1.0 or (w > 0 and a + RANSAC_CHUNK >= math.log(1.0 - RANSAC_CONFIDENCE) / math.log(1.0 - w ** ransac_n)):
+            break
+    if key[0] < 0:
+        return np.zeros(4), np.zeros(0, np.int64)
+    inliers = np.nonzero(np.abs((P - origin) @ best[:3] + best[3]) <= distance)[0]
+    plane = _refine_plane(P[inliers] - origin, best)
+    plane[3] -= plane[:3] @ origin  # back from the mean-centred frame
+    return plane, inliers
 
 
 def _refine_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
@@ -681,8 +743,10 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     plane = None
     noise = band = None
     if c.remove_table:
-        o3d.utility.random.seed(int(c.seed))
-        model, inliers = _pcd(pts).segment_plane(c.plane_distance, c.plane_ransac_n, c.plane_iterations)
+        model, inliers = ransac_plane(pts, c.plane_distance, c.plane_ransac_n, c.plane_iterations, c.seed)
+        if not len(inliers):
+            raise PerceptionError(f"{source}: step 'table_plane' found no plane through {len(pts)} points "
+                                  "(parameter plane_distance, or remove_table=false)")
         plane = np.asarray(model, float).ravel()
         plane = plane / np.linalg.norm(plane[:3])
         if plane[3] < 0:  # orient the normal towards the camera (origin on the positive side)

@@ -4,8 +4,9 @@ Boundary points ``B`` of the seen cloud come from open3d's tensor ``compute_boun
 point whose neighbours, projected on its tangent plane, leave an angular gap above
 ``boundary_angle_deg``), in the camera frame. For each ``b`` in ``B`` with viewing direction
 ``d = b / |b|`` (camera at the origin) the samples ``b + t d``, ``t = dt, 2 dt, ..., L``, are
-kept while they stay on the camera's side of the support plane (nothing hides under the table).
-Their union, voxel-down-sampled, is ``U``. open3d is imported by the functions that use it.
+kept while they stay on the camera's side of the support plane (nothing hides under the table)
+and, with ``depth_cap``, while they lie within the seen width behind the object's front
+(:func:`depth_cap_mask`). Their union, voxel-down-sampled, is ``U``. open3d is imported by the functions that use it.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from ..errors import PerceptionError
 from ..settings import check, setting
 from .preprocess import voxel_down_sample
 
-__all__ = ["UnseenConfig", "Unseen", "boundary_points", "unseen_points"]
+__all__ = ["UnseenConfig", "Unseen", "boundary_points", "depth_cap_mask", "unseen_points"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,6 +42,9 @@ class UnseenConfig:
         size); coarser than the seen cloud's by default: ``U`` only blocks the fingers, it is
         never scored.
       clip_to_plane: stop the rays at the support plane when one was found.
+      depth_cap: keep only the samples within the seen width behind the object's front, along the
+        viewing direction on the support plane (:func:`depth_cap_mask`: an object about as deep as
+        it is wide); needs the support plane (without one the rays keep their depth ``L``).
       min_boundary_points: fewer boundary points than this is an error, >= 1.
     """
 
@@ -55,6 +59,8 @@ class UnseenConfig:
     voxel_size: float = setting(0.004, "m", 0.0, 0.1,
                                 help="down-sampling of the unseen points (0: the preprocessing voxel size)")
     clip_to_plane: bool = setting(True, kind=bool, help="stop the unseen rays at the table")
+    depth_cap: bool = setting(True, kind=bool,
+                              help="keep unseen points only within the seen width behind the object's front")
     min_boundary_points: int = setting(3, lo=1, kind=int, help="fewer boundary points is an error")
 
     def __post_init__(self):
@@ -91,6 +97,33 @@ def boundary_points(points, normals, radius: float, max_nn: int = 30, angle_deg:
     return mask.numpy().astype(bool).reshape(-1)
 
 
+def depth_cap_mask(seen, unseen, origin, up) -> np.ndarray:
+    """``(u,)`` bool: which of ``(u, 3)`` unseen points lie at most ``W`` behind the nearest of the
+    ``(n, 3)`` seen points along the horizontal viewing direction ``v`` (from the camera centre
+    ``origin`` ``(3,)`` to the seen points' mean, its component along the unit support-plane normal
+    ``up`` ``(3,)`` removed), ``W`` the seen points' extent across ``v`` on the plane: the object
+    taken about as deep as it is wide. Any frame, metres. All True when ``v`` vanishes (a camera
+    looking straight down the normal) or a set is empty."""
+    seen = np.asarray(seen, float).reshape(-1, 3)
+    unseen = np.asarray(unseen, float).reshape(-1, 3)
+    keep = np.ones(len(unseen), bool)
+    if not len(seen) or not len(unseen):
+        return keep
+    o = np.asarray(origin, float).reshape(3)
+    m = np.asarray(up, float).reshape(3)
+    m = m / np.linalg.norm(m)
+    v = seen.mean(axis=0) - o
+    v = v - (v @ m) * m
+    n = float(np.linalg.norm(v))
+    if n < 1e-9:
+        return keep
+    v /= n
+    across = np.cross(m, v)
+    front = float(((seen - o) @ v).min())
+    width = float(np.ptp(seen @ across))
+    return (unseen - o) @ v <= front + width
+
+
 def unseen_points(points, normals, plane: Optional[np.ndarray], config: UnseenConfig = UnseenConfig(),
                   voxel_size: float = 0.002, source: str = "cloud") -> Unseen:
     """Unseen points behind the silhouette of a seen cloud.
@@ -125,5 +158,7 @@ def unseen_points(points, normals, plane: Optional[np.ndarray], config: UnseenCo
     if plane is not None and c.clip_to_plane:
         keep = samples @ plane[:3] + plane[3] > 0
     s = samples[keep]
+    if plane is not None and c.depth_cap:
+        s = s[depth_cap_mask(pts, s, np.zeros(3), plane[:3])]
     u = voxel_down_sample(s, vox) if len(s) else np.zeros((0, 3))
     return Unseen(b, u, float(dt), float(L), int(len(s)))

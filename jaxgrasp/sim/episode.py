@@ -494,6 +494,9 @@ class Outcome:
         does not include it: success in clutter is ``success and not disturbed``.
       touched_others: the hand or the arm touched another object at some record of the episode
         (contacts are sampled every ``tick`` steps).
+      arm_touched_others: the UR5's links (not the hand: palm, flange adapter, fingers)
+        touched another object at some record: the part of ``touched_others`` the planner's
+        hand volume does not cover.
     """
 
     success: bool
@@ -515,6 +518,7 @@ class Outcome:
     others_tilt_deg: float = float("nan")
     disturbed: bool = False
     touched_others: bool = False
+    arm_touched_others: bool = False
 
     @property
     def reason_name(self) -> str:
@@ -532,6 +536,7 @@ class Outcome:
             "approximate": bool(self.approximate), "backend": self.backend,
             "others_displacement_m": float(self.others_displacement), "others_tilt_deg": float(self.others_tilt_deg),
             "disturbed": bool(self.disturbed), "touched_others": bool(self.touched_others),
+            "arm_touched_others": bool(self.arm_touched_others),
         }
 
 
@@ -658,11 +663,12 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
                 o_disp = float(np.linalg.norm(opos[e, :i_hold + 1] - p0s[e][None], axis=-1).max())
                 o_tilt = float(_tilt_deg(q0s[e][None], oquat[e, :i_hold + 1]).max())
         touched = bool((F["others_hand"][e] | F["others_arm"][e]).any())
+        arm_touched = bool(F["others_arm"][e].any())
         if not reachable:
             reason = OutcomeReason.UNREACHABLE
             lift = final = disp = tilt = shift = rotation = o_disp = o_tilt = float("nan")
             touch = (False, False)
-            touched = False
+            touched = arm_touched = False
         elif not finite:
             reason = OutcomeReason.UNSTABLE
         elif F["table_hand"][e, : i_app + w + 1].any() or F["table_arm"][e].any():
@@ -704,6 +710,7 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
                 others_tilt_deg=o_tilt,
                 disturbed=bool(reachable and not (o_disp <= cfg.knock_distance and o_tilt <= cfg.knock_tilt_deg)),
                 touched_others=touched,
+                arm_touched_others=arm_touched,
             )
         )
     return out

@@ -43,6 +43,7 @@ import numpy as np
 from ..errors import InputError, SimulationError
 from ..objects.base import ObjectModel, Primitive, TableScene
 from ..settings import setting
+from ..perception.unseen import depth_cap_mask
 from .gripper import HandConfig, HandGeometry, gripper_mjcf
 from .ur5 import arm_mjcf
 
@@ -240,18 +241,9 @@ def proxy_points(seen, unseen, camera_position, shape: str = "depth_capped") -> 
     seen = np.asarray(seen, float).reshape(-1, 3)
     unseen = np.asarray(unseen, float).reshape(-1, 3)
     cam = np.asarray(camera_position, float).reshape(3)
-    if shape == "seen_unseen" or not len(seen) or not len(unseen):
+    if shape == "seen_unseen":
         return np.concatenate([seen, unseen])
-    v = seen.mean(axis=0) - cam
-    v[2] = 0.0
-    n = float(np.linalg.norm(v))
-    if n < 1e-9:  # looking straight down: no horizontal viewing direction, keep all
-        return np.concatenate([seen, unseen])
-    v /= n
-    across = np.array([-v[1], v[0], 0.0])
-    front = float(((seen - cam) @ v).min())
-    width = float(np.ptp(seen @ across))
-    return np.concatenate([seen, unseen[(unseen - cam) @ v <= front + width]])
+    return np.concatenate([seen, unseen[depth_cap_mask(seen, unseen, cam, (0.0, 0.0, 1.0))]])
 
 
 def cloud_proxy(seen, unseen, camera_pose, table_z: float = 0.0, config: "SimConfig" = None,
