@@ -257,6 +257,8 @@ class Planner:
         jax.block_until_ready(cands.reason)
         t2 = time.perf_counter()
         arm, centre = got.arm(self.config), reference(cloud)
+        if arm is not None and obstacles is not None:  # the arm's links clear of the other objects too
+            arm = arm.with_obstacles(np.asarray(obstacles.valid_points()), self.search.neighbour_clearance)
         grasps, cands = choose(cands, int(k), arm, self.search, centre)  # counts() then include unreachable
         t3 = time.perf_counter()
         return PlanResult(
@@ -305,14 +307,18 @@ class Planner:
         t2 = time.perf_counter()
         arm = got.arm(self.config)
         chosen = []
-        for c, cl in zip(cands, padded):
+        arms = []
+        for c, cl, ob in zip(cands, padded, obstacles):
             centre = reference(cl)
-            grasps, marked = choose(c, int(k), arm, self.search, centre)
+            a = arm if arm is None or ob is None else arm.with_obstacles(np.asarray(ob.valid_points()),
+                                                                          self.search.neighbour_clearance)
+            grasps, marked = choose(c, int(k), a, self.search, centre)
             chosen.append((grasps, marked, centre))
+            arms.append(a)
         t3 = time.perf_counter()
         seconds = {"perception": t1 - t0, "kernel": t2 - t1, "select": t3 - t2, "total": t3 - t0}
         return {i: PlanResult(label=f"{got.label}#{i}", cloud=cl, perception=res, scene=got.scene, candidates=marked,
-                              grasps=list(grasps), indices=ix, arm=arm, centre=centre, world_pose=got.world_pose,
+                              grasps=list(grasps), indices=ix, arm=a, centre=centre, world_pose=got.world_pose,
                               seconds=seconds, obstacles=ob)
-                for i, cl, ix, ob, (grasps, marked, centre) in zip(ids, padded, indices, obstacles, chosen)}
+                for i, cl, ix, ob, a, (grasps, marked, centre) in zip(ids, padded, indices, obstacles, arms, chosen)}
 

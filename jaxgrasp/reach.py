@@ -6,7 +6,11 @@ its 180 deg turn about the normal has an IK branch within the joint limits, and 
 knot of its path (pre-grasp along the approach, lift) with no joint jump above the episode's
 bound. Candidates the kernel found feasible but the arm cannot reach get the reason
 ``unreachable`` (:func:`mark_unreachable`), and :func:`jaxgrasp.select.best` then picks the best
-reachable grasp.
+reachable grasp. With the scene's other objects given (:meth:`Arm.with_obstacles`), a reachable
+grasp whose arm links pass within a clearance of an obstacle point at some knot of its path
+(:func:`arm_hits`: the links' collision capsules of :mod:`jaxgrasp.sim.ur5`, placed by the same
+forward kinematics as the physics) gets ``hits_neighbour``: the kernel tests the hand and the
+wrist column behind it, this the rest of the arm.
 
 An :class:`Arm` is the arm's placement: the world frame of the cloud (``world_from_camera``, z up
 from the table) and the base pose in it, the hand (its flange offset) and the episode settings.
@@ -20,13 +24,14 @@ from __future__ import annotations
 
 import dataclasses
 import types
+from typing import Optional
 
 import numpy as np
 
 from .errors import InputError
 from .rules import Reason
 
-__all__ = ["Arm", "arm_for_cloud", "reachable", "mark_unreachable"]
+__all__ = ["Arm", "arm_for_cloud", "reachable", "arm_hits", "arm_capsules", "mark_unreachable"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -39,12 +44,28 @@ class Arm:
       base_pose: ``(4, 4)`` world-from-base of the UR5 [m].
       sim: the :class:`jaxgrasp.sim.SimConfig` of the hand (flange adapter etc.).
       episode: the :class:`jaxgrasp.sim.EpisodeConfig` (approach distance, lift, joint jumps).
+      obstacles: ``(n, 3)`` points of the scene's other objects [m], camera frame, that the
+        arm's links must clear (None: not checked); :meth:`with_obstacles`.
+      clearance: the gap the links keep to them [m] (``search.neighbour_clearance``).
     """
 
     world_from_camera: np.ndarray
     base_pose: np.ndarray
     sim: object
     episode: object
+    obstacles: Optional[np.ndarray] = None
+    clearance: float = 0.005
+
+    def with_obstacles(self, points, clearance: float = 0.005) -> "Arm":
+        """This arm with obstacle points ``(n, 3)`` [m] (camera frame) its links must clear by
+        ``clearance`` [m], in [0, 0.05]; no points: none checked."""
+        P = None if points is None else np.asarray(points, float).reshape(-1, 3)
+        if P is not None and not np.isfinite(P).all():
+            raise InputError("Arm.obstacles: the points must be finite")
+        if not (0.0 <= float(clearance) <= 0.05):
+            raise InputError(f"Arm.clearance: must be in [0, 0.05] m, got {clearance!r}")
+        return dataclasses.replace(self, obstacles=P if P is not None and len(P) else None,
+                                   clearance=float(clearance))
 
     def __post_init__(self):
         for name in ("world_from_camera", "base_pose"):
@@ -74,15 +95,92 @@ def arm_for_cloud(world_from_camera, object_position, sim=None, episode=None, ta
 
 def reachable(poses_camera, gripper, arm: Arm) -> np.ndarray:
     """``(B,)`` bool: which grasp poses ``(B, 4, 4)`` (camera frame, :class:`jaxgrasp.Grasp`
-    convention) of one gripper ``(r1, r2, w)`` [m] the arm can execute (module docstring)."""
+    convention) of one gripper ``(r1, r2, w)`` [m] the arm can execute (module docstring): an IK
+    path, and (with :attr:`Arm.obstacles`) no link within the clearance of an obstacle."""
+    ok, clear = _check(poses_camera, gripper, arm)
+    return ok & clear
+
+
+def _check(poses_camera, gripper, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    """``(reachable (B,), arm clear of the obstacles (B,))`` of :func:`reachable`."""
     from .sim.episode import plan_episodes
 
     T = np.asarray(poses_camera, float).reshape(-1, 4, 4)
     if T.shape[0] == 0:
-        return np.zeros(0, bool)
+        return np.zeros(0, bool), np.zeros(0, bool)
     hand = _hand(tuple(float(v) for v in gripper), arm.sim)
     scene = types.SimpleNamespace(hand=hand, base_pose=arm.base_pose, config=arm.sim)
-    return np.asarray(plan_episodes(arm.world_from_camera @ T, scene, arm.episode).ok, bool)
+    plan = plan_episodes(arm.world_from_camera @ T, scene, arm.episode)
+    ok = np.asarray(plan.ok, bool)
+    clear = np.ones_like(ok)
+    if arm.obstacles is not None and ok.any():
+        Twc = arm.world_from_camera
+        world = arm.obstacles @ Twc[:3, :3].T + Twc[:3, 3]
+        clear[ok] = ~arm_hits(np.asarray(plan.knots)[ok], arm.base_pose, world, arm.clearance)
+    return ok, clear
+
+
+def arm_capsules(q, base_pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The UR5's collision capsules (the links that collide in physics,
+    :data:`jaxgrasp.sim.ur5.LINK_CAPSULES`) at joint configurations ``q`` ``(..., 6)`` [rad],
+    the base at ``base_pose`` ``(4, 4)`` (world-from-base): ``(p0 (..., L, 3), p1 (..., L, 3),
+    radius (L,))`` [m], world frame. The link bodies are placed as the MJCF places them (body
+    ``link{i+1}`` = DH frame ``i`` rotated by ``q_{i+1}``), so these are MuJoCo's capsules."""
+    from .sim.kinematics import dh_transform
+    from .sim.ur5 import DH, LINK_CAPSULES
+
+    q = np.asarray(q, float)
+    lead = q.shape[:-1]
+    q = q.reshape(-1, 6)
+    d, a, al = (np.array([r[k] for r in DH]) for k in range(3))
+    Ts = np.asarray(dh_transform(q, d, a, al))  # (N, 6, 4, 4)
+    frame = np.broadcast_to(np.asarray(base_pose, float), (q.shape[0], 4, 4)).copy()
+    p0s, p1s, rads = [], [], []
+    for i, (a0, a1, rad, col) in enumerate(LINK_CAPSULES):
+        c, s_ = np.cos(q[:, i]), np.sin(q[:, i])
+        rz = np.zeros((q.shape[0], 4, 4))
+        rz[:, 0, 0], rz[:, 0, 1], rz[:, 1, 0], rz[:, 1, 1], rz[:, 2, 2], rz[:, 3, 3] = c, -s_, s_, c, 1.0, 1.0
+        body = frame @ rz
+        if col:
+            p0s.append(body[:, :3, :3] @ np.asarray(a0, float) + body[:, :3, 3])
+            p1s.append(body[:, :3, :3] @ np.asarray(a1, float) + body[:, :3, 3])
+            rads.append(rad)
+        frame = frame @ Ts[:, i]
+    p0 = np.stack(p0s, axis=1).reshape(lead + (len(rads), 3))
+    p1 = np.stack(p1s, axis=1).reshape(lead + (len(rads), 3))
+    return p0, p1, np.asarray(rads)
+
+
+def arm_hits(knots, base_pose, points_world, clearance: float = 0.005) -> np.ndarray:
+    """``(B,)`` bool: whether some collision capsule of the arm (:func:`arm_capsules`) comes
+    within ``clearance`` [m] of some of ``points_world`` ``(n, 3)`` [m] at some of the
+    configurations ``knots`` ``(B, K, 6)`` [rad] (an episode's joint knots: approach, grasp,
+    lift). Exact point-to-segment distances on the points a k-d tree finds near each capsule."""
+    from scipy.spatial import cKDTree
+
+    knots = np.asarray(knots, float)
+    B = knots.shape[0]
+    P = np.asarray(points_world, float).reshape(-1, 3)
+    if B == 0 or not len(P):
+        return np.zeros(B, bool)
+    p0, p1, rad = arm_capsules(knots, base_pose)  # (B, K, L, 3)
+    reach = rad + float(clearance)  # (L,)
+    mid = 0.5 * (p0 + p1)
+    half = 0.5 * np.linalg.norm(p1 - p0, axis=-1)  # (B, K, L)
+    tree = cKDTree(P)
+    flat_mid = mid.reshape(-1, 3)
+    balls = tree.query_ball_point(flat_mid, (half + reach).reshape(-1))
+    hit = np.zeros(flat_mid.shape[0], bool)
+    a_, b_ = p0.reshape(-1, 3), p1.reshape(-1, 3)
+    r_ = np.broadcast_to(reach, half.shape).reshape(-1)
+    for j, nb in enumerate(balls):
+        if not nb:
+            continue
+        X = P[nb]
+        ab = b_[j] - a_[j]
+        t = np.clip(((X - a_[j]) @ ab) / max(float(ab @ ab), 1e-18), 0.0, 1.0)
+        hit[j] = bool((np.linalg.norm(X - (a_[j] + t[:, None] * ab), axis=1) <= r_[j]).any())
+    return hit.reshape(half.shape).any(axis=(1, 2))
 
 
 _HANDS: dict = {}
@@ -108,8 +206,10 @@ def _hand(gripper: tuple, sim):
 
 def mark_unreachable(c, flat_indices, arm: Arm):
     """``(candidates, ok)``: ``c`` with the reason ``unreachable`` where the feasible candidates
-    ``flat_indices`` (into the flattened ``(G, M, K)`` axes) cannot be reached, and ``(n,)``
-    bool which of them can. Host numpy; one IK batch per gripper."""
+    ``flat_indices`` (into the flattened ``(G, M, K)`` axes) cannot be reached and
+    ``hits_neighbour`` where they can but the arm's links pass through an obstacle
+    (:attr:`Arm.obstacles`), and ``(n,)`` bool which of them the arm can execute. Host numpy;
+    one IK batch per gripper."""
     idx = np.asarray(flat_indices, np.int64).ravel()
     ok = np.zeros(idx.size, bool)
     if idx.size == 0:
@@ -123,11 +223,14 @@ def mark_unreachable(c, flat_indices, arm: Arm):
     poses[:, :3, 0], poses[:, :3, 1], poses[:, :3, 2] = axis, np.cross(z, axis), z
     poses[:, :3, 3] = np.asarray(c.centre, np.float64).reshape(-1, 3)[idx]
     grip = [np.asarray(getattr(c.gripper, k), np.float64).reshape(-1) for k in ("r1", "r2", "w")]
+    clear = np.ones(idx.size, bool)
     for g in np.unique(g_of):
         sel = np.nonzero(g_of == g)[0]
-        ok[sel] = reachable(poses[sel], tuple(float(v[g]) for v in grip), arm)
+        ok[sel], clear[sel] = _check(poses[sel], tuple(float(v[g]) for v in grip), arm)
     reason = np.array(c.reason, copy=True)
     flat = reason.reshape(-1)
     bad = idx[~ok]
     flat[bad] = np.where(flat[bad] == Reason.OK, int(Reason.UNREACHABLE), flat[bad])
-    return dataclasses.replace(c, reason=reason), ok
+    hit = idx[ok & ~clear]  # reachable, but the arm's links pass through another object
+    flat[hit] = np.where(flat[hit] == Reason.OK, int(Reason.HITS_NEIGHBOUR), flat[hit])
+    return dataclasses.replace(c, reason=reason), ok & clear

@@ -282,3 +282,79 @@ def test_a_hand_that_cannot_rise_clear_stays_at_first_contact():
     r = reference.evaluate(cloud, g, Search(), indices=side)
     np.testing.assert_array_equal(np.asarray(c.reason), r.reason)
     np.testing.assert_allclose(z, r.z_c, rtol=1e-5, atol=1e-6)  # float32 kernel, float64 reference
+
+
+def test_arm_capsules_are_mujocos():
+    """:func:`jaxgrasp.reach.arm_capsules` at random joint configurations equals the MJCF arm's
+    collision capsules as MuJoCo places them (the one definition: ``ur5.LINK_CAPSULES`` and the
+    DH frames), within 1e-6 m (the MJCF writes 12 digits)."""
+    import mujoco
+
+    from jaxgrasp.reach import arm_capsules
+    from jaxgrasp.sim import build_scene
+    from jaxgrasp.sim.ur5 import JOINT_NAMES, LINK_CAPSULES
+    from jaxgrasp.objects.base import TableScene
+
+    from test_clutter_scene import CAN, GRIPPER
+
+    scene = build_scene(TableScene(obj=CAN, object_pose=np.eye(4), camera_pose=None), GRIPPER)
+    m = scene.model
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(3)
+    links = [i + 1 for i, cap in enumerate(LINK_CAPSULES) if cap[3]]
+    for _ in range(4):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        for name, v in zip(JOINT_NAMES, q):
+            d.qpos[m.jnt_qposadr[m.joint(name).id]] = v
+        mujoco.mj_forward(m, d)
+        p0, p1, rad = arm_capsules(q, scene.base_pose)
+        assert p0.shape == p1.shape == (len(links), 3)
+        for k, i in enumerate(links):
+            g = m.geom(f"link{i}_col").id
+            half = m.geom_size[g, 1] * d.geom_xmat[g].reshape(3, 3)[:, 2]
+            a, b = d.geom_xpos[g] - half, d.geom_xpos[g] + half
+            mine = np.stack([p0[k], p1[k]])
+            assert (np.allclose(mine, [a, b], atol=1e-6) or np.allclose(mine, [b, a], atol=1e-6)), i
+            assert rad[k] == pytest.approx(m.geom_size[g, 0])
+
+
+def test_an_obstacle_in_the_arms_way_makes_a_grasp_hit_a_neighbour():
+    """A reachable top-down grasp; a point on the forearm's capsule at the grasp turns it into
+    ``hits_neighbour`` (the arm clear of it: no), one 40 cm above the forearm changes nothing; the
+    point is more than 15 cm from the grasp centre, where the kernel's hand test does not look."""
+    from jaxgrasp.reach import arm_capsules
+    from jaxgrasp.sim.episode import plan_episodes
+    import types as _types
+
+    cloud, info = synthetic.cylinder(radius=0.03, length=0.12, standing=True)
+    c = kernel.evaluate(cloud, Gripper(0.04, 0.06, 0.05), Search(), indices=np.arange(0, cloud.num_points, 40))
+    order = ranking(c)
+    Twc = np.linalg.inv(info.camera_from_world)
+    arm = arm_for_cloud(Twc, [0.0, 0.0, 0.0])  # the cylinder stands at the world origin
+    marked, ok = mark_unreachable(c, order[:8], arm)
+    first = order[:8][ok][0]
+    # the forearm (link 3) at the grasp knot of that candidate's plan
+    G, M, K = c.shape
+    z = np.asarray(c.normal, float)[(first % (M * K)) // K]
+    ax = np.asarray(c.axis, float).reshape(-1, 3)[first]
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = ax, np.cross(z, ax), z, np.asarray(c.centre, float).reshape(-1, 3)[first]
+    from jaxgrasp.reach import _hand
+
+    scene = _types.SimpleNamespace(hand=_hand((0.04, 0.06, 0.05), arm.sim), base_pose=arm.base_pose, config=arm.sim)
+    plan = plan_episodes(Twc @ T[None], scene, arm.episode)
+    p0, p1, rad = arm_capsules(plan.q_grasp[0], arm.base_pose)
+    on_forearm = 0.5 * (p0[1] + p1[1])  # the capsules of links 2..6: index 1 is the forearm
+    to_cam = np.linalg.inv(Twc)
+    point = to_cam[:3, :3] @ on_forearm + to_cam[:3, 3]
+    assert np.linalg.norm(point - T[:3, 3]) > 0.15  # far from the hand: the kernel's test is blind to it
+    hit, ok_hit = mark_unreachable(c, np.array([first]), arm.with_obstacles(point[None], 0.005))
+    assert not ok_hit[0] and np.asarray(hit.reason).ravel()[first] == Reason.HITS_NEIGHBOUR
+    assert not reachable(T[None], (0.04, 0.06, 0.05), arm.with_obstacles(point[None]))[0]
+    side = on_forearm + np.array([0.0, 0.0, 0.4])  # 40 cm above the forearm
+    far = to_cam[:3, :3] @ side + to_cam[:3, 3]
+    clear, ok_clear = mark_unreachable(c, np.array([first]), arm.with_obstacles(far[None], 0.005))
+    assert ok_clear[0] and np.asarray(clear.reason).ravel()[first] == Reason.OK
+    assert arm.with_obstacles(np.zeros((0, 3))).obstacles is None
+    with pytest.raises(InputError, match=r"Arm.clearance: must be in \[0, 0.05\] m"):
+        arm.with_obstacles(point[None], 0.5)

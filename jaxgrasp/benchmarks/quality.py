@@ -235,6 +235,8 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
         return case
     G, M, K = cands.shape
     arm = _arm(cfg, scene)
+    if obs is not None:  # the arm's links clear of the other objects too (jaxgrasp.reach)
+        arm = arm.with_obstacles(np.asarray(obs.valid_points()), cfg.search.neighbour_clearance)
     ref = reference(cloud)
     centre = ref.centre
     feasible = ranking(cands, search, ref)

@@ -363,9 +363,9 @@ class HandGeometry(HandConfig):
             out.append(HandShape("mount", "capsule", np.array([0.0, 0.0, (z0 + z1) / 2]), eye,
                                  (mr, (z1 - z0) / 2)))
         if wrist:
-            from .ur5 import _LINK_CAPSULES, DH
+            from .ur5 import LINK_CAPSULES, DH
 
-            (p0, p1, r, _), d6 = _LINK_CAPSULES[5], DH[5][0]
+            (p0, p1, r, _), d6 = LINK_CAPSULES[5], DH[5][0]
             # link-6 body = DH frame 5; the flange is d6 along its z; grasp z = palm_offset - flange z
             za, zb = self.palm_offset - (p0[2] - d6), self.palm_offset - (p1[2] - d6)
             out.append(HandShape("wrist", "capsule", np.array([0.0, 0.0, (za + zb) / 2]), eye,

@@ -16,7 +16,8 @@ import math
 
 import numpy as np
 
-__all__ = ["DH", "JOINT_LIMITS", "HOME", "LINK_MASSES", "TORQUE_LIMITS", "SERVO_LEAD", "arm_mjcf", "JOINT_NAMES"]
+__all__ = ["DH", "JOINT_LIMITS", "HOME", "LINK_MASSES", "LINK_CAPSULES", "TORQUE_LIMITS", "SERVO_LEAD", "arm_mjcf",
+           "JOINT_NAMES"]
 
 #: (d [m], a [m], alpha [rad]) per joint, UR5 CB3.
 DH = (
@@ -62,8 +63,9 @@ _DAMPING = (2.0, 2.0, 1.5, 0.5, 0.5, 0.3)
 SERVO_LEAD = np.array(_KV) / np.array(_KP)
 _ARMATURE = (0.6, 0.6, 0.4, 0.1, 0.1, 0.05)
 
-# capsule per link in the link body's coordinates: (from, to, radius) [m], None: visual only.
-_LINK_CAPSULES = (
+#: capsule per link in the link body's coordinates: ``(from (3,), to (3,), radius, collides)`` [m]
+#: (``collides`` False: visual only, the base column).
+LINK_CAPSULES = (
     ((0, 0, 0.0), (0, 0, DH[0][0]), 0.06, False),
     ((0, 0, 0.136), (DH[1][1], 0, 0.136), 0.055, True),
     ((0, 0, 0.016), (DH[2][1], 0, 0.016), 0.042, True),
@@ -110,7 +112,7 @@ def arm_mjcf(collide: tuple[int, int] = (8, 1), gravcomp: bool = True) -> tuple[
     pos, quat = "0 0 0", "1 0 0 0"
     for i in range(6):
         d, a, alpha = DH[i]
-        p0, p1, rad, col = _LINK_CAPSULES[i]
+        p0, p1, rad, col = LINK_CAPSULES[i]
         com, I = _cyl_inertia(LINK_MASSES[i + 1], p0, p1, rad)
         full = f"{I[0,0]:.6g} {I[1,1]:.6g} {I[2,2]:.6g} {I[0,1]:.6g} {I[0,2]:.6g} {I[1,2]:.6g}"
         lo, hi = JOINT_LIMITS[i]
