@@ -66,7 +66,7 @@ class Reason(enum.IntEnum):
     HITS_SUPPORT = 7  #: the hand's volume would come within the clearance of the support plane
     PALM_COLLIDES = 8  #: a point lies behind the fingers' annulus over the palm and wrist column
     UNREACHABLE = 9  #: the arm cannot reach the grasp (IK, joint limits; after the kernel)
-    HITS_NEIGHBOUR = 10  #: another object of the scene lies in the hand's volume or its approach
+    HITS_NEIGHBOUR = 10  #: another object lies in the hand's volume or its approach, or in the arm's way
 
     @classmethod
     def names(cls) -> list[str]:
@@ -172,7 +172,8 @@ BUILTIN: tuple[Rule, ...] = (
     Rule("too_few_slices", Reason.TOO_FEW_SLICES, "#9467bd", 100.0,
          doc="fewer than two occupied slices: no force-balance score"),
     Rule("hits_neighbour", Reason.HITS_NEIGHBOUR, "#17becf", 105.0,
-         doc="another object of the scene lies in the hand's volume or its approach (with obstacles)"),
+         doc="another object of the scene lies in the hand's volume or its approach (with obstacles), "
+             "or the arm's links pass within the clearance of it on the path (after the IK, with an arm)"),
     Rule("unreachable", Reason.UNREACHABLE, "#7f7f7f", 110.0,
          doc="the arm cannot reach the grasp (IK with joint limits; set after the kernel)"),
     Rule("ok", Reason.OK, "#2ca02c", float("inf"), doc="feasible and scored"),
