@@ -353,7 +353,7 @@ def ransac_plane(points, distance: float, ransac_n: int = 3, iterations: int = 2
     idx = rng.integers(0, n, size=(int(iterations), int(ransac_n)))
     for r in np.nonzero([len(set(row)) < ransac_n for row in idx.tolist()])[0]:
         idx[r] = rng.choice(n, int(ransac_n), replace=False)  # distinct points in every hypothesis
-    origin = P.mean(0)  # distances in float32 about the cloud's mean: no loss of precision
+    origin = P.mean(0)  # float32 distances about the cloud's mean: precise to about 0.1 um at 1 m
     Q = (P - origin).astype(np.float32)
     key = (-1, 0.0)
     for a in range(0, len(idx), RANSAC_CHUNK):
