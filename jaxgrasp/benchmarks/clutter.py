@@ -89,7 +89,8 @@ def _finish(case: dict) -> dict:
 def totals(cases: list[dict]) -> dict:
     """Clutter totals: ``top1`` (success in clutter: lifted and nothing disturbed), ``top1_lifted``
     (the target lifted, neighbours regardless), ``touched_others``, ``arm_touched_others`` (the
-    UR5's links, not the hand) and ``disturbed`` (among the top-1 episodes), ``disturbed_in_lifts`` (neighbours disturbed among the top-1 lifts),
+    UR5's links, not the hand) and ``disturbed`` (among the top-1 episodes),
+    ``disturbed_in_lifts`` (neighbours disturbed among the top-1 lifts),
     ``top`` / ``random`` (episodes, success in clutter), each with a 95 % Wilson interval; and the
     kernel's ``hits_neighbour`` count."""
     planned = [c for c in cases if c["status"] == "ok"]

@@ -374,8 +374,10 @@ def ransac_plane(points, distance: float, ransac_n: int = 3, iterations: int = 2
         # enough hypotheses: the chance that all of them missed a better plane is below
         # 1 - RANSAC_CONFIDENCE, with the best inlier share as the estimate (a fixed rule on the
         # fixed draw: still deterministic)
-        w = key[0] / n
-        if w >= 1.0 or (w > 0 and a + RANSAC_CHUNK >= math.log(1.0 - RANSAC_CONFIDENCE) / math.log(1.0 - w ** ransac_n)):
+        good = max(key[0], 0) / n
+        p = good ** ransac_n  # a hypothesis of inliers only
+        need = 0.0 if p >= 1.0 else (math.log(1.0 - RANSAC_CONFIDENCE) / math.log1p(-p) if p > 0 else math.inf)
+        if a + RANSAC_CHUNK >= need:
             break
     if key[0] < 0:
         return np.zeros(4), np.zeros(0, np.int64)

@@ -495,8 +495,8 @@ class Outcome:
       touched_others: the hand or the arm touched another object at some record of the episode
         (contacts are sampled every ``tick`` steps).
       arm_touched_others: the UR5's links (not the hand: palm, flange adapter, fingers)
-        touched another object at some record: the part of ``touched_others`` the planner's
-        hand volume does not cover.
+        touched another object at some record: the part of ``touched_others`` outside the
+        kernel's hand volume (:func:`jaxgrasp.reach.arm_hits` checks it).
     """
 
     success: bool
