@@ -7,8 +7,8 @@ knot of its path (pre-grasp along the approach, lift) with no joint jump above t
 bound. Candidates the kernel found feasible but the arm cannot reach get the reason
 ``unreachable`` (:func:`mark_unreachable`), and :func:`jaxgrasp.select.best` then picks the best
 reachable grasp. With the scene's other objects given (:meth:`Arm.with_obstacles`), a reachable
-grasp whose arm links pass within a clearance of an obstacle point at some knot of its path
-(:func:`arm_hits`: the links' collision capsules of :mod:`jaxgrasp.sim.ur5`, placed by the same
+grasp whose arm links pass within a clearance of an obstacle point at some knot of its path or
+between two knots (:func:`arm_hits`: the links' collision capsules of :mod:`jaxgrasp.sim.ur5`, placed by the same
 forward kinematics as the physics) gets ``hits_neighbour``: the kernel tests the hand and the
 wrist column behind it, this the rest of the arm.
 
@@ -23,6 +23,7 @@ jax and numpy only (no mujoco): the IK is :mod:`jaxgrasp.sim.kinematics`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import types
 from typing import Optional
 
@@ -31,7 +32,7 @@ import numpy as np
 from .errors import InputError
 from .rules import Reason
 
-__all__ = ["Arm", "arm_for_cloud", "reachable", "arm_hits", "arm_capsules", "mark_unreachable"]
+__all__ = ["Arm", "arm_for_cloud", "reachable", "arm_hits", "arm_capsules", "mark_unreachable", "BETWEEN"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -66,6 +67,19 @@ class Arm:
             raise InputError(f"Arm.clearance: must be in [0, 0.05] m, got {clearance!r}")
         return dataclasses.replace(self, obstacles=P if P is not None and len(P) else None,
                                    clearance=float(clearance))
+
+    @functools.cached_property
+    def obstacle_tree(self):
+        """``(points (n, 3), tree)``: :attr:`obstacles` in the world frame [m] and their
+        ``scipy.spatial.cKDTree``, built once per arm (every IK batch of a reachability walk
+        tests against them); ``(None, None)`` without obstacles."""
+        from scipy.spatial import cKDTree
+
+        if self.obstacles is None:
+            return None, None
+        Twc = self.world_from_camera
+        world = self.obstacles @ Twc[:3, :3].T + Twc[:3, 3]
+        return world, cKDTree(world)
 
     def __post_init__(self):
         for name in ("world_from_camera", "base_pose"):
@@ -114,9 +128,8 @@ def _check(poses_camera, gripper, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
     ok = np.asarray(plan.ok, bool)
     clear = np.ones_like(ok)
     if arm.obstacles is not None and ok.any():
-        Twc = arm.world_from_camera
-        world = arm.obstacles @ Twc[:3, :3].T + Twc[:3, 3]
-        clear[ok] = ~arm_hits(np.asarray(plan.knots)[ok], arm.base_pose, world, arm.clearance)
+        world, tree = arm.obstacle_tree
+        clear[ok] = ~arm_hits(np.asarray(plan.knots)[ok], arm.base_pose, world, arm.clearance, tree=tree)
     return ok, clear
 
 
@@ -151,11 +164,21 @@ def arm_capsules(q, base_pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return p0, p1, np.asarray(rads)
 
 
-def arm_hits(knots, base_pose, points_world, clearance: float = 0.005) -> np.ndarray:
+BETWEEN = 2
+"""Configurations tested between consecutive joint knots by :func:`arm_hits` (the servos follow
+the straight joint-space line between knots: with 0 a link could sweep through an obstacle
+between two knots that both clear it)."""
+
+
+def arm_hits(knots, base_pose, points_world, clearance: float = 0.005, between: int = BETWEEN,
+             tree=None) -> np.ndarray:
     """``(B,)`` bool: whether some collision capsule of the arm (:func:`arm_capsules`) comes
-    within ``clearance`` [m] of some of ``points_world`` ``(n, 3)`` [m] at some of the
-    configurations ``knots`` ``(B, K, 6)`` [rad] (an episode's joint knots: approach, grasp,
-    lift). Exact point-to-segment distances on the points a k-d tree finds near each capsule."""
+    within ``clearance`` [m] of some of ``points_world`` ``(n, 3)`` [m] along the joint paths
+    ``knots`` ``(B, K, 6)`` [rad] (an episode's joint knots: approach, grasp, lift): at every
+    knot and at ``between`` evenly spaced configurations on the straight joint-space segment
+    between consecutive knots (the path the servos follow). Exact point-to-segment distances on
+    the points a k-d tree finds near each capsule; ``tree``: a ``scipy.spatial.cKDTree`` of
+    ``points_world`` built before (reused across calls), or None."""
     from scipy.spatial import cKDTree
 
     knots = np.asarray(knots, float)
@@ -163,11 +186,18 @@ def arm_hits(knots, base_pose, points_world, clearance: float = 0.005) -> np.nda
     P = np.asarray(points_world, float).reshape(-1, 3)
     if B == 0 or not len(P):
         return np.zeros(B, bool)
-    p0, p1, rad = arm_capsules(knots, base_pose)  # (B, K, L, 3)
+    if isinstance(between, bool) or not isinstance(between, (int, np.integer)) or between < 0:
+        raise InputError(f"between: must be an integer >= 0, got {between!r}")
+    if between and knots.shape[1] > 1:
+        s = np.arange(1, between + 1) / (between + 1)  # (S,) interior fractions
+        a, b = knots[:, :-1, None], knots[:, 1:, None]  # (B, K-1, 1, 6)
+        inner = (a + s[None, None, :, None] * (b - a)).reshape(B, -1, 6)
+        knots = np.concatenate([knots, inner], axis=1)
+    p0, p1, rad = arm_capsules(knots, base_pose)  # (B, K', L, 3)
     reach = rad + float(clearance)  # (L,)
     mid = 0.5 * (p0 + p1)
-    half = 0.5 * np.linalg.norm(p1 - p0, axis=-1)  # (B, K, L)
-    tree = cKDTree(P)
+    half = 0.5 * np.linalg.norm(p1 - p0, axis=-1)  # (B, K', L)
+    tree = cKDTree(P) if tree is None else tree
     flat_mid = mid.reshape(-1, 3)
     balls = tree.query_ball_point(flat_mid, (half + reach).reshape(-1))
     hit = np.zeros(flat_mid.shape[0], bool)

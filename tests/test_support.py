@@ -358,3 +358,35 @@ def test_an_obstacle_in_the_arms_way_makes_a_grasp_hit_a_neighbour():
     assert arm.with_obstacles(np.zeros((0, 3))).obstacles is None
     with pytest.raises(InputError, match=r"Arm.clearance: must be in \[0, 0.05\] m"):
         arm.with_obstacles(point[None], 0.5)
+
+
+def test_arm_hits_tests_the_path_between_knots():
+    """Two knots that both clear a point, with the forearm sweeping through it on the straight
+    joint-space segment between them: a hit with the default interior samples, none with
+    ``between=0``; a prebuilt k-d tree gives the same answers; bad ``between`` refused."""
+    from scipy.spatial import cKDTree
+
+    from jaxgrasp.reach import BETWEEN, arm_capsules, arm_hits
+
+    base = np.eye(4)
+    q0 = np.array([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+    q1 = q0 + np.array([0.9, 0.0, 0.0, 0.0, 0.0, 0.0])  # the shoulder pans by 0.9 rad
+    mid = q0 + (q1 - q0) / (BETWEEN + 1)  # the first configuration tested between the knots
+    p0, p1, rad = arm_capsules(mid, base)
+    point = 0.5 * (p0[1] + p1[1])  # the middle of the forearm's capsule there
+
+    def gap(q):  # the point's distance to the surface of the nearest capsule at q
+        a, b, r = arm_capsules(q, base)
+        ab = b - a
+        t = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.einsum("ij,ij->i", ab, ab), 0, 1)
+        return float(np.min(np.linalg.norm(point - (a + t[:, None] * ab), axis=1) - r))
+
+    assert gap(q0) > 0.05 and gap(q1) > 0.05 and gap(mid) < 0  # both knots clear it by 5+ cm
+    knots = np.stack([q0, q1])[None]
+    assert arm_hits(knots, base, point[None], 0.005)[0]
+    assert not arm_hits(knots, base, point[None], 0.005, between=0)[0]
+    tree = cKDTree(point[None])
+    assert arm_hits(knots, base, point[None], 0.005, tree=tree)[0]
+    assert not arm_hits(knots, base, point[None] + [0, 0, 2.0], 0.005)[0]  # 2 m above: clear
+    with pytest.raises(InputError, match="between: must be an integer >= 0"):
+        arm_hits(knots, base, point[None], 0.005, between=-1)

@@ -25,6 +25,12 @@ likewise: no ground truth), the first that held there (else the top-1), verified
 object (``proxy_top1``); and how often the proxy's verdicts agree with the true object's
 (``proxy_agreement``: the trust a user can put in ``jaxgrasp verify`` on a bare cloud).
 
+With ``--true-surface`` there is no camera and no perception: each case plans on the object's
+true, complete, noise-free surface (:func:`jaxgrasp.perception.truth.true_cloud`, voxels of
+:data:`TRUE_VOXEL`, the true table plane, no unseen part), the rest unchanged: what the hand and
+the planner cannot do even with perfect perception, against what a single noisy view costs. The
+views then give the same cloud (the object stands at yaw 0) and only seed the random picks.
+
 Views: the robot stands at ``sim.base_distance`` from the object in the direction of the
 configuration's camera azimuth (``camera.azimuth_deg``, -60 deg by default: the convention of
 ``jaxgrasp verify``); view ``j`` of ``V`` has its azimuth drawn uniformly in the ``j``-th of ``V``
@@ -77,6 +83,7 @@ WORST = 5  #: largest-sigma feasible candidates verified per case
 AZIMUTH_SPAN = 60.0  #: [deg] views' azimuths within +- this of the robot's direction
 ELEVATION = (25.0, 65.0)  #: [deg] range of the views' elevations
 DISTANCE = (0.55, 0.70)  #: [m] range of the camera distances to the object's box centre
+TRUE_VOXEL = 0.003  #: [m] voxel of the true-surface clouds of ``--true-surface`` (about the views' point spacing)
 DEFAULT_NORMALS = None  #: grasp points per case: None is every point (the planner's default)
 QUICK_OBJECTS = ["water_bottle", "soup_can", "sugar_box"]  #: ``--quick``: 3 objects x 1 view
 QUICK_NORMALS = 48
@@ -109,6 +116,9 @@ def add_arguments(p) -> None:
     p.add_argument("--proxy-select", dest="proxy_select", type=int, default=0, metavar="K",
                    help="--quality: also pick per case the first of the top K that holds in physics on a convex "
                         "proxy of the perceived cloud (no ground truth), and verify that pick (default 0: off)")
+    p.add_argument("--true-surface", dest="true_surface", action="store_true",
+                   help="--quality: plan on each object's true, complete, noise-free surface instead of a perceived "
+                        "view (perfect perception: what the hand and the planner cannot do even then)")
 
 
 # ----------------------------------------------------------------------------------- views
@@ -163,17 +173,19 @@ def view_config(cfg, view: dict):
     return intr, v, dataclasses.replace(noise, seed=view["noise_seed"])
 
 
-def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256), proxy_k: int = 0) -> dict:
+def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256), proxy_k: int = 0,
+               true_surface: bool = False) -> dict:
     """Render, perceive, evaluate and select on one view of ``obj`` alone on the table; see
     :func:`plan_scene`."""
     from ..objects import make_scene
 
     intr, v, noise = view_config(cfg, view)
-    return plan_scene(make_scene(obj, v, intr), view, noise, cfg, normals, rng, timing, pad, proxy_k=proxy_k)
+    return plan_scene(make_scene(obj, v, intr), view, noise, cfg, normals, rng, timing, pad, proxy_k=proxy_k,
+                      true_surface=true_surface)
 
 
 def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, pad=(256, 256), target="largest",
-               obstacles: bool = True, proxy_k: int = 0) -> dict:
+               obstacles: bool = True, proxy_k: int = 0, true_surface: bool = False) -> dict:
     """Render ``scene`` with ``noise``, perceive (``target``: which object, see
     :func:`jaxgrasp.perception.preprocess.preprocess`), evaluate (with the other objects as
     obstacles unless ``obstacles`` is False: the hand blind to them) and select; returns the case
@@ -195,7 +207,14 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
     case = {"object": obj.name, "view": dict(view), "status": "ok", "error": None, "stage": None}
     t0 = time.perf_counter()
     try:
-        res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=target)
+        if true_surface:
+            from types import SimpleNamespace
+
+            from ..perception.truth import true_cloud
+
+            res = SimpleNamespace(cloud=true_cloud(scene, TRUE_VOXEL), obstacles=np.zeros((0, 3)), objects=())
+        else:
+            res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=target)
     except (JaxgraspError, ValueError, RuntimeError) as exc:
         timing["perception_s"] += time.perf_counter() - t0
         case.update(status=PERCEPTION_FAILED, stage="perception", error=f"{type(exc).__name__}: {exc}")
@@ -554,13 +573,15 @@ def _device(backend: str, nthread=None) -> str:
 
 def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT_NORMALS, seed: int = 0,
             backend: str | None = None, added: dict | None = None, progress=None, on_object=None,
-            pad=(256, 256), proxy_k: int = 0) -> dict:
+            pad=(256, 256), proxy_k: int = 0, true_surface: bool = False) -> dict:
     """Run the benchmark; returns the JSON-ready result (``cases``, ``per_object``, ``totals``,
     ``timings``, ``sizes``). ``added``: object name -> extra view dicts (:func:`make_views`
     keys); ``progress(done, total, name)`` and ``on_object(name, cases)`` are called after each
     object; ``pad``: least padded sizes (points, unseen) of the clouds (powers of two);
     ``proxy_k``: > 0 also picks, per case, the first of the top ``proxy_k`` that holds on a convex
-    proxy of the perceived cloud (:func:`proxy_outcomes`) and verifies that pick (``proxy_top1``)."""
+    proxy of the perceived cloud (:func:`proxy_outcomes`) and verifies that pick (``proxy_top1``);
+    ``true_surface``: plan on each object's true surface instead of a perceived view
+    (:func:`plan_scene`; the views then only seed the random picks' order and name the cases)."""
     from ..objects import get_object
 
     backend = backend or cfg.verify.backend
@@ -575,7 +596,7 @@ def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT
         vlist = make_views(name, views, seed, cfg.camera) + list((added or {}).get(name, []))
         mine = []
         for j, view in enumerate(vlist):
-            case = _plan_case(obj, view, cfg, normals, rng, timing, pad, proxy_k)
+            case = _plan_case(obj, view, cfg, normals, rng, timing, pad, proxy_k, true_surface)
             case["view_index"] = j
             mine.append(case)
         t0 = time.perf_counter()
@@ -739,6 +760,7 @@ def run(args) -> int:
         raise InputError(f"--proxy-select: must be >= 0 (0: off), got {proxy_k}")
     normals = getattr(args, "normals", None) or (QUICK_NORMALS if quick else cfg.search.num_normals)
     normals = None if normals is None else int(normals)
+    true_surface = bool(getattr(args, "true_surface", False))
     added: dict = {}
     for text in getattr(args, "add_views", None) or []:
         name, view = _parse_add_view(text)
@@ -754,6 +776,9 @@ def run(args) -> int:
           + (f" + {n_views - views * len(names)} added view(s)" if added else "")
           + f" = {n_views} cases; grasp points per case: {normals or 'every point'}; seed {seed}")
     print(f"device: {_device(backend, vc.threads or None)}; physics backend {backend}")
+    if true_surface:
+        print(f"clouds: each object's TRUE surface (--true-surface: complete, noise-free, {TRUE_VOXEL * 1e3:g} mm voxels, "
+              "the true table plane, no unseen part); the views below only seed the random picks")
     print(f"camera {cfg.camera.width}x{cfg.camera.height} px, f {cfg.camera.fx:g} px; views: azimuth within "
           f"+-{AZIMUTH_SPAN:g} deg of the robot's ({cfg.camera.azimuth_deg:g} deg), elevation {ELEVATION[0]:g}-"
           f"{ELEVATION[1]:g} deg, distance {DISTANCE[0]:g}-{DISTANCE[1]:g} m; noise sigma = {nz.sigma_a * 1e3:g} mm + "
@@ -766,7 +791,7 @@ def run(args) -> int:
     print(_head(V), flush=True)
     r = measure(cfg, names, views, normals, seed, backend, added,
                 on_object=lambda name, row: print(_row(name, row, V), flush=True),
-                pad=QUICK_PAD if quick else (256, 256), proxy_k=proxy_k)
+                pad=QUICK_PAD if quick else (256, 256), proxy_k=proxy_k, true_surface=true_surface)
     nstep = vc.episode().phases(cfg.sim.timestep).nstep
 
     def plain(section):
@@ -780,6 +805,7 @@ def run(args) -> int:
         "config_sources": [str(s) for s in cfg.sources],
         "objects": names, "views_per_object": views, "added_views": added, "normals": normals, "seed": seed,
         "selection": {"top": TOP, "random": RANDOM, "worst": WORST, "proxy_select": proxy_k},
+        "clouds": f"true surface ({TRUE_VOXEL * 1e3:g} mm voxels)" if true_surface else "perceived",
         "view_sampling": {"azimuth_span_deg": AZIMUTH_SPAN, "robot_azimuth_deg": cfg.camera.azimuth_deg,
                           "elevation_deg": list(ELEVATION), "distance_m": list(DISTANCE)},
         "camera_noise": dataclasses.asdict(nz),

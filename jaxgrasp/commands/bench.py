@@ -66,6 +66,12 @@ def check_outputs(args) -> None:
 
 def run(args) -> int:
     check_outputs(args)
+    if getattr(args, "true_surface", False) and (getattr(args, "clutter", False) or not
+                                                  (getattr(args, "quality", False) or getattr(args, "quick", False))):
+        from ..errors import InputError
+
+        raise InputError("--true-surface: needs --quality (or --quick) on single objects; it does not combine with "
+                         "--clutter")
     for flag, mode in _MODES.items():
         if getattr(args, flag, None):
             return importlib.import_module(f"jaxgrasp.benchmarks.{mode}").run(args)
