@@ -98,6 +98,7 @@ unseen:                         # ALGORITHM.md section 2 (jaxgrasp.perception.Un
   voxel_size: 0.004             # [m] down-sampling of the unseen points (0: the preprocessing voxel size)
   clip_to_plane: true           # stop unseen rays at the table
   depth_cap: true               # keep unseen points only within the seen width behind the object's front
+  top_edges_deg: 22.0           # [deg] edges of faces looking up (normal this close to up) cast no unseen ray (0: off)
   min_boundary_points: 3        # fewer boundary points is an error
 
 verify: default                 # configs/verify/default.yaml

@@ -255,6 +255,62 @@ def test_unseen_depth_cap(result):
     assert np.array_equal(bare.points, unseen_points(result.points, result.normals, None, UnseenConfig(depth_cap=False)).points)
 
 
+def _unseen_in_object_frame(name, unseen_config, elevation=40.0, azimuth=-90.0):
+    """The unseen points of a noise-free view of library object ``name`` in its own frame, the
+    horizontal viewing direction ``v`` there, and the object's footprint half sizes."""
+    view = ViewConfig(distance=0.6, elevation_deg=elevation, azimuth_deg=azimuth)
+    scene = make_scene(get_object(name), view, SMALL)
+    res = cloud_from_scene(scene, NO_NOISE, PRE, unseen_config)
+    T = np.linalg.inv(scene.object_pose) @ scene.camera_pose  # object-from-camera
+    U = np.asarray(res.cloud.valid_unseen(), float) @ T[:3, :3].T + T[:3, 3]
+    v = -T[:3, 3].copy()
+    v[2] = 0.0
+    return U, v / np.linalg.norm(v), res
+
+
+def test_top_edges_cast_no_unseen_ray():
+    """``unseen.top_edges_deg``: a flat box's unseen part stops at its far face (the top's far
+    edge casts no ray; off, the shadow reaches more than 5 mm beyond it), while a standing can's
+    curved sides keep their rays (unseen points behind its axis, most of them kept)."""
+    hx, hy = 0.085 / 2, 0.073 / 2  # the gelatin box lying flat, 2.8 cm tall
+    cfg, off = UnseenConfig(), UnseenConfig(top_edges_deg=0.0)
+    assert cfg.top_edges_deg > 0  # the default
+    U, v, _ = _unseen_in_object_frame("gelatin_box", cfg)
+    U0, _, _ = _unseen_in_object_frame("gelatin_box", off)
+    far = hx * abs(v[0]) + hy * abs(v[1])  # the box's extent along v
+    assert (U0 @ v).max() > far + 0.005
+    assert len(U) and (U @ v).max() <= far + cfg.voxel_size
+    C, vc, _ = _unseen_in_object_frame("soup_can", cfg)
+    C0, _, _ = _unseen_in_object_frame("soup_can", off)
+    back = lambda X: int(np.sum((X @ vc > 0.01) & (X[:, 2] > 0.02) & (X[:, 2] < 0.08)))  # noqa: E731
+    assert back(C) > 0.5 * back(C0) > 0
+    with pytest.raises(InputError, match="top_edges_deg"):
+        UnseenConfig(top_edges_deg=90.0)
+
+
+def test_top_edges_keep_every_limb():
+    """:func:`top_edges`: a normal straight up on a ray 40 deg steep is a top edge; the same
+    normal on a ray 8 deg steep is not (within the limb margin); a limb's normal (perpendicular
+    to its ray) never is, at any steepness and any threshold below 90 deg."""
+    from jaxgrasp.perception.unseen import LIMB_MARGIN_DEG, top_edges
+
+    plane = np.array([0.0, 0.0, 1.0, 0.5])  # the table 0.5 m below the camera, z up
+    def ray(e):  # a point on the ray descending at e deg, 0.6 m from the camera
+        e = np.radians(e)
+        return 0.6 * np.array([np.cos(e), 0.0, -np.sin(e)])
+    up = np.array([0.0, 0.0, 1.0])
+    assert top_edges(ray(40)[None], up[None], plane, 22.0)[0]
+    assert not top_edges(ray(8)[None], up[None], plane, 22.0)[0]
+    assert not top_edges(ray(40)[None], up[None], plane, 0.0)[0]
+    for e in (5.0, 15.0, 25.0, 45.0, 80.0):
+        r = np.radians(e)
+        limb = np.array([np.sin(r), 0.0, np.cos(r)])  # perpendicular to the ray, on its far side
+        assert abs(limb @ ray(e)) < 1e-12
+        assert not top_edges(ray(e)[None], limb[None], plane, 89.0)[0]
+    tilted = np.array([np.sin(np.radians(30.0 - LIMB_MARGIN_DEG - 1)), 0.0, np.cos(np.radians(30.0 - LIMB_MARGIN_DEG - 1))])
+    assert top_edges(ray(30)[None], tilted[None], plane, 45.0)[0]
+
+
 # ---------------------------------------------------------------------------- too few points
 
 

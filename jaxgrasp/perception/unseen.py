@@ -21,7 +21,8 @@ from ..errors import PerceptionError
 from ..settings import check, setting
 from .preprocess import voxel_down_sample
 
-__all__ = ["UnseenConfig", "Unseen", "boundary_points", "depth_cap_mask", "unseen_points"]
+__all__ = ["UnseenConfig", "Unseen", "boundary_points", "depth_cap_mask", "top_edges", "unseen_points",
+           "LIMB_MARGIN_DEG"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,6 +46,12 @@ class UnseenConfig:
       depth_cap: keep only the samples within the seen width behind the object's front, along the
         viewing direction on the support plane (:func:`depth_cap_mask`: an object about as deep as
         it is wide); needs the support plane (without one the rays keep their depth ``L``).
+      top_edges_deg: boundary points whose normal lies within this angle of the support plane's
+        normal [deg], in [0, 90) (0: none), and clearly closer to it than their viewing ray is
+        steep (:func:`top_edges`), cast no ray: they are the edges of a face looking up (a box's
+        or a lid's top), and the surface does not go on behind such a crease (a box's side drops
+        straight from it; a curved limb, whose normal is perpendicular to the view ray, keeps
+        its ray); needs the support plane.
       min_boundary_points: fewer boundary points than this is an error, >= 1.
     """
 
@@ -61,6 +68,8 @@ class UnseenConfig:
     clip_to_plane: bool = setting(True, kind=bool, help="stop the unseen rays at the table")
     depth_cap: bool = setting(True, kind=bool,
                               help="keep unseen points only within the seen width behind the object's front")
+    top_edges_deg: float = setting(22.0, "deg", 0.0, 90.0, hi_open=True,
+                                   help="boundary points with a normal this close to up cast no unseen ray (0: off)")
     min_boundary_points: int = setting(3, lo=1, kind=int, help="fewer boundary points is an error")
 
     def __post_init__(self):
@@ -124,6 +133,29 @@ def depth_cap_mask(seen, unseen, origin, up) -> np.ndarray:
     return (unseen - o) @ v <= front + width
 
 
+LIMB_MARGIN_DEG = 10.0
+"""[deg] a boundary point is a top edge only if its normal is this much closer to the vertical
+than its viewing ray is steep (:func:`top_edges`): a curved surface's limb, whose normal is
+perpendicular to the ray, lies exactly at the ray's depression angle from the vertical."""
+
+
+def top_edges(boundary, normals, plane, max_deg: float) -> np.ndarray:
+    """``(B,)`` bool: which boundary points ``(B, 3)`` (camera frame [m], camera at the origin)
+    with unit normals ``(B, 3)`` are edges of a face that looks up, and cast no unseen ray
+    (ALGORITHM.md 2): the normal's angle ``a`` from the support plane's normal ``plane[:3]``
+    (towards the camera) is below ``max_deg`` [deg] and below ``e - LIMB_MARGIN_DEG``, ``e`` the
+    depression of the viewing ray through the point below the plane's horizontal. A limb of a
+    curved surface has ``a = e`` (its normal is perpendicular to the ray) and keeps its ray at
+    any view."""
+    b = np.asarray(boundary, np.float64).reshape(-1, 3)
+    n = np.asarray(normals, np.float64).reshape(-1, 3)
+    up = np.asarray(plane[:3], np.float64) / np.linalg.norm(plane[:3])
+    a = np.degrees(np.arccos(np.clip(n @ up / np.maximum(np.linalg.norm(n, axis=1), 1e-12), -1.0, 1.0)))
+    ray = b / np.maximum(np.linalg.norm(b, axis=1, keepdims=True), 1e-12)
+    e = np.degrees(np.arcsin(np.clip(-(ray @ up), -1.0, 1.0)))  # the ray descends towards the table
+    return (a < float(max_deg)) & (a < e - LIMB_MARGIN_DEG)
+
+
 def unseen_points(points, normals, plane: Optional[np.ndarray], config: UnseenConfig = UnseenConfig(),
                   voxel_size: float = 0.002, source: str = "cloud") -> Unseen:
     """Unseen points behind the silhouette of a seen cloud.
@@ -151,9 +183,12 @@ def unseen_points(points, normals, plane: Optional[np.ndarray], config: UnseenCo
             f"min_boundary_points={c.min_boundary_points}; change boundary_radius={c.boundary_radius:g} m "
             f"or boundary_angle_deg={c.boundary_angle_deg:g} (parameter boundary_radius/boundary_angle_deg)"
         )
-    d = b / np.linalg.norm(b, axis=1, keepdims=True)
+    rays = b
+    if plane is not None and c.top_edges_deg > 0:  # the edges of faces looking up cast no ray
+        rays = b[~top_edges(b, np.asarray(normals, np.float64)[mask], plane, c.top_edges_deg)]
+    d = rays / np.linalg.norm(rays, axis=1, keepdims=True)
     t = dt * np.arange(1, max(1, int(math.floor(L / dt + 1e-9))) + 1)
-    samples = b[:, None, :] + t[None, :, None] * d[:, None, :]  # (B, T, 3)
+    samples = rays[:, None, :] + t[None, :, None] * d[:, None, :]  # (R, T, 3)
     keep = np.ones(samples.shape[:2], bool)
     if plane is not None and c.clip_to_plane:
         keep = samples @ plane[:3] + plane[3] > 0
