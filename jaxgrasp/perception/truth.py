@@ -3,7 +3,7 @@
 :func:`true_cloud` samples the whole outer surface of a scene's target object from its own
 geometry (no camera, no noise, no occlusion) and returns it as an
 :class:`~jaxgrasp.types.ObjectCloud` in the scene camera's frame, with the true table plane and
-no unseen part (nothing is hidden). ``jaxgrasp bench --quality --true-cloud`` plans on it, so
+no unseen part (nothing is hidden). ``jaxgrasp bench --quality --true-surface`` plans on it, so
 that the benchmark can tell what the perception of a single noisy view costs from what the
 hand and the planner cannot do even on a perfect cloud.
 
