@@ -11,9 +11,7 @@ from jaxgrasp.cli import main
 from jaxgrasp.errors import InputError
 from jaxgrasp.objects import get_object, make_scene
 from jaxgrasp.objects.base import ObjectModel, Primitive
-
-pytest.importorskip("open3d")
-from jaxgrasp.perception.truth import ON_TABLE, surface_samples, true_cloud  # noqa: E402
+from jaxgrasp.perception.truth import ON_TABLE, surface_samples, true_cloud
 
 
 def _world(scene, cloud):
