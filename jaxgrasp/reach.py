@@ -107,24 +107,30 @@ def arm_for_cloud(world_from_camera, object_position, sim=None, episode=None, ta
     return Arm(Twc, default_base_pose(obj, Twc, table_z, sim), sim, episode)
 
 
-def reachable(poses_camera, gripper, arm: Arm) -> np.ndarray:
+def reachable(poses_camera, gripper, arm: Arm, lift=None, width=None) -> np.ndarray:
     """``(B,)`` bool: which grasp poses ``(B, 4, 4)`` (camera frame, :class:`jaxgrasp.Grasp`
     convention) of one gripper ``(r1, r2, w)`` [m] the arm can execute (module docstring): an IK
-    path, and (with :attr:`Arm.obstacles`) no link within the clearance of an obstacle."""
-    ok, clear = _check(poses_camera, gripper, arm)
+    path, and (with :attr:`Arm.obstacles`) no link within the clearance of an obstacle.
+    ``lift``, ``width`` ``(B,)`` [m] (:attr:`jaxgrasp.Grasp.lift`, ``width``): the path includes
+    the hand's sink while it closes (:func:`jaxgrasp.sim.episode.planned_sink`), as executed."""
+    ok, clear = _check(poses_camera, gripper, arm, lift, width)
     return ok & clear
 
 
-def _check(poses_camera, gripper, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+def _check(poses_camera, gripper, arm: Arm, lift=None, width=None) -> tuple[np.ndarray, np.ndarray]:
     """``(reachable (B,), arm clear of the obstacles (B,))`` of :func:`reachable`."""
-    from .sim.episode import plan_episodes
+    from .sim.episode import plan_episodes, planned_sink
 
     T = np.asarray(poses_camera, float).reshape(-1, 4, 4)
     if T.shape[0] == 0:
         return np.zeros(0, bool), np.zeros(0, bool)
     hand = _hand(tuple(float(v) for v in gripper), arm.sim)
     scene = types.SimpleNamespace(hand=hand, base_pose=arm.base_pose, config=arm.sim)
-    plan = plan_episodes(arm.world_from_camera @ T, scene, arm.episode)
+    sink = None
+    if lift is not None:
+        lift = np.broadcast_to(np.asarray(lift, float), (T.shape[0],))
+        sink = planned_sink(hand, arm.episode, lift, 0.0 if width is None else width)
+    plan = plan_episodes(arm.world_from_camera @ T, scene, arm.episode, sink=sink)
     ok = np.asarray(plan.ok, bool)
     clear = np.ones_like(ok)
     if arm.obstacles is not None and ok.any():
@@ -253,10 +259,12 @@ def mark_unreachable(c, flat_indices, arm: Arm):
     poses[:, :3, 0], poses[:, :3, 1], poses[:, :3, 2] = axis, np.cross(z, axis), z
     poses[:, :3, 3] = np.asarray(c.centre, np.float64).reshape(-1, 3)[idx]
     grip = [np.asarray(getattr(c.gripper, k), np.float64).reshape(-1) for k in ("r1", "r2", "w")]
+    lift = np.asarray(c.lift, np.float64).reshape(-1)[idx]
+    width = np.asarray(c.width, np.float64).reshape(-1)[idx]
     clear = np.ones(idx.size, bool)
     for g in np.unique(g_of):
         sel = np.nonzero(g_of == g)[0]
-        ok[sel], clear[sel] = _check(poses[sel], tuple(float(v[g]) for v in grip), arm)
+        ok[sel], clear[sel] = _check(poses[sel], tuple(float(v[g]) for v in grip), arm, lift[sel], width[sel])
     reason = np.array(c.reason, copy=True)
     flat = reason.reshape(-1)
     bad = idx[~ok]

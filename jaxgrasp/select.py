@@ -169,6 +169,7 @@ def to_grasp(c: Candidates, flat_index: int) -> Grasp:
         index=(g, m, k),
         point_index=int(c.point_index[m]),
         angle=float(c.angles[k]),
+        lift=float(c.lift[g, m, k]),
     )
 
 

@@ -715,6 +715,10 @@ class Grasp:
       index: ``(g, m, k)`` index of the candidate in its :class:`Candidates`.
       point_index: index of the grasp point into ``ObjectCloud.points``.
       angle: axis angle [rad].
+      lift: how far the centre was raised above first contact along the normal so that the open
+        hand clears the support plane [m] (:attr:`Candidates.lift`; 0 where it was not): the
+        physics episode sinks the hand back by up to this much while the fingertips close
+        (``verify.sink``, ALGORITHM.md 6b).
     """
 
     pose: np.ndarray
@@ -726,6 +730,7 @@ class Grasp:
     index: tuple[int, int, int]
     point_index: int
     angle: float
+    lift: float = 0.0
 
     @property
     def centre(self) -> np.ndarray:
@@ -750,6 +755,7 @@ class Grasp:
             "index": list(map(int, self.index)),
             "point_index": int(self.point_index),
             "angle_rad": float(self.angle),
+            "lift_m": float(self.lift),
         }
 
 

@@ -28,3 +28,4 @@ verify:
   knock_tilt_deg: 20.0    # [deg]
   max_joint_jump: 0.6     # [rad] between IK knots
   contact_window: 0.06    # [s] a finger touches at a moment if it touched within this window
+  sink: follow            # follow | stay: a hand raised to clear the table sinks back with its fingertips while closing

@@ -298,6 +298,7 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
                  "pose_world": np.round(scene.camera_to_world(grasps[i].pose), 6).tolist()} for i in uniq}
     case["picks"] = picks
     case["_poses"] = {i: scene.camera_to_world(grasps[i].pose) for i in uniq}
+    case["_lifts"] = {i: (grasps[i].lift, grasps[i].width) for i in uniq}
     case["_scene"] = scene
     return case
 
@@ -330,8 +331,10 @@ def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
                     others=tuple(others))
     g = cfg.gripper_value()
     gripper = tuple(float(np.asarray(v).reshape(-1)[0]) for v in (g.r1, g.r2, g.w))
-    poses = np.stack([scene.camera_to_world(to_grasp(cands, int(i)).pose) for i in idx])
-    outs = verify_many(poses, ps, gripper, config=_sim_config(cfg, scene), frame="world", **cfg.verify.options())
+    grasps = [to_grasp(cands, int(i)) for i in idx]
+    poses = np.stack([scene.camera_to_world(gr.pose) for gr in grasps])
+    outs = verify_many(poses, ps, gripper, config=_sim_config(cfg, scene), frame="world",
+                       lift=[gr.lift for gr in grasps], width=[gr.width for gr in grasps], **cfg.verify.options())
     return [{"success": bool(o.success), "reason": o.reason_name} for o in outs]
 
 
@@ -360,11 +363,12 @@ def _simulate_object(cases: list[dict], cfg, backend: str, timing: dict) -> None
     todo = [c for c in cases if "_poses" in c]
     if not todo:
         return
-    keys, poses = [], []
+    keys, poses, lifts = [], [], []
     for ci, c in enumerate(todo):
         for i, T in c["_poses"].items():
             keys.append((ci, i))
             poses.append(T)
+            lifts.append(c.get("_lifts", {}).get(i, (0.0, 0.0)))
     g = cfg.gripper_value()
     gripper = (float(np.asarray(g.r1).reshape(-1)[0]), float(np.asarray(g.r2).reshape(-1)[0]),
                float(np.asarray(g.w).reshape(-1)[0]))
@@ -375,7 +379,9 @@ def _simulate_object(cases: list[dict], cfg, backend: str, timing: dict) -> None
         opts["backend"] = backend
     stats: dict = {}
     try:
-        outs = verify_many(np.stack(poses), scene, gripper, config=sim_cfg, frame="world", timings=stats, **opts)
+        lift, width = np.asarray(lifts, float).reshape(-1, 2).T
+        outs = verify_many(np.stack(poses), scene, gripper, config=sim_cfg, frame="world", timings=stats,
+                           lift=lift, width=width, **opts)
     except (JaxgraspError, ValueError, RuntimeError) as exc:
         for c in todo:
             c.update(status=PHYSICS_FAILED, stage="physics", error=f"{type(exc).__name__}: {exc}")
@@ -398,6 +404,7 @@ def _simulate_object(cases: list[dict], cfg, backend: str, timing: dict) -> None
 def _finish_case(case: dict) -> dict:
     """Drop the working fields; add each selection's outcomes and rates."""
     case.pop("_poses", None)
+    case.pop("_lifts", None)
     case.pop("_scene", None)
     eps = case.get("episodes")
     if case["status"] == "ok" and not eps:

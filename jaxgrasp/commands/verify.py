@@ -278,6 +278,7 @@ def run(args: argparse.Namespace) -> int:
     from ..files import check_output_dir, check_output_prefix, save_json_atomic
     from ..select import top_k
     from ..sim import BACKENDS, Verifier
+    from ..sim.episode import planned_sink
     from .plan import plan
 
     # the output must be writable before anything is planned or simulated
@@ -312,7 +313,8 @@ def run(args: argparse.Namespace) -> int:
     episode = opts["episode"]
     T = np.asarray(cam) @ np.stack([g.pose for g in grasps])
     v = Verifier(scene, episode, backend, batch=len(grasps), nthread=opts["nthread"])
-    outcomes = v.run(T)
+    sink = planned_sink(scene.hand, episode, [g.lift for g in grasps], [g.width for g in grasps])
+    outcomes = v.run(T, sink=sink)
     tm = v.timings
     approx = (" (object: convex proxy of the cloud, approximate)" if scene.approximate
               else f" (object: {obj_report['kind']}, exact)")
@@ -342,7 +344,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_png:
         from ..sim.render import save_png, snapshot
 
-        d = snapshot(scene, T[best], episode, phase="hold")
+        d = snapshot(scene, T[best], episode, phase="hold", sink=float(sink[best]))
         if d is None:
             print("no picture: the grasp is unreachable")
         else:

@@ -41,13 +41,14 @@ from typing import Optional
 
 import numpy as np
 
+from ..errors import InputError
 from ..settings import DIRECTIONS, check, setting
 from . import kinematics
 from .ur5 import HOME, JOINT_LIMITS, SERVO_LEAD
 
 __all__ = [
     "EpisodeConfig", "OutcomeReason", "Outcome", "EpisodePlan", "Phases", "plan_episodes", "controls",
-    "judge", "FLAG_NAMES", "grasp_flip", "disturbance", "GRAVITY", "OTHERS_ROLE",
+    "judge", "FLAG_NAMES", "grasp_flip", "disturbance", "GRAVITY", "OTHERS_ROLE", "planned_sink", "close_sink",
 ]
 
 #: contact flags recorded per tick, in this order ("object" is the target; "others" the other
@@ -118,6 +119,10 @@ class EpisodeConfig:
         above it make the path unreachable), in (0, 6.3].
       contact_window: a finger "touches" at a moment if it touched within this window [s], in
         (0, 1].
+      sink: ``"follow"``: a hand that the plan raised above its first contact to clear the table
+        (:attr:`jaxgrasp.Grasp.lift`) sinks back along its approach while its fingertips close,
+        keeping them at their open height (:func:`planned_sink`, :func:`close_sink`); ``"stay"``:
+        it closes where it stands (the tips swing up by up to 27 mm as the fingers curl).
     """
 
     settle: float = setting(0.08, "s", 0.0, 60.0, help="arm at the pre-grasp, hand open")
@@ -148,6 +153,8 @@ class EpisodeConfig:
     max_joint_jump: float = setting(0.6, "rad", 0.0, 6.3, lo_open=True, help="largest joint change between IK knots")
     contact_window: float = setting(0.06, "s", 0.0, 1.0, lo_open=True,
                                     help="a finger touches at a moment if it touched within this window")
+    sink: str = setting("follow", kind=str, choices=("follow", "stay"),
+                        help="a hand raised to clear the table sinks back with its fingertips while closing (follow) or closes where it stands (stay)")
 
     def __post_init__(self):
         check(self)
@@ -274,8 +281,10 @@ def grasp_flip(T: np.ndarray) -> np.ndarray:
     return np.asarray(T) @ F
 
 
-def _path_poses(T_world: np.ndarray, cfg: EpisodeConfig) -> tuple[np.ndarray, list]:
-    """World grasp-frame poses along the path: ``(B, P, 4, 4)`` and the knot labels."""
+def _path_poses(T_world: np.ndarray, cfg: EpisodeConfig, sink: Optional[np.ndarray] = None) -> tuple[np.ndarray, list]:
+    """World grasp-frame poses along the path: ``(B, P, 4, 4)`` and the knot labels. ``sink``
+    ``(B, D)``: the hand's offset along the approach (``-z``) at ``D`` knots of the close [m]
+    (:func:`close_sink`); the lift starts from the last."""
     B = T_world.shape[0]
     W = cfg.waypoints
     z = T_world[:, :3, 2]
@@ -286,8 +295,16 @@ def _path_poses(T_world: np.ndarray, cfg: EpisodeConfig) -> tuple[np.ndarray, li
         T[:, :3, 3] += cfg.approach_distance * s * z
         poses.append(T)
         labels.append(("approach", j))
+    base = T_world
+    if sink is not None:
+        for j in range(sink.shape[1]):
+            T = T_world.copy()
+            T[:, :3, 3] -= sink[:, j, None] * z
+            poses.append(T)
+            labels.append(("close", j + 1))
+        base = poses[-1]
     for j in range(1, W + 1):
-        T = T_world.copy()
+        T = base.copy()
         T[:, 2, 3] += cfg.lift_height * j / W
         poses.append(T)
         labels.append(("lift", j))
@@ -318,7 +335,44 @@ def _solve_padded(T: np.ndarray, ref: np.ndarray):
     return np.asarray(q, float)[:n], np.asarray(ok)[:n], np.asarray(cost, float)[:n]
 
 
-def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray] = None) -> EpisodePlan:
+#: knots of the hand's sink during the close (:func:`close_sink`).
+SINK_KNOTS = 6
+#: the fingers' lag behind the grip command [s]: the simulated fingertips follow
+#: :meth:`HandGeometry.tip_rise` of the command this much earlier within 1.4 mm
+#: (``tests/test_hand.py``).
+FINGER_LAG = 0.02
+
+
+def close_sink(hand, cfg: EpisodeConfig, dt: float, sink) -> np.ndarray:
+    """``(B, SINK_KNOTS)`` the hand's offset along its approach [m] at evenly spaced knots of
+    the close phase, for planned sinks ``sink`` ``(B,)`` [m]: the hand follows its fingertips'
+    rise (:meth:`HandGeometry.tip_rise` of the grip command :data:`FINGER_LAG` earlier), so that
+    the tips keep their height while they close, until it has sunk by ``sink``. A pinch of a low
+    object (ALGORITHM.md 6b): the tips close along the table instead of swinging up over the
+    object. ``sink`` 0: the hand stays at the grasp pose."""
+    sink = np.asarray(sink, float).reshape(-1)
+    ph = cfg.phases(dt)
+    tau = (np.arange(1, SINK_KNOTS + 1) / SINK_KNOTS) * ph.close * dt  # knot times after the close starts
+    u = hand.close_command * np.clip((tau - FINGER_LAG) / (ph.close * dt), 0.0, 1.0)
+    return np.minimum(sink[:, None], np.asarray(hand.tip_rise(u))[None, :])
+
+
+def planned_sink(hand, cfg: EpisodeConfig, lift, width) -> np.ndarray:
+    """``(B,)`` how far the hand sinks along its approach while it closes [m]
+    (ALGORITHM.md 6b): with ``cfg.sink == "follow"``, ``min(lift, contact_rise(width / 2))``
+    (:meth:`HandGeometry.contact_rise`): a hand that the plan raised by ``lift`` above its first
+    contact so that its open fingertips clear the table sinks back while they close, keeping
+    them at their open height until they reach the sides of the grasped part (``width`` [m]
+    across), and never below the first contact (the palm stays off the object). ``"stay"``: 0."""
+    lift = np.asarray(lift, float).reshape(-1)
+    if cfg.sink == "stay":
+        return np.zeros_like(lift)
+    width = np.broadcast_to(np.asarray(width, float), lift.shape)
+    return np.minimum(lift, np.asarray(hand.contact_rise(width / 2.0)))
+
+
+def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray] = None,
+                  sink=None) -> EpisodePlan:
     """IK plans for grasp poses ``T_world`` ``(B, 4, 4)`` (world frame, grasp convention of
     :class:`jaxgrasp.Grasp`) in ``scene`` (:class:`jaxgrasp.sim.scene.SimScene`).
 
@@ -331,10 +385,17 @@ def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray]
     T_world = np.asarray(T_world, float).reshape(-1, 4, 4)
     B = T_world.shape[0]
     home = np.asarray(HOME if home is None else home, float)
+    knots_sink = None
+    if sink is not None:
+        sink = np.broadcast_to(np.asarray(sink, float), (B,))
+        if not np.all(np.isfinite(sink)) or np.any(sink < 0) or np.any(sink > 0.5):
+            raise InputError(f"sink: the hand's sink during the close must be in [0, 0.5] m, got {sink}")
+        if np.any(sink > 0):
+            knots_sink = np.repeat(close_sink(scene.hand, cfg, scene.config.timestep, sink), 2, axis=0)
     inv_hand = np.linalg.inv(scene.hand.flange_from_hand())
     inv_base = np.linalg.inv(scene.base_pose)
     variants = np.stack([T_world, grasp_flip(T_world)], axis=1)  # (B, 2, 4, 4)
-    paths, labels = _path_poses(variants.reshape(2 * B, 4, 4), cfg)  # (2B, P, 4, 4)
+    paths, labels = _path_poses(variants.reshape(2 * B, 4, 4), cfg, knots_sink)  # (2B, P, 4, 4)
     P = paths.shape[1]
     flange = inv_base @ paths @ inv_hand  # base-frame flange targets
     ig = [i for i, lab in enumerate(labels) if lab == ("approach", cfg.waypoints)][0]
@@ -361,14 +422,20 @@ def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray]
     times.append(t0), knots.append(qpath[:, 0]), grip.append(0.0)
     for j in range(1, W + 1):
         times.append(t0 + ph.approach * dt * j / W), knots.append(qpath[:, j]), grip.append(0.0)
-    times.append(b["close"] * dt), knots.append(qpath[:, W]), grip.append(1.0)
-    times.append(b["close_hold"] * dt), knots.append(qpath[:, W]), grip.append(1.0)
+    D = 0 if knots_sink is None else knots_sink.shape[1]
+    if D:
+        tc = b["approach"] * dt
+        for j in range(1, D + 1):  # the grip ramps linearly over the close: its value at the knot
+            times.append(tc + ph.close * dt * j / D), knots.append(qpath[:, W + j]), grip.append(j / D)
+    else:
+        times.append(b["close"] * dt), knots.append(qpath[:, W]), grip.append(1.0)
+    times.append(b["close_hold"] * dt), knots.append(qpath[:, W + D]), grip.append(1.0)
     t1 = b["close_hold"] * dt
     for j in range(1, W + 1):
-        times.append(t1 + ph.lift * dt * j / W), knots.append(qpath[:, W + j]), grip.append(1.0)
-    times.append(b["hold"] * dt), knots.append(qpath[:, 2 * W]), grip.append(1.0)
+        times.append(t1 + ph.lift * dt * j / W), knots.append(qpath[:, W + D + j]), grip.append(1.0)
+    times.append(b["hold"] * dt), knots.append(qpath[:, 2 * W + D]), grip.append(1.0)
     if b["tugs"] > b["hold"]:
-        times.append(b["tugs"] * dt), knots.append(qpath[:, 2 * W]), grip.append(1.0)
+        times.append(b["tugs"] * dt), knots.append(qpath[:, 2 * W + D]), grip.append(1.0)
     return EpisodePlan(
         ok=ok[np.arange(B), pick],
         q0=qpath[:, 0],

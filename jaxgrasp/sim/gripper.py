@@ -263,6 +263,42 @@ class HandGeometry(HandConfig):
         t = k + L2 * np.array([-side * math.sin(q1 + q2), -math.cos(q1 + q2)])
         return np.stack([j, k, t])
 
+    def free_close(self, u) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles ``(q1, q2)`` [rad] of a finger closing on nothing at tendon fraction ``u``
+        (array, 0 open, 1 :attr:`closed_tendon`; clipped to [0, 1]): the under-actuated order,
+        the proximal joint first up to its limit, then the distal one (the preloaded distal
+        spring). A kinematic model: the simulated fingers follow it within 1-2 deg of their
+        servo's lag (``tests/test_hand.py``)."""
+        a1, a2 = self.closed_angles
+        u = np.clip(np.asarray(u, float), 0.0, 1.0)
+        u1 = a1 / (a1 + self.distal_ratio * a2)  # tendon share of the proximal travel
+        q1 = a1 * np.minimum(u / u1, 1.0)
+        q2 = a2 * np.maximum(u - u1, 0.0) / (1.0 - u1)
+        return q1, q2
+
+    def tip_rise(self, u) -> np.ndarray:
+        """How far the fingertips have risen along the grasp frame's ``+z`` [m] at tendon
+        fraction ``u`` of a close on nothing (:meth:`free_close`), from the open pose: the tips
+        swing up as the fingers curl (about 27 mm for the default hand closed)."""
+        q1, q2 = self.free_close(u)
+        L1, L2 = self.phalanx_lengths
+        z = -L1 * np.cos(q1) - L2 * np.cos(q1 + q2)
+        return z + L1 + L2
+
+    def contact_rise(self, half_width) -> np.ndarray:
+        """The fingertips' rise [m] (:meth:`tip_rise`) at the moment their surfaces reach
+        ``|y| = half_width`` [m] on the free closing path: where the tips of a pinch meet the
+        sides of an object ``2 half_width`` wide. 0 where the open tips are already inside, the
+        full rise where the closed ones stay outside."""
+        u = np.linspace(0.0, 1.0, 401)
+        q1, q2 = self.free_close(u)
+        L1, L2 = self.phalanx_lengths
+        y = self.base_y - L1 * np.sin(q1) - L2 * np.sin(q1 + q2) - self.pad_radius  # falls with u
+        rise = self.tip_rise(u)
+        h = np.asarray(half_width, float)
+        k = np.clip(np.searchsorted(-y, -h, side="left"), 0, u.size - 1)
+        return np.where(h >= y[0], 0.0, rise[k])
+
     @property
     def closed_tendon(self) -> float:
         """Tendon length closed on nothing [m] (both fingers)."""

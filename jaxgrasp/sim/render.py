@@ -18,10 +18,11 @@ __all__ = ["snapshot", "save_png"]
 
 
 def snapshot(scene: SimScene, T_world: np.ndarray, episode: EpisodeConfig = EpisodeConfig(),
-             phase: str = "hold"):
+             phase: str = "hold", sink: float = 0.0):
     """``mujoco.MjData`` of the episode of grasp ``T_world`` ``(4, 4)`` (world frame) at the end
     of ``phase`` (one of settle, approach, close, close_hold, lift, hold, tugs); None when the
-    grasp is unreachable. The tugs on the object are applied as in the episode."""
+    grasp is unreachable. The tugs on the object are applied as in the episode; ``sink`` [m]:
+    the hand's sink while it closes (:func:`jaxgrasp.sim.episode.planned_sink`)."""
     import mujoco
 
     ph = episode.phases(scene.config.timestep)
@@ -30,7 +31,7 @@ def snapshot(scene: SimScene, T_world: np.ndarray, episode: EpisodeConfig = Epis
         from ..errors import InputError
 
         raise InputError(f"phase: must be one of {sorted(bounds)}, got {phase!r}")
-    plan = plan_episodes(np.asarray(T_world, float)[None], scene, episode)
+    plan = plan_episodes(np.asarray(T_world, float)[None], scene, episode, sink=[float(sink)])
     if not plan.ok[0]:
         return None
     m = scene.model

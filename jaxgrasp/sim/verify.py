@@ -32,6 +32,7 @@ from ..errors import InputError, SimulationError
 from .episode import (
     FLAG_NAMES, EpisodeConfig, Outcome, EpisodePlan, contact_flags, contact_roles, controls, disturbance, judge,
     plan_episodes,
+    planned_sink,
 )
 from .scene import SimConfig, SimScene, build_scene
 
@@ -89,6 +90,37 @@ def _control_spec():
     import mujoco
 
     return int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
+
+
+def _lifts(grasps, lift, width, B: int):
+    """``(lift, width)`` ``(B,)`` each [m], or None: as given (a scalar or one per grasp), else
+    each :class:`jaxgrasp.Grasp`'s ``lift`` and ``width`` (None for bare poses or when no grasp
+    was raised)."""
+    if lift is None:
+        if not (B and hasattr(grasps[0], "pose")):
+            return None
+        lift = [float(getattr(g, "lift", 0.0)) for g in grasps]
+        if width is None:
+            width = [float(g.width) for g in grasps]
+        if not any(lift):
+            return None
+    out = []
+    for name, v in (("lift", lift), ("width", 0.0 if width is None else width)):
+        v = np.asarray(v, float)
+        if v.ndim > 1 or (v.ndim == 1 and v.shape[0] != B):
+            raise InputError(f"{name}: expected a scalar or one value per grasp ({B}), got shape {v.shape}")
+        if not np.all(np.isfinite(v)) or np.any(v < 0):
+            raise InputError(f"{name}: must be finite and >= 0 [m], got {v}")
+        out.append(np.broadcast_to(v, (B,)))
+    return tuple(out)
+
+
+def _sink(hand, episode, lifts, idx=None):
+    """The planned sinks of the episodes ``idx`` (:func:`jaxgrasp.sim.episode.planned_sink`)."""
+    if lifts is None:
+        return None
+    lift, width = lifts if idx is None else (lifts[0][idx], lifts[1][idx])
+    return planned_sink(hand, episode, lift, width)
 
 
 def _grasp_poses(grasps) -> np.ndarray:
@@ -188,13 +220,14 @@ class Verifier:
         q[:, self.scene.arm_qadr] = plan.q0
         return q
 
-    def run(self, T_world, plan: Optional[EpisodePlan] = None) -> list[Outcome]:
-        """Verify grasp poses ``T_world`` ``(B, 4, 4)`` (world frame) and return ``B`` outcomes."""
+    def run(self, T_world, plan: Optional[EpisodePlan] = None, sink=None) -> list[Outcome]:
+        """Verify grasp poses ``T_world`` ``(B, 4, 4)`` (world frame) and return ``B`` outcomes;
+        ``sink`` ``(B,)`` [m]: the hand's sink during the close (:func:`jaxgrasp.sim.episode.planned_sink`)."""
         T_world = _grasp_poses(T_world)
         B = T_world.shape[0]
         t0 = time.perf_counter()
         if plan is None:
-            plan = plan_episodes(T_world, self.scene, self.episode)
+            plan = plan_episodes(T_world, self.scene, self.episode, sink=sink)
         t1 = time.perf_counter()
         ok = np.flatnonzero(plan.ok)
         nt = self.phases.nticks
@@ -331,7 +364,7 @@ class Verifier:
 
 def verify(grasps, scene, gripper=None, *, backend: str = "cpu", episode: EpisodeConfig = EpisodeConfig(),
            config: SimConfig = SimConfig(), frame: str = "camera", batch: int = 64,
-           nthread: Optional[int] = None) -> list[Outcome]:
+           nthread: Optional[int] = None, lift=None, width=None) -> list[Outcome]:
     """Simulate each grasp on the UR5 and return one :class:`Outcome` per grasp.
 
     Args:
@@ -344,10 +377,16 @@ def verify(grasps, scene, gripper=None, *, backend: str = "cpu", episode: Episod
       backend: ``"cpu"`` (C MuJoCo rollout) or ``"mjx"``.
       frame: ``"camera"`` (poses in the camera frame: mapped with ``scene.camera_to_world``) or
         ``"world"``.
+      lift, width: ``(B,)`` (or scalars) [m]: how far the plan raised each hand above its first
+        contact to clear the table (:attr:`jaxgrasp.Grasp.lift`) and the grasped width; with
+        ``episode.sink == "follow"`` the hand sinks back by up to ``lift`` while its fingertips
+        close (:func:`jaxgrasp.sim.episode.planned_sink`). Default each Grasp's own (none for
+        bare poses: the hand stays at the pose).
     """
     if frame not in ("camera", "world"):
         raise InputError(f"frame: must be 'camera' or 'world', got {frame!r}")
     T = _grasp_poses(grasps)
+    lifts = _lifts(grasps, lift, width, T.shape[0])
     if isinstance(scene, SimScene):
         sim = scene
         if frame == "camera":
@@ -360,7 +399,7 @@ def verify(grasps, scene, gripper=None, *, backend: str = "cpu", episode: Episod
         sim = build_scene(scene, gripper, config)
         if frame == "camera":
             T = scene.camera_to_world(T)
-    return Verifier(sim, episode, backend, batch=batch, nthread=nthread).run(T)
+    return Verifier(sim, episode, backend, batch=batch, nthread=nthread).run(T, sink=_sink(sim.hand, episode, lifts))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -494,7 +533,7 @@ def _mjx_many(verifiers: Sequence[Verifier], gid: np.ndarray, qpos0: np.ndarray,
 
 def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: EpisodeConfig = EpisodeConfig(),
                 config: SimConfig = SimConfig(), frame: str = "camera", nthread: Optional[int] = None,
-                timings: Optional[dict] = None) -> list[Outcome]:
+                timings: Optional[dict] = None, lift=None, width=None) -> list[Outcome]:
     """Simulate grasps of possibly different grippers in ONE parallel physics batch.
 
     One :class:`SimScene` is built per distinct gripper (the hand's topology is fixed by
@@ -517,7 +556,7 @@ def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: 
         scene, so a :class:`SimScene` is not accepted).
       grippers: one gripper per grasp (:class:`jaxgrasp.Gripper` or ``(r1, r2, w)`` [m]), or a
         single gripper for all; default: each Grasp's ``.gripper``.
-      backend, episode, config, frame, nthread: as :func:`verify`.
+      backend, episode, config, frame, nthread, lift, width: as :func:`verify`.
       timings: optional dict, filled with ``plan_s``, ``compile_s``, ``sim_s``, ``episodes``,
         ``steps``, ``grippers``, ``physics_calls``.
 
@@ -531,6 +570,7 @@ def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: 
         raise InputError("scene: verify_many builds one scene per gripper: pass the TableScene, not a SimScene")
     T = _grasp_poses(grasps)
     B = T.shape[0]
+    lifts = _lifts(grasps, lift, width, B)
     if grippers is None:
         if B and not all(hasattr(g, "gripper") for g in grasps):
             raise InputError("grippers: required when grasps are bare poses")
@@ -559,7 +599,8 @@ def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: 
         _check_same_topology([v.scene for v in verifiers])
     gkey = {k: i for i, k in enumerate(uniq)}
     groups = [np.array([i for i, k in enumerate(keys) if gkey[k] == g]) for g in range(len(uniq))]
-    plans = [plan_episodes(T[idx], v.scene, episode) for v, idx in zip(verifiers, groups)]
+    plans = [plan_episodes(T[idx], v.scene, episode, sink=_sink(v.scene.hand, episode, lifts, idx))
+             for v, idx in zip(verifiers, groups)]
     gid, q0s, ctrls, oks = [], [], [], []
     for g, (v, plan) in enumerate(zip(verifiers, plans)):
         ok = np.flatnonzero(plan.ok)
