@@ -63,7 +63,7 @@ def _rule(search) -> tuple[str, float]:
     if not isinstance(search, Search):
         raise InputError(f"search: must be a jaxgrasp.Search or None, got {type(search).__name__}")
     return (search.rank, float(np.radians(search.rank_sigma_tol_deg)), float(search.rank_min_grasped),
-            tuple(float(v) for v in search.rank_oblique_deg))
+            tuple(float(v) for v in search.rank_oblique_deg), float(search.rank_centre_step))
 
 
 class Reference(NamedTuple):
@@ -88,7 +88,7 @@ def ranking(c: Candidates, search: Search | None = None, centre=None) -> np.ndar
     :class:`Reference` (:func:`reference` of the cloud: centre and the table's up direction),
     or the object's centre ``(3,)`` [m] alone (camera frame), or None: ``c.object_centre``
     (the kernel's estimate from the seen points) and no up direction."""
-    rank, tol, frac, (lo, hi) = _rule(search)
+    rank, tol, frac, (lo, hi), step = _rule(search)
     reason = np.asarray(c.reason).ravel()
     sigma = np.asarray(c.sigma, dtype=np.float64).ravel()
     feasible = np.nonzero((reason == Reason.OK) & np.isfinite(sigma))[0]
@@ -99,6 +99,8 @@ def ranking(c: Candidates, search: Search | None = None, centre=None) -> np.ndar
     ref = centre if isinstance(centre, Reference) else Reference(c.object_centre if centre is None else centre)
     centre_c = np.asarray(c.centre, np.float64).reshape(-1, 3)[feasible]
     dist = np.linalg.norm(centre_c - np.asarray(ref.centre, np.float64).reshape(1, 3), axis=1)
+    if step > 0:
+        dist = np.floor(dist / step)
     n = np.asarray(c.n_grasped).ravel()[feasible]
     tier = (s > s.min() + tol) | (n < frac * n.max())
     if ref.up is None:

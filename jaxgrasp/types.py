@@ -270,6 +270,9 @@ class Search:
       rank_oblique_deg: with ``"centred"`` and a plane, approaches whose elevation above the
         table lies strictly between these two angles [deg] (in [0, 90]) go after the others
         within their tier (measured: 2-6 % held against 16-83 % horizontal, 11-39 % top-down).
+      rank_centre_step: with ``"centred"``, centre distances are compared in steps of this size
+        [m], in [0, 0.1] (0: exactly): candidates whose distances fall in the same step are
+        ordered by ``sigma_s`` (distances closer than the centre estimate's noise tie).
       hand_behind: length [m] of the wrist column behind the fingers (from ``z = r2`` along the
         normal: the flange adapter and the arm's last link), in [0, 1].
       wrist_radius: radius [m] of that column, in [0, 0.2] (the UR5's wrist link: 38 mm).
@@ -309,6 +312,8 @@ class Search:
                                       help="centred ranking: fraction of the largest grasped count a first-tier grasp needs")
     rank_oblique_deg: tuple = setting((15.0, 65.0), "deg", 0.0, 90.0, kind=list, item=float, length=2, compare=False,
                                       help="centred ranking: approach elevations strictly between these go last")
+    rank_centre_step: float = setting(0.0, "m", 0.0, 0.1, compare=False,
+                                      help="centred ranking: centre distances compared in steps of this size (0: exactly)")
     finger_thickness: float = setting(0.5, "", 0.0, 1.0, lo_open=True,
                                       help="finger thickness / (r2 - r1) of the hand volume (copied from sim.finger_thickness)")
     hand_behind: float = setting(0.15, "m", 0.0, 1.0, help="wrist column behind the fingers (flange adapter, last link)")

@@ -467,7 +467,8 @@ def test_verify_command_uses_the_verify_and_sim_sections(monkeypatch, tmp_path):
             self.timings = {"plan_s": 0.0, "compile_s": 0.0, "sim_s": 0.0, "episodes": batch}
             self.phases = type("Phases", (), {"nstep": 1})()
 
-        def run(self, T):
+        def run(self, T, **kw):
+            got["lifts"] = kw
             return [_Outcome() for _ in T]
 
     monkeypatch.setattr(sim, "build_scene", build_scene)
@@ -477,6 +478,7 @@ def test_verify_command_uses_the_verify_and_sim_sections(monkeypatch, tmp_path):
         args += ["--set", s]
     assert main(args) == 0
     assert got["batch"] == 3  # verify.top_k
+    assert len(got["lifts"]["lift"]) == 3 and len(got["lifts"]["width"]) == 3  # the sink's inputs, per grasp
     _check_verify_settings(got["episode"], got["backend"], got["nthread"], got["config"])
 
 

@@ -217,6 +217,28 @@ def test_centred_ranking_prefers_near_best_sigma_nearest_the_centre():
     assert sorted(cen.tolist()) == sorted(paper.tolist())
 
 
+def test_centred_ranking_centre_step_ties_near_distances_to_sigma():
+    """With ``rank_centre_step`` the first tier is ordered by the centre distance in steps of that
+    size and, within a step, by ``sigma_s``: at 0 the distance alone orders it."""
+    cloud, _ = synthetic.cylinder(radius=0.03, length=0.12, standing=True)
+    c = kernel.evaluate(cloud, Gripper(0.04, 0.06, 0.05), Search(), indices=np.arange(0, cloud.num_points, 10))
+    one_tier = dict(rank_min_grasped=0.0, rank_sigma_tol_deg=180.0)
+    sigma = np.asarray(c.sigma, float).ravel()
+    centre = np.asarray(c.centre, float).reshape(-1, 3)
+    dist = np.linalg.norm(centre - np.asarray(c.object_centre, float), axis=1)
+    exact = ranking(c, Search(**one_tier))
+    assert np.all(np.diff(dist[exact]) >= 0)
+    step = 0.01
+    stepped = ranking(c, Search(rank_centre_step=step, **one_tier))
+    k = np.floor(dist[stepped] / step)
+    assert np.all(np.diff(k) >= 0)
+    same = np.diff(k) == 0
+    assert same.any() and np.all(np.diff(sigma[stepped])[same] >= 0)
+    assert not np.array_equal(exact, stepped) and sorted(exact.tolist()) == sorted(stepped.tolist())
+    with pytest.raises(InputError, match="rank_centre_step"):
+        Search(rank_centre_step=-0.001)
+
+
 def test_bad_plane_is_a_clear_error():
     p = np.random.default_rng(0).normal(size=(10, 3)) * 0.05 + [0, 0, 0.5]  # an object of about 10 cm
     n = np.tile([0.0, 0.0, -1.0], (10, 1))

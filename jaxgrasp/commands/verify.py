@@ -313,8 +313,8 @@ def run(args: argparse.Namespace) -> int:
     episode = opts["episode"]
     T = np.asarray(cam) @ np.stack([g.pose for g in grasps])
     v = Verifier(scene, episode, backend, batch=len(grasps), nthread=opts["nthread"])
-    sink = planned_sink(scene.hand, episode, [g.lift for g in grasps], [g.width for g in grasps])
-    outcomes = v.run(T, sink=sink)
+    lifts = {"lift": [g.lift for g in grasps], "width": [g.width for g in grasps]}
+    outcomes = v.run(T, **lifts)
     tm = v.timings
     approx = (" (object: convex proxy of the cloud, approximate)" if scene.approximate
               else f" (object: {obj_report['kind']}, exact)")
@@ -344,7 +344,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_png:
         from ..sim.render import save_png, snapshot
 
-        d = snapshot(scene, T[best], episode, phase="hold", sink=float(sink[best]))
+        sink = planned_sink(scene.hand, episode, lifts["lift"][best], lifts["width"][best])
+        d = snapshot(scene, T[best], episode, phase="hold", sink=float(sink[0]))
         if d is None:
             print("no picture: the grasp is unreachable")
         else:

@@ -97,7 +97,7 @@ def _lifts(grasps, lift, width, B: int):
     each :class:`jaxgrasp.Grasp`'s ``lift`` and ``width`` (None for bare poses or when no grasp
     was raised)."""
     if lift is None:
-        if not (B and hasattr(grasps[0], "pose")):
+        if not (B and len(grasps) and hasattr(grasps[0], "pose")):
             return None
         lift = [float(getattr(g, "lift", 0.0)) for g in grasps]
         if width is None:
@@ -220,14 +220,14 @@ class Verifier:
         q[:, self.scene.arm_qadr] = plan.q0
         return q
 
-    def run(self, T_world, plan: Optional[EpisodePlan] = None, sink=None) -> list[Outcome]:
+    def run(self, T_world, plan: Optional[EpisodePlan] = None, lift=None, width=None) -> list[Outcome]:
         """Verify grasp poses ``T_world`` ``(B, 4, 4)`` (world frame) and return ``B`` outcomes;
-        ``sink`` ``(B,)`` [m]: the hand's sink during the close (:func:`jaxgrasp.sim.episode.planned_sink`)."""
+        ``lift``, ``width`` ``(B,)`` [m]: as :func:`verify` (the hand's sink while it closes)."""
         T_world = _grasp_poses(T_world)
         B = T_world.shape[0]
         t0 = time.perf_counter()
         if plan is None:
-            plan = plan_episodes(T_world, self.scene, self.episode, sink=sink)
+            plan = plan_episodes(T_world, self.scene, self.episode, sink=self.sink(B, lift, width))
         t1 = time.perf_counter()
         ok = np.flatnonzero(plan.ok)
         nt = self.phases.nticks
@@ -247,6 +247,11 @@ class Verifier:
                 rec[k][ok] = r[k]
         return judge(rec, plan, self.phases, self.episode, self.backend, self.scene.approximate,
                      others_start=self.scene.others_start())
+
+    def sink(self, B: int, lift=None, width=None):
+        """``(B,)`` the hand's sink while it closes [m] for plans raised by ``lift`` with grasped
+        ``width`` (:func:`jaxgrasp.sim.episode.planned_sink`; None without ``lift``)."""
+        return _sink(self.scene.hand, self.episode, _lifts([], lift, width, B))
 
     # -- CPU ------------------------------------------------------------------------------------
 
@@ -386,7 +391,7 @@ def verify(grasps, scene, gripper=None, *, backend: str = "cpu", episode: Episod
     if frame not in ("camera", "world"):
         raise InputError(f"frame: must be 'camera' or 'world', got {frame!r}")
     T = _grasp_poses(grasps)
-    lifts = _lifts(grasps, lift, width, T.shape[0])
+    lifts = _lifts(grasps, lift, width, T.shape[0]) or (None, None)
     if isinstance(scene, SimScene):
         sim = scene
         if frame == "camera":
@@ -399,7 +404,7 @@ def verify(grasps, scene, gripper=None, *, backend: str = "cpu", episode: Episod
         sim = build_scene(scene, gripper, config)
         if frame == "camera":
             T = scene.camera_to_world(T)
-    return Verifier(sim, episode, backend, batch=batch, nthread=nthread).run(T, sink=_sink(sim.hand, episode, lifts))
+    return Verifier(sim, episode, backend, batch=batch, nthread=nthread).run(T, lift=lifts[0], width=lifts[1])
 
 
 # ---------------------------------------------------------------------------------------------
