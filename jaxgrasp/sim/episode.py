@@ -10,7 +10,9 @@ benchmarks such as ACRONYM and GraspDataGen lift, then shake or tug the object):
     settle      0.08 s  arm at the pre-grasp (``approach_distance`` = 10 cm back along the
                         approach line), hand open
     approach    0.48 s  straight line to the grasp pose (``waypoints`` IK knots)
-    close       0.36 s  grip ramps open -> closed (the hand's limited force), then
+    close       0.36 s  grip ramps open -> closed (the hand's limited force); a hand the
+                        plan raised to clear the table sinks back meanwhile (``sink``,
+                        :func:`planned_sink`), then
     close_hold  0.16 s  closed, still on the table
     lift        0.48 s  straight up by ``lift_height`` = 10 cm (world z), grasp orientation kept
     hold        1.0 s   still
@@ -338,8 +340,8 @@ def _solve_padded(T: np.ndarray, ref: np.ndarray):
 #: knots of the hand's sink during the close (:func:`close_sink`).
 SINK_KNOTS = 6
 #: the fingers' lag behind the grip command [s]: the simulated fingertips follow
-#: :meth:`HandGeometry.tip_rise` of the command this much earlier within 1.4 mm
-#: (``tests/test_hand.py``).
+#: :meth:`HandGeometry.tip_rise` of the command this much earlier within 2 mm (1.4 mm
+#: measured for the default hand; ``tests/test_sink.py``).
 FINGER_LAG = 0.02
 
 
@@ -375,6 +377,10 @@ def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray]
                   sink=None) -> EpisodePlan:
     """IK plans for grasp poses ``T_world`` ``(B, 4, 4)`` (world frame, grasp convention of
     :class:`jaxgrasp.Grasp`) in ``scene`` (:class:`jaxgrasp.sim.scene.SimScene`).
+
+    ``sink`` ``(B,)`` [m] (or a scalar; in [0, 0.5]): how far each hand sinks along its
+    approach while it closes (:func:`planned_sink`, :func:`close_sink`: ``SINK_KNOTS`` more knots
+    in the close; the lift starts from the sunk pose); None or all 0: the hand stays.
 
     Both the grasp and its 180 deg turn about the normal are solved (branch nearest ``home``,
     default :data:`jaxgrasp.sim.ur5.HOME`); the path (approach, lift, tugs) is then solved

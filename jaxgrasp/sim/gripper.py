@@ -267,8 +267,8 @@ class HandGeometry(HandConfig):
         """Joint angles ``(q1, q2)`` [rad] of a finger closing on nothing at tendon fraction ``u``
         (array, 0 open, 1 :attr:`closed_tendon`; clipped to [0, 1]): the under-actuated order,
         the proximal joint first up to its limit, then the distal one (the preloaded distal
-        spring). A kinematic model: the simulated fingers follow it within 1-2 deg of their
-        servo's lag (``tests/test_hand.py``)."""
+        spring). A kinematic model: read 20 ms behind the command (the servo's lag), the
+        simulated fingertips' height follows it within 2 mm (``tests/test_sink.py``)."""
         a1, a2 = self.closed_angles
         u = np.clip(np.asarray(u, float), 0.0, 1.0)
         u1 = a1 / (a1 + self.distal_ratio * a2)  # tendon share of the proximal travel
