@@ -52,6 +52,18 @@ def test_plan_depth_png_writes_json_and_png(planned, capsys):
     assert abs(pose_w[0, 3]) < 0.08 and abs(pose_w[1, 3]) < 0.08
 
 
+def test_plan_reports_a_raised_hand(tmp_path, capsys):
+    """A lying toy gun (3 cm tall): the best grasp is top-down, raised to clear the table; the
+    JSON carries ``lift_m`` and the report tells the executor to sink back while closing."""
+    out = tmp_path / "gun"
+    assert main(["plan", "object:toy_gun", "--set", "search.angle_step_deg=30", "--normals", "256", "--no-png",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    g = json.loads(out.with_name("gun.json").read_text())["grasp"]
+    assert g["lift_m"] > 0.005, g["lift_m"]
+    assert f"raised {g['lift_m'] * 1e3:.1f} mm above first contact" in text
+
+
 def test_plan_saved_object_cloud_and_point_file(depth_file, tmp_path, capsys):
     from jaxgrasp.perception import cloud_from_file
 

@@ -155,6 +155,9 @@ def _print(src: str, r) -> None:
               f"axis angle {np.degrees(grasp.angle):.1f} deg, width {grasp.width * 1e3:.1f} mm, "
               f"{grasp.n_grasped} points grasped")
         print(f"  centre [m] (camera) {np.array2string(c, precision=4)}, approach {np.array2string(a, precision=3)}")
+        if grasp.lift > 0:
+            print(f"  raised {grasp.lift * 1e3:.1f} mm above first contact to clear the table: sink back with the "
+                  f"fingertips while closing (ALGORITHM.md 6b)")
     sec = r.seconds
     print(f"time [s]: perception {sec['perception']:.3f}, kernel {sec['kernel']:.3f} (compile included on a "
           f"shape's first call), select {sec['select']:.3f}, total {sec['total']:.3f}")
