@@ -57,9 +57,15 @@ def test_tip_rise_and_contact_rise_shape():
         hw = np.linspace(0.0, h.base_y, 50)
         c = h.contact_rise(hw)
         assert np.all(np.diff(c) <= 1e-12) and c[-1] == 0.0 and 0 < c[0] <= r[-1] + 1e-12
-        # the tips' inner surface is at |y| = hw where the rise is c
-        q1, q2 = h.free_close(np.linspace(0, 1, 401))
-        assert np.all(q1 <= h.closed_angles[0] + 1e-12) and np.all(q2 <= h.closed_angles[1] + 1e-12)
+        # where the rise is c, the tip's inner surface (finger_pose: the tip centre less the pad
+        # radius) has just reached |y| = hw
+        u = np.linspace(0, 1, 2001)
+        poses = [h.finger_pose(a, b)[2] for a, b in zip(*h.free_close(u))]
+        inner = np.array([p[0] for p in poses]) - h.pad_radius
+        rise = np.array([p[1] for p in poses]) - tip_open
+        for x in np.linspace(inner.min() + 1e-4, inner[0] - 1e-4, 7):
+            j = int(np.argmax(inner <= x))
+            assert float(h.contact_rise(x)) == pytest.approx(rise[j], abs=3e-4), (g, x)
 
 
 @pytest.mark.slow
