@@ -278,7 +278,6 @@ def run(args: argparse.Namespace) -> int:
     from ..files import check_output_dir, check_output_prefix, save_json_atomic
     from ..select import top_k
     from ..sim import BACKENDS, Verifier
-    from ..sim.episode import planned_sink
     from .plan import plan
 
     # the output must be writable before anything is planned or simulated
@@ -344,7 +343,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_png:
         from ..sim.render import save_png, snapshot
 
-        sink = planned_sink(scene.hand, episode, lifts["lift"][best], lifts["width"][best])
+        sink = v.sink(1, lifts["lift"][best], lifts["width"][best])  # the sink its episode ran with
         d = snapshot(scene, T[best], episode, phase="hold", sink=float(sink[0]))
         if d is None:
             print("no picture: the grasp is unreachable")
