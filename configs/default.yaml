@@ -118,9 +118,10 @@ sim:                            # physics and the generated hand (jaxgrasp.sim.S
   timestep: 0.002               # [s] physics step
   iterations: 8                 # constraint-solver iterations (Newton)
   ls_iterations: 8              # line-search iterations
+  cone: elliptic                # friction cone: elliptic (Coulomb: mu N in every tangent direction) | pyramidal (mu N / sqrt 2 between its edges)
   base_distance: 0.45           # [m] object to the UR5 base, horizontally
   base_xy: null                 # [m] explicit (x, y) of the base (null: from base_distance)
-  table_friction: 0.4           # object-table sliding friction (robot-table contacts are frictionless)
+  table_friction: 0.4           # object-table sliding friction (robot-table too; frictionless with cone: pyramidal)
   object_friction: 0.5          # object-finger sliding friction (null: each object's own)
   object_torsion: 0.002         # [m] torsional friction of the object's contacts (0: off, condim 3)
   object_density: 400.0         # [kg/m^3] density of a cloud's convex proxy

@@ -264,7 +264,10 @@ def test_long_calls_run_in_chunks_with_progress_and_the_same_candidates(monkeypa
         assert np.array_equal(np.asarray(getattr(whole, name)), np.asarray(getattr(parts, name))), name
     for name in ("sigma", "centre", "width", "z_c"):
         np.testing.assert_allclose(np.asarray(getattr(parts, name)), np.asarray(getattr(whole, name)),
-                                   rtol=1e-5, atol=1e-5, err_msg=name)  # [m]: float32 at 0.5 m
+                                   rtol=1e-5, atol=5e-5, err_msg=name)
+    # atol [m, deg]: float32 sums over a group's neighbours at 0.5 m from the camera, in another
+    # order per chunk: one centre of 2700 differed by 10.6 um on one machine (its x about 8 mm,
+    # so rtol does not cover it); 50 um is still 40x below the 2 mm slice step
     # the Planner passes its progress only to calls above the warning bound
     monkeypatch.setitem(workload.LIMITS, "cpu", (100, 10**9))
     seen = []

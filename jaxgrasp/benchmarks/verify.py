@@ -43,14 +43,16 @@ def add_arguments(p, prefix: str = "verify-") -> None:
                    help="CPU threads (0: all cores)")
     p.add_argument(f"--{prefix}pads", dest="verify_pads", type=int, default=3, metavar="P",
                    help="capsule pads per finger side (default 3)")
+    p.add_argument(f"--{prefix}cone", dest="verify_cone", default="elliptic", choices=("elliptic", "pyramidal"),
+                   help="friction cone (sim.cone; default elliptic)")
     p.add_argument(f"--{prefix}json", dest="verify_json", metavar="PATH", help="also write the results as JSON")
 
 
-def _scene(name: str, gripper, pads: int):
+def _scene(name: str, gripper, pads: int, cone: str = "elliptic"):
     from ..objects.base import ObjectModel, Primitive
     from ..sim import SimConfig, build_scene
 
-    cfg = SimConfig(pads=pads)
+    cfg = SimConfig(pads=pads, cone=cone)
     if name == "capsule":
         obj = ObjectModel("capsule", (Primitive("capsule", (0.033, 0.05), pos=(0, 0, 0.083)),), mass=0.3)
         return build_scene(obj=obj, object_pose=np.eye(4), gripper=gripper, config=cfg), obj.name, (0.0, 0.166)
@@ -85,14 +87,14 @@ def make_grasps(scene, z_range, n: int, seed: int = 0) -> np.ndarray:
 
 def measure(backend: str = "mjx", episodes: int = 1024, batch: int | None = None, repeats: int = 2,
             object_name: str = "capsule", threads: int = 0, pads: int = 3,
-            gripper=(0.04, 0.05, 0.04)) -> dict:
+            gripper=(0.04, 0.05, 0.04), cone: str = "elliptic") -> dict:
     """Run the benchmark and return the results as a dict (see the module docstring)."""
     import jax
 
     from ..sim import EpisodeConfig, Verifier
     from ..sim.episode import plan_episodes
 
-    scene, name, zr = _scene(object_name, gripper, pads)
+    scene, name, zr = _scene(object_name, gripper, pads, cone)
     ep = EpisodeConfig()
     T = make_grasps(scene, zr, episodes)
     v = Verifier(scene, ep, backend, batch=batch or episodes, nthread=threads or None)
@@ -124,6 +126,7 @@ def measure(backend: str = "mjx", episodes: int = 1024, batch: int | None = None
         "backend": backend,
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}" if backend == "mjx" else f"cpu ({v.nthread} threads, C MuJoCo)",
         "object": name,
+        "cone": cone,
         "episodes": episodes,
         "simulated_episodes": n_sim,
         "batch": v.batch,
@@ -149,7 +152,7 @@ def measure(backend: str = "mjx", episodes: int = 1024, batch: int | None = None
 def _print(r: dict) -> None:
     print(f"verify benchmark: backend {r['backend']} on {r['device']}")
     print(f"  scene: {r['object']} + UR5 + hand (nq {r['model']['nq']}, nv {r['model']['nv']}, "
-          f"ngeom {r['model']['ngeom']}), dt {r['timestep_s'] * 1e3:.1f} ms")
+          f"ngeom {r['model']['ngeom']}), dt {r['timestep_s'] * 1e3:.1f} ms, {r['cone']} friction cone")
     print(f"  sizes: {r['episodes']} episodes ({r['simulated_episodes']} reachable), batch {r['batch']}, "
           f"{r['steps_per_episode']} steps = {r['simulated_seconds_per_episode']:.2f} s simulated each")
     print(f"  plan (IK, jax): first {r['plan_first_s']:.2f} s, then {r['plan_s']:.3f} s")
@@ -169,6 +172,7 @@ def run(args) -> int:
         backend=backend, episodes=episodes, batch=getattr(args, "verify_batch", None),
         repeats=getattr(args, "verify_repeats", 2), object_name=getattr(args, "verify_object", "capsule"),
         threads=getattr(args, "verify_threads", 0), pads=getattr(args, "verify_pads", 3),
+        cone=getattr(args, "verify_cone", "elliptic"),
     )
     _print(r)
     path = getattr(args, "verify_json", None)

@@ -22,11 +22,14 @@ Contact parameters:
 
 * hand-object: the object's (geom priority), ``SimConfig.object_friction`` (sliding) and
   ``object_torsion`` (torsional, condim 4: a two-finger grasp resists a turn about the line
-  between its contacts only through it; MJX supports condim 4 with the pyramidal cone);
+  between its contacts only through it; MJX supports condim 4 with both cones);
+* friction cone: elliptic (``SimConfig.cone``): Coulomb's law, the same limit in every tangent
+  direction (the pyramidal cone allows 29 % less between its edges; tests/test_friction.py);
 * object-table: explicit ``<pair>`` per object part, condim 3, ``table_friction`` (a plastic or
   cardboard object on a wooden or laminate table: about 0.4);
-* robot-table: frictionless (condim 1: they only detect and stop a collision, and cost one
-  constraint row instead of four).
+* robot-table: ``table_friction`` (condim 3; MJX has no frictionless contacts with the elliptic
+  cone); with ``cone: pyramidal`` frictionless (condim 1: they only detect and stop a collision,
+  and cost one constraint row instead of four).
 
 Object mass: ``ObjectModel.mass`` (given per object), spread over the parts' volume; a cloud's
 convex proxy (:func:`proxy_object`) takes a household density (``SimConfig.object_density``).
@@ -69,11 +72,16 @@ class SimConfig(HandConfig):
       timestep: physics step [s], in (0, 0.01].
       iterations: constraint-solver iterations (Newton), >= 1.
       ls_iterations: line-search iterations, >= 1.
+      cone: MuJoCo's friction cone, ``"elliptic"`` (default: Coulomb's law, tangential force up
+        to ``mu N`` in every direction) or ``"pyramidal"`` (four edges: ``mu N`` along the two
+        tangent basis vectors, ``mu N / sqrt(2)`` between them; the models before 2026-12-17 used
+        it, so a grasp slipped under loads the stated friction holds). ``tests/test_friction.py``
+        measures both against the Coulomb limit.
       base_distance: horizontal distance from the object to the UR5 base [m], in [0.2, 0.8].
       base_xy: explicit ``(x, y)`` world position of the base [m] (overrides ``base_distance``),
         or None.
-      table_friction: sliding friction of object-table contacts, > 0 (robot-table contacts are
-        frictionless).
+      table_friction: sliding friction of object-table contacts, > 0 (and of robot-table contacts
+        with the elliptic cone; with the pyramidal one those are frictionless).
       object_friction: sliding friction of the object against the fingers, > 0, or None for each
         :class:`ObjectModel`'s own ``friction``. Default 0.5: plastic, glass, cardboard or
         painted metal against a rubber-like pad span about 0.3-1; 0.5 is a mid, not a generous,
@@ -94,6 +102,8 @@ class SimConfig(HandConfig):
     timestep: float = setting(0.002, "s", 0.0, 0.01, lo_open=True, help="physics step")
     iterations: int = setting(8, lo=1, kind=int, help="constraint-solver iterations (Newton)")
     ls_iterations: int = setting(8, lo=1, kind=int, help="line-search iterations")
+    cone: str = setting("elliptic", choices=("elliptic", "pyramidal"), kind=str,
+                        help="friction cone: elliptic (Coulomb's) or pyramidal (up to 29 % below it)")
     base_distance: float = setting(0.45, "m", 0.2, 0.8, help="horizontal distance from the object to the UR5 base")
     base_xy: Optional[tuple] = setting(None, "m", -10.0, 10.0, kind=list, item=float, length=2, nullable=True,
                                        help="explicit (x, y) world position of the base (null: from base_distance)")
@@ -433,7 +443,7 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
     xml = f"""<mujoco model="jaxgrasp_verify">
 <compiler angle="radian" autolimits="true"/>
 <option timestep="{config.timestep}" integrator="implicitfast" iterations="{config.iterations}"
-        ls_iterations="{config.ls_iterations}" cone="pyramidal" solver="Newton"/>
+        ls_iterations="{config.ls_iterations}" cone="{config.cone}" solver="Newton"/>
 <visual><global offwidth="640" offheight="480"/></visual>
 <asset>
 <texture name="grid" type="2d" builtin="checker" rgb1="0.75 0.72 0.68" rgb2="0.68 0.65 0.6" width="256" height="256"/>
@@ -443,7 +453,7 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
 <worldbody>
 <light name="key" pos="{_fmt(object_pose[:3, 3] + [0.3, -0.5, 1.5])}" dir="-0.2 0.3 -1" diffuse="0.8 0.8 0.8"/>
 <geom name="table" type="plane" pos="{_fmt(object_pose[:3, 3][:2])} {table_z:.9g}" size="1 1 0.05"
-      material="table" contype="{tc}" conaffinity="{ta}" condim="1" priority="1" friction="{config.table_friction:.6g} 0.005 0.0001"/>
+      material="table" contype="{tc}" conaffinity="{ta}" condim="{1 if config.cone == 'pyramidal' else 3}" priority="1" friction="{config.table_friction:.6g} 0.005 0.0001"/>
 {obj_body}
 <body name="ur5_mount" pos="{_fmt(base[:3, 3])}" quat="{_fmt(bq)}">
 {arm_bodies}
