@@ -43,16 +43,18 @@ def add_arguments(p, prefix: str = "verify-") -> None:
                    help="CPU threads (0: all cores)")
     p.add_argument(f"--{prefix}pads", dest="verify_pads", type=int, default=3, metavar="P",
                    help="capsule pads per finger side (default 3)")
-    p.add_argument(f"--{prefix}cone", dest="verify_cone", default="elliptic", choices=("elliptic", "pyramidal"),
-                   help="friction cone (sim.cone; default elliptic)")
+    from ..sim.scene import CONES
+
+    p.add_argument(f"--{prefix}cone", dest="verify_cone", default=CONES[0], choices=CONES,
+                   help=f"friction cone (sim.cone; default {CONES[0]})")
     p.add_argument(f"--{prefix}json", dest="verify_json", metavar="PATH", help="also write the results as JSON")
 
 
-def _scene(name: str, gripper, pads: int, cone: str = "elliptic"):
+def _scene(name: str, gripper, pads: int, cone: str | None = None):
     from ..objects.base import ObjectModel, Primitive
     from ..sim import SimConfig, build_scene
 
-    cfg = SimConfig(pads=pads, cone=cone)
+    cfg = SimConfig(pads=pads) if cone is None else SimConfig(pads=pads, cone=cone)
     if name == "capsule":
         obj = ObjectModel("capsule", (Primitive("capsule", (0.033, 0.05), pos=(0, 0, 0.083)),), mass=0.3)
         return build_scene(obj=obj, object_pose=np.eye(4), gripper=gripper, config=cfg), obj.name, (0.0, 0.166)
@@ -87,7 +89,7 @@ def make_grasps(scene, z_range, n: int, seed: int = 0) -> np.ndarray:
 
 def measure(backend: str = "mjx", episodes: int = 1024, batch: int | None = None, repeats: int = 2,
             object_name: str = "capsule", threads: int = 0, pads: int = 3,
-            gripper=(0.04, 0.05, 0.04), cone: str = "elliptic") -> dict:
+            gripper=(0.04, 0.05, 0.04), cone: str | None = None) -> dict:
     """Run the benchmark and return the results as a dict (see the module docstring)."""
     import jax
 
@@ -95,6 +97,7 @@ def measure(backend: str = "mjx", episodes: int = 1024, batch: int | None = None
     from ..sim.episode import plan_episodes
 
     scene, name, zr = _scene(object_name, gripper, pads, cone)
+    cone = scene.config.cone
     ep = EpisodeConfig()
     T = make_grasps(scene, zr, episodes)
     v = Verifier(scene, ep, backend, batch=batch or episodes, nthread=threads or None)
@@ -172,7 +175,7 @@ def run(args) -> int:
         backend=backend, episodes=episodes, batch=getattr(args, "verify_batch", None),
         repeats=getattr(args, "verify_repeats", 2), object_name=getattr(args, "verify_object", "capsule"),
         threads=getattr(args, "verify_threads", 0), pads=getattr(args, "verify_pads", 3),
-        cone=getattr(args, "verify_cone", "elliptic"),
+        cone=getattr(args, "verify_cone", None),
     )
     _print(r)
     path = getattr(args, "verify_json", None)

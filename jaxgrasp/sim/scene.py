@@ -50,7 +50,11 @@ from ..perception.unseen import depth_cap_mask
 from .gripper import HandConfig, HandGeometry, gripper_mjcf
 from .ur5 import arm_mjcf
 
-__all__ = ["SimConfig", "SimScene", "build_scene", "cloud_proxy", "proxy_object", "proxy_points", "object_volume", "PROXY_SHAPES"]
+__all__ = ["SimConfig", "SimScene", "build_scene", "cloud_proxy", "proxy_object", "proxy_points", "object_volume", "PROXY_SHAPES",
+           "CONES"]
+
+#: MuJoCo friction cones ``SimConfig.cone`` accepts (the first is the default).
+CONES = ("elliptic", "pyramidal")
 
 #: How a partly seen object's convex proxy is shaped (:func:`proxy_points`, ``sim.proxy_shape``).
 PROXY_SHAPES = ("depth_capped", "seen_unseen")
@@ -102,7 +106,7 @@ class SimConfig(HandConfig):
     timestep: float = setting(0.002, "s", 0.0, 0.01, lo_open=True, help="physics step")
     iterations: int = setting(8, lo=1, kind=int, help="constraint-solver iterations (Newton)")
     ls_iterations: int = setting(8, lo=1, kind=int, help="line-search iterations")
-    cone: str = setting("elliptic", choices=("elliptic", "pyramidal"), kind=str,
+    cone: str = setting(CONES[0], choices=CONES, kind=str,
                         help="friction cone: elliptic (Coulomb's) or pyramidal (up to 29 % below it)")
     base_distance: float = setting(0.45, "m", 0.2, 0.8, help="horizontal distance from the object to the UR5 base")
     base_xy: Optional[tuple] = setting(None, "m", -10.0, 10.0, kind=list, item=float, length=2, nullable=True,
