@@ -8,13 +8,14 @@ Fast: the physics runs a few short episodes on the CPU backend.
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
 
 from jaxgrasp.errors import InputError
 from jaxgrasp.objects import get_object, make_scene
-from jaxgrasp.objects.base import TableScene
+from jaxgrasp.objects.base import ObjectModel, Primitive, TableScene
 from jaxgrasp.objects.scene import (
     CLUTTER_COUNT, TOUCHING_GAP, ViewConfig, clutter_names, footprint, footprint_gap, make_clutter_scene,
 )
@@ -271,6 +272,46 @@ def test_neighbours_count_until_the_end_of_the_hold():
     b = judge(early, plan, v.phases, SHORT, "cpu")[0]
     assert not a.disturbed and a.others_displacement == 0.0
     assert b.disturbed and b.others_displacement == pytest.approx(0.2)
+
+
+def test_neighbour_displacement_is_its_centre_of_mass():
+    """A neighbour whose body origin stays put while the body turns about it (as a ball's origin,
+    on the table under it, does while it rolls) is displaced as far as its centre of mass
+    moves: with the centre 5 cm from the origin, a 60 deg turn about the vertical moves it 5 cm
+    (no tilt), disturbed with ``com``; the body origin alone reads 0."""
+    scene = build_scene(TableScene(obj=CAN, object_pose=np.eye(4), camera_pose=None), GRIPPER)
+    v = Verifier(scene, SHORT, "cpu")
+    from jaxgrasp.sim.episode import controls, plan_episodes
+
+    plan = plan_episodes(side(GRIPPER[0], height=0.07)[None], scene, SHORT)
+    rec = v._run_cpu(v.initial_qpos(plan), controls(plan, v.phases, scene.hand.close_command))
+    nt = v.phases.nticks
+    i_hold = v.phases.tick_at(v.phases.bounds["hold"])
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (1, nt, 1, 1))
+    quat[0, i_hold // 2:, 0] = [math.cos(math.pi / 6), 0.0, 0.0, math.sin(math.pi / 6)]  # 60 deg about z
+    turned = dict(rec, others_pos=np.zeros((1, nt, 1, 3)), others_quat=quat)
+    start = (np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0, 0.0]]))
+    own = scene.com_offsets()[0]
+    by_com = judge(turned, plan, v.phases, SHORT, "cpu", others_start=start, com=(own, np.array([[0.05, 0.0, 0.0]])))[0]
+    by_origin = judge(turned, plan, v.phases, SHORT, "cpu", others_start=start)[0]
+    assert by_com.others_displacement == pytest.approx(0.05) and by_com.others_tilt_deg == pytest.approx(0.0, abs=1e-6)
+    assert by_com.disturbed
+    assert by_origin.others_displacement == 0.0 and not by_origin.disturbed
+    # the target's own record is unchanged by ``com`` where it only moves with the hand
+    assert by_com.success == by_origin.success and by_com.reason == by_origin.reason
+
+
+def test_com_offsets_are_the_bodies_centres_of_mass():
+    """``SimScene.com_offsets``: the target's and each neighbour's centre of mass in its body
+    frame, as MuJoCo computed it from the geoms (a box resting on the table: half its height up)."""
+    box = ObjectModel("box", (Primitive("box", (0.02, 0.03, 0.04), pos=(0.0, 0.0, 0.04)),), mass=0.2)
+    T = np.eye(4)
+    T[0, 3] = 0.2
+    scene = build_scene(TableScene(obj=CAN, object_pose=np.eye(4), camera_pose=None, others=((box, T),)), GRIPPER)
+    own, rest = scene.com_offsets()
+    assert rest.shape == (1, 3)
+    np.testing.assert_allclose(rest[0], [0.0, 0.0, 0.04], atol=1e-9)
+    assert own[2] > 0.0
 
 
 def test_touches_of_the_arm_are_told_apart_from_the_hand():

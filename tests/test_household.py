@@ -61,3 +61,51 @@ def test_mug_keeps_its_cavity():
     v, f = object_mesh(obj)
     inside = np.linalg.norm(v[:, :2], axis=1) < 0.03
     assert not np.any(inside & (v[:, 2] > 0.009)), "a part reaches into the cavity"
+
+
+def _settles_by(obj, nudge: float = 0.2, seconds: float = 1.5) -> float:
+    """How far [m] the centre of mass of ``obj``, placed as the scenes place it (alone on the
+    table of the compiled physics scene), ends up below where it was placed after a nudge of
+    ``nudge`` rad/s about each horizontal axis through the centre of mass (a 20 ms torque),
+    ``seconds`` later: the larger of the two. A resting pose gives 0 (a round object may roll,
+    at its height); a balance on an edge or point tips lower."""
+    import mujoco
+
+    from jaxgrasp.sim import SimConfig, build_scene
+
+    sc = build_scene(obj=obj, object_pose=np.eye(4), gripper=(0.04, 0.06, 0.05), config=SimConfig())
+    m = sc.model
+    b = m.body("object").id
+    drop = 0.0
+    for axis in (0, 1):
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        z0 = float(d.xipos[b, 2])
+        torque = np.zeros(3)
+        torque[axis] = nudge * m.body_inertia[b, axis] / 0.02
+        n = int(round(0.02 / m.opt.timestep))
+        for t in range(int(round(seconds / m.opt.timestep))):
+            d.xfrc_applied[b, 3:] = torque if t < n else 0.0
+            mujoco.mj_step(m, d)
+        drop = max(drop, z0 - float(d.xipos[b, 2]))
+    return drop
+
+
+@pytest.mark.slow
+def test_every_object_rests_where_it_is_placed():
+    """Every development object is placed in a resting pose: nudged, it does not tip lower
+    (within 0.1 mm; measured 0.0 mm for all 42). A prism lying on an edge, as the lying can,
+    the rolling pin and the marker were, tips onto a face (0.3-0.4 mm lower), and a cluttered
+    table's judge then counts it as a neighbour disturbed by a grasp that never touched it;
+    the same prism on a face rests (both checked here, so the check can fail)."""
+    from jaxgrasp.objects.base import ObjectModel, Primitive
+    from jaxgrasp.objects.household import _Y90
+    from jaxgrasp.objects.mesh import convex_prism
+
+    tipped = {name: _settles_by(make()) for name, make in development_set().items()}
+    bad = {n: f"{1e3 * v:.2f} mm" for n, v in tipped.items() if v > 1e-4}
+    assert not bad, f"objects that tip lower when nudged: {bad}"
+    edge = convex_prism(0.009, 0.009, -0.0675, 0.0675, sides=12)  # a vertex straight down
+    on_edge = ObjectModel("on_edge", (Primitive("mesh", pos=(0, 0, 0.009), quat=_Y90, vertices=edge.vertices,
+                                                faces=edge.faces),), 0.016, 0.5)
+    assert _settles_by(on_edge) > 2e-4

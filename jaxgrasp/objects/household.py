@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 
 from .base import ObjectModel, Primitive
-from .mesh import convex_prism, quat_axis_angle
+from .mesh import convex_prism, prism_mesh, quat_axis_angle
 
 __all__ = ["HOUSEHOLD", "household_names"]
 
@@ -45,9 +45,14 @@ def _can(name, radius, height, mass, friction, sides=20):
 
 
 def _lying_prism(radius, length, sides=20):
-    """A cylinder of ``radius`` and ``length`` [m] lying along x on the table (a convex prism)."""
-    part = convex_prism(radius, radius, -length / 2, length / 2, sides=sides)
-    return Primitive("mesh", pos=(0.0, 0.0, radius), quat=_Y90, vertices=part.vertices, faces=part.faces)
+    """A cylinder of ``radius`` and ``length`` [m] lying along x on the table: a convex prism of
+    ``sides`` sides (``radius`` to its edges) resting on one of its faces, its axis at the
+    faces' distance ``radius cos(pi / sides)`` above the table. (Resting on an edge, as an
+    unturned prism would, is an unstable balance: it tips onto a face by half a side's angle at
+    the first nudge, which a cluttered table's judge would count as a neighbour disturbed.)"""
+    t = np.arange(sides) * (2 * np.pi / sides) + np.pi / sides  # no vertex at t = 0 (straight down below)
+    v, f = prism_mesh(np.c_[radius * np.cos(t), radius * np.sin(t)], -length / 2, length / 2)
+    return Primitive("mesh", pos=(0.0, 0.0, radius * math.cos(math.pi / sides)), quat=_Y90, vertices=v, faces=f)
 
 
 def _ring(r_in, r_out, z0, z1, segments, pos=(0.0, 0.0), tilt=0.0):
@@ -94,15 +99,17 @@ def _capsule_between(p0, p1, radius):
 def _arc_capsules(centre, radius, a0, a1, n, r_tube, z, plane="xy"):
     """``n`` capsules of tube radius ``r_tube`` along a circular arc of ``radius`` about
     ``centre`` from angle ``a0`` to ``a1`` [rad], in the horizontal plane at height ``z`` (or the
-    vertical xz plane); ``r_tube`` may be a sequence of ``n`` radii."""
+    vertical xz plane); ``r_tube`` may be a sequence of ``n`` radii and ``z`` (in the horizontal
+    plane) a sequence of ``n + 1`` heights, one per capsule end."""
     ang = np.linspace(a0, a1, n + 1)
     rt = np.broadcast_to(np.asarray(r_tube, float), (n,))
+    zs = np.broadcast_to(np.asarray(z, float), (n + 1,))
     pts = []
-    for a in ang:
+    for a, zk in zip(ang, zs):
         if plane == "xy":
-            pts.append((centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a), z))
+            pts.append((centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a), float(zk)))
         else:
-            pts.append((centre[0] + radius * math.cos(a), 0.0, z + radius * math.sin(a)))
+            pts.append((centre[0] + radius * math.cos(a), 0.0, float(zk) + radius * math.sin(a)))
     return [_capsule_between(pts[i], pts[i + 1], float(rt[i])) for i in range(n)]
 
 
@@ -260,12 +267,16 @@ def lemon():
 
 def banana():
     """A banana lying on the table: a curved tube of 7 capsules along an arc of radius 11 cm over
-    100 deg (about 19 cm along the curve), 3.4 cm thick in the middle, thinner at the ends, 120 g."""
+    100 deg (about 19 cm along the curve), 3.4 cm thick in the middle, thinner at the ends, 120 g.
+    Every capsule touches the table (each end as high as the thicker capsule meeting there is
+    thick), so it rests on the whole arc, its centre of mass inside the support, rather than
+    on the thick middle alone, from which it would tip onto an end."""
     r_tube = [0.012, 0.015, 0.017, 0.017, 0.017, 0.015, 0.012]
     a0, a1 = math.radians(-140), math.radians(-40)
     R = 0.11
     cy = R * math.sin(math.radians(90))  # the arc's middle passes near the origin
-    parts = _arc_capsules((0.0, cy - 0.015), R, a0, a1, 7, r_tube, 0.017)
+    ends = [r_tube[0]] + [max(a, b) for a, b in zip(r_tube[:-1], r_tube[1:])] + [r_tube[-1]]
+    parts = _arc_capsules((0.0, cy - 0.015), R, a0, a1, 7, r_tube, ends)
     return ObjectModel("banana", tuple(parts), 0.120, 0.6)
 
 

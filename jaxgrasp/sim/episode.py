@@ -543,7 +543,7 @@ class Outcome:
       reason: :class:`OutcomeReason` (``OK`` on success).
       lift: object raise at the end of the hold [m] (nan when not simulated).
       final_lift: object raise at the end of the episode (after the tugs) [m].
-      displacement: object displacement before the fingers closed [m].
+      displacement: displacement of the object's centre of mass before the fingers closed [m].
       tilt_deg: object tilt before the fingers closed [deg].
       shift: displacement of the grasp point in the hand frame at the end, from its place at the
         end of ``close_hold`` [m].
@@ -556,8 +556,8 @@ class Outcome:
       approximate: the object was a convex proxy of a point cloud.
       backend: ``"cpu"`` or ``"mjx"``.
       index: position of the grasp in the verified batch.
-      others_displacement: the largest displacement [m] of any other object (a neighbour of a
-        cluttered scene, ``TableScene.others``) from its initial position, from the start to the
+      others_displacement: the largest displacement [m] of any other object's centre of mass (a
+        neighbour of a cluttered scene, ``TableScene.others``) from its initial position, from the start to the
         end of the hold (what the grasp did: the tugs after it push the target, which a failed
         grasp left on the table, into its neighbours; 0 without others; nan when not simulated).
       others_tilt_deg: the largest tilt [deg] of any other object's z axis from its initial
@@ -663,15 +663,27 @@ def _recent(flag: np.ndarray, i: int, w: int) -> bool:
     return bool(flag[max(0, i - w + 1): i + 1].any())
 
 
+def _rotate(quat, v) -> np.ndarray:
+    """``v`` ``(..., 3)`` turned by the unit quaternions ``quat`` ``(..., 4)`` (w, x, y, z)."""
+    w, u = quat[..., :1], quat[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
 def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, backend: str,
-          approximate: bool = False, offset: int = 0, others_start=None) -> list[Outcome]:
+          approximate: bool = False, offset: int = 0, others_start=None, com=None) -> list[Outcome]:
     """Outcomes from records: ``obj_pos`` ``(B, T, 3)``, ``obj_quat`` ``(B, T, 4)``, ``hand_pos``
     ``(B, T, 3)``, ``hand_mat`` ``(B, T, 3, 3)``, ``flags`` ``(B, T, 7)`` bool (:data:`FLAG_NAMES`;
     a record of the 5 flags before the other objects' reads as theirs unset), and optionally
     ``others_pos`` ``(B, T, K, 3)`` [m] / ``others_quat`` ``(B, T, K, 4)`` (w, x, y, z) of the other
     objects, world frame (T = ``phases.nticks``; row ``i`` after step ``(i+1) tick - 1``).
     ``others_start``: ``(positions (K, 3) [m], quaternions (K, 4))`` of the other objects at the
-    start (:meth:`SimScene.others_start`); None takes the first record row.
+    start (:meth:`SimScene.others_start`); None takes the first record row. ``com``: ``(target
+    (3,), others (K, 3))`` [m], each body's centre of mass in its own frame
+    (:meth:`SimScene.com_offsets`): displacements (the target's before closing, the others')
+    are then those of the centres of mass, not of the body origins (which the scenes put on the
+    table under each object, where a ball rolling or a box tipping over an edge barely moves
+    them); None: the body origins.
 
     The other objects do not change ``success`` or ``reason``; they give
     ``others_displacement``, ``others_tilt_deg``, ``disturbed`` and ``touched_others``.
@@ -702,6 +714,15 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
         p0, q0 = (np.asarray(x, float) for x in others_start)
         p0s = np.broadcast_to(p0.reshape(-1, 3), (pos.shape[0],) + p0.reshape(-1, 3).shape)
         q0s = np.broadcast_to(q0.reshape(-1, 4), (pos.shape[0],) + q0.reshape(-1, 4).shape)
+    if com is not None:
+        c_obj, c_oth = (np.asarray(x, float) for x in com)
+        cpos = pos + _rotate(quat, np.broadcast_to(c_obj.reshape(3), pos.shape))
+        if opos.shape[2]:
+            c_oth = c_oth.reshape(-1, 3)
+            opos = opos + _rotate(oquat, np.broadcast_to(c_oth, opos.shape))
+            p0s = p0s + _rotate(q0s, np.broadcast_to(c_oth, p0s.shape))
+    else:
+        cpos = pos
     b = phases.bounds
     i_settle = phases.tick_at(b["settle"])
     i_app = phases.tick_at(b["approach"])
@@ -719,7 +740,7 @@ def judge(records: dict, plan: EpisodePlan, phases: Phases, cfg: EpisodeConfig, 
         z0 = pos[e, i_settle, 2]
         lift = float(pos[e, i_hold, 2] - z0)
         final = float(pos[e, i_end, 2] - z0)
-        disp = float(np.linalg.norm(pos[e, i_app] - pos[e, i_settle]))
+        disp = float(np.linalg.norm(cpos[e, i_app] - cpos[e, i_settle]))
         tilt = float(_tilt_deg(quat[e, i_settle], quat[e, i_app]))
         touch = (_recent(F["object_left"][e], i_end, w), _recent(F["object_right"][e], i_end, w))
         if reachable and finite:

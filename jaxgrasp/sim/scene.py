@@ -186,6 +186,15 @@ class SimScene:
         a = np.asarray(self.others_qadr, np.int64)
         return (q0[a[:, None] + np.arange(3)].reshape(-1, 3), q0[a[:, None] + 3 + np.arange(4)].reshape(-1, 4))
 
+    def com_offsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """The centres of mass [m] of the target ``(3,)`` and of the other objects ``(K, 3)``,
+        each in its own body frame (the model's ``body_ipos``)."""
+        m = self.model
+        body = {int(a): int(m.jnt_bodyid[j]) for j, a in enumerate(np.asarray(m.jnt_qposadr))}
+        own = np.asarray(m.body_ipos[body[int(self.obj_qadr)]], float).copy()
+        rest = [np.asarray(m.body_ipos[body[int(a)]], float) for a in np.asarray(self.others_qadr).reshape(-1)]
+        return own, (np.stack(rest) if rest else np.zeros((0, 3)))
+
     def world_to_base(self, T_world: np.ndarray) -> np.ndarray:
         """Map ``(..., 4, 4)`` world poses into the arm base frame."""
         return np.linalg.inv(self.base_pose) @ np.asarray(T_world)

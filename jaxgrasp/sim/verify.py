@@ -246,7 +246,7 @@ class Verifier:
             for k in rec:
                 rec[k][ok] = r[k]
         return judge(rec, plan, self.phases, self.episode, self.backend, self.scene.approximate,
-                     others_start=self.scene.others_start())
+                     others_start=self.scene.others_start(), com=self.scene.com_offsets())
 
     def sink(self, B: int, lift=None, width=None):
         """``(B,)`` the hand's sink while it closes [m] for plans raised by ``lift`` with grasped
@@ -652,7 +652,7 @@ def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: 
     out: list = [None] * B
     for g, (v, plan, idx) in enumerate(zip(verifiers, plans, groups)):
         res = judge(recs[g], plan, v.phases, episode, backend, v.scene.approximate,
-                    others_start=v.scene.others_start())
+                    others_start=v.scene.others_start(), com=v.scene.com_offsets())
         for i, o in zip(idx, res):
             out[int(i)] = dataclasses.replace(o, index=int(i))
     return out
