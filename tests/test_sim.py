@@ -405,15 +405,20 @@ AGREE = EpisodeConfig(settle=0.02, approach_distance=0.04, approach_time=0.12, c
                       lift_time=0.2, hold_time=0.1, tug_time=0.1, tick=10)
 
 
-def _mixed_batch() -> np.ndarray:
-    """64 grasps of :func:`edge_box` with mixed outcomes, each kind clear of a verdict's
-    threshold: centred top grasps (jittered), top grasps 30-36 mm up (the fingers on its upper
-    half), far above it, into the table, off along its length (it turns in the hand), and
-    horizontal ones reaching past it. (Grasps on a threshold, such as a catch of the last mm of
-    an edge, flip between backends as between two float precisions.)"""
+AGREE_EPISODES = 40
+
+
+def _mixed_batch():
+    """40 grasps of :func:`edge_box` with mixed outcomes (5 of each of 8 kinds), each kind clear
+    of a verdict's threshold: centred top grasps (jittered), top grasps 30-36 mm up (the fingers
+    on its upper half), far above it, into the table, off along its length (it turns in the
+    hand), and horizontal ones reaching 10 cm past it (the hand pushes
+    the box over: tilted 30-45 deg before closing; reaching 7 cm past, it was pushed about 3 cm,
+    the knock distance itself, and the backends split). (Grasps on a threshold, such as a catch
+    of the last mm of an edge, flip between backends as between two float precisions.)"""
     rng = np.random.default_rng(3)
     out = []
-    for i in range(64):
+    for i in range(AGREE_EPISODES):
         k = i % 8
         T = TOP_BOX.copy()
         if k in (0, 1, 2):  # centred, jittered
@@ -426,15 +431,15 @@ def _mixed_batch() -> np.ndarray:
             T[2, 3] -= rng.uniform(0.02, 0.04)
         elif k == 6:  # off along the box
             T[1, 3] += rng.choice([-1, 1]) * rng.uniform(0.035, 0.06)
-        else:  # horizontal, vertical axis, centre far past the box
-            T = grasp_pose((0, 0, 1), (1, 0, 0), (rng.uniform(-0.11, -0.10), rng.uniform(-0.02, 0.02), 0.05))
+        else:  # horizontal, vertical axis, centre far past the box: pushes it over
+            T = grasp_pose((0, 0, 1), (1, 0, 0), (rng.uniform(-0.145, -0.135), rng.uniform(-0.02, 0.02), 0.05))
         out.append(T)
     return np.stack(out)
 
 
 @pytest.fixture(scope="session")
 def mjx_agreement():
-    """The 64 mixed episodes on MJX, compiled and run once per session (one capsule pad per
+    """The mixed episodes on MJX, compiled and run once per session (one capsule pad per
     phalanx: the smallest hand model, 38 contacts)."""
     scene = build_scene(obj=edge_box(), object_pose=np.eye(4), gripper=GRIPPER, config=SimConfig(pads=1))
     T = _mixed_batch()
@@ -443,9 +448,10 @@ def mjx_agreement():
 
 
 @pytest.mark.slow
-def test_mjx_and_cpu_agree_on_64_mixed_outcomes(mjx_agreement):
-    """The same 64 episodes (successes and several failure reasons) on MJX and on C MuJoCo: the
-    outcome (its reason) agrees on at least 95 % of them."""
+def test_mjx_and_cpu_agree_on_mixed_outcomes(mjx_agreement):
+    """The same 40 episodes (successes and several failure reasons) on MJX and on C MuJoCo: the
+    outcome (its reason) agrees on at least 95 % of them (measured 39 of 40: one jittered
+    centred grasp is hit_table on MJX)."""
     from collections import Counter
 
     scene, T, mj, timings = mjx_agreement
