@@ -333,3 +333,27 @@ def test_touches_of_the_arm_are_told_apart_from_the_hand():
     assert got["others_hand"].touched_others and not got["others_hand"].arm_touched_others
     assert got["others_arm"].touched_others and got["others_arm"].arm_touched_others
     assert got["others_arm"].to_dict()["arm_touched_others"] is True
+
+
+@pytest.mark.slow
+def test_a_table_left_alone_disturbs_no_neighbour():
+    """The clutter benchmark's table 16 (a soup can with a marker, two cans and a glue gun),
+    the default episode with the hand 25 cm above the target, touching nothing: no neighbour is
+    disturbed (every object starts at rest; the marker used to stand on an edge of its prism and
+    tip 15-24 deg by itself, counted as disturbed by a grasp that never reached it)."""
+    from jaxgrasp.benchmarks.clutter import arrangements
+    from jaxgrasp.config import load_config
+    from jaxgrasp.benchmarks.quality import _sim_config
+    from jaxgrasp.sim import verify_many
+
+    names, seed = arrangements(20, 0)[16]
+    assert "marker" in names
+    cfg = load_config()
+    scene = make_clutter_scene(names, seed)
+    T = np.eye(4)  # top-down (the grasp frame's z, the outward normal, up: approach along -z)
+    T[:3, 3] = [0.0, 0.0, scene.table_z + 0.35]
+    g = cfg.gripper_value()
+    grip = tuple(float(np.asarray(v).reshape(-1)[0]) for v in (g.r1, g.r2, g.w))
+    o = verify_many(T[None], scene, grip, config=_sim_config(cfg, scene), frame="world", **cfg.verify.options())[0]
+    assert o.reachable and o.reason_name == "missed" and not o.touched_others
+    assert o.others_displacement < 1e-3 and o.others_tilt_deg < 1.0 and not o.disturbed, o.to_dict()
