@@ -15,8 +15,8 @@ benchmark's sensor model). For every view the whole path a user runs:
    scene): the top-1, top-5 and random feasible candidates (as ``--quality``).
 
 **Success in clutter** = the target lifted and held (the ``--quality`` verdict,
-:class:`jaxgrasp.sim.Outcome`) **and no other object disturbed** (``Outcome.disturbed``: moved
-more than ``verify.knock_distance`` or tilted more than ``verify.knock_tilt_deg`` between the
+:class:`jaxgrasp.sim.Outcome`) **and no other object disturbed** (``Outcome.disturbed``: its centre of mass moved
+more than ``verify.knock_distance`` or it tilted more than ``verify.knock_tilt_deg`` between the
 start and the end of the hold: the approach, the closing, the lift and the hold; the tugs after
 it push the target, which a failed grasp left on the table, into its neighbours, and are not
 the grasp's doing). Reported: top-1 success in clutter, top-1 lifts regardless of the neighbours,

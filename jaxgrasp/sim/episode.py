@@ -114,7 +114,7 @@ class EpisodeConfig:
       success_fraction: fraction of ``lift_height`` the object must be raised, in (0, 1].
       max_shift: largest displacement of the grasp point in the hand frame [m], in (0, 1].
       max_rotation_deg: largest rotation of the object in the hand frame [deg], in (0, 180].
-      knock_distance: object displacement before closing that counts as knocked over [m], in
+      knock_distance: displacement of the object's centre of mass before closing that counts as knocked over [m], in
         (0, 1].
       knock_tilt_deg: object tilt before closing that counts as knocked over [deg], in (0, 90].
       max_joint_jump: largest joint change between consecutive knots [rad] (IK branch flips
@@ -149,7 +149,7 @@ class EpisodeConfig:
     max_rotation_deg: float = setting(15.0, "deg", 0.0, 180.0, lo_open=True,
                                       help="success: the object turned at most this much in the hand")
     knock_distance: float = setting(0.03, "m", 0.0, 1.0, lo_open=True,
-                                    help="object displacement before closing that counts as knocked over")
+                                    help="displacement of the object's centre of mass before closing that counts as knocked over")
     knock_tilt_deg: float = setting(20.0, "deg", 0.0, 90.0, lo_open=True,
                                     help="object tilt before closing that counts as knocked over")
     max_joint_jump: float = setting(0.6, "rad", 0.0, 6.3, lo_open=True, help="largest joint change between IK knots")
