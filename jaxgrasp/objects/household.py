@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 
 from .base import ObjectModel, Primitive
-from .mesh import convex_prism, prism_mesh, quat_axis_angle
+from .mesh import convex_prism, quat_axis_angle
 
 __all__ = ["HOUSEHOLD", "household_names"]
 
@@ -50,9 +50,9 @@ def _lying_prism(radius, length, sides=20):
     faces' distance ``radius cos(pi / sides)`` above the table. (Resting on an edge, as an
     unturned prism would, is an unstable balance: it tips onto a face by half a side's angle at
     the first nudge, which a cluttered table's judge would count as a neighbour disturbed.)"""
-    t = np.arange(sides) * (2 * np.pi / sides) + np.pi / sides  # no vertex at t = 0 (straight down below)
-    v, f = prism_mesh(np.c_[radius * np.cos(t), radius * np.sin(t)], -length / 2, length / 2)
-    return Primitive("mesh", pos=(0.0, 0.0, radius * math.cos(math.pi / sides)), quat=_Y90, vertices=v, faces=f)
+    part = convex_prism(radius, radius, -length / 2, length / 2, sides=sides, phase=math.pi / sides)  # a face down
+    return Primitive("mesh", pos=(0.0, 0.0, radius * math.cos(math.pi / sides)), quat=_Y90, vertices=part.vertices,
+                     faces=part.faces)
 
 
 def _ring(r_in, r_out, z0, z1, segments, pos=(0.0, 0.0), tilt=0.0):

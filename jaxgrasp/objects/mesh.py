@@ -199,9 +199,11 @@ def quat_axis_angle(axis, angle: float) -> tuple[float, float, float, float]:
     return (math.cos(angle / 2), a[0] * s, a[1] * s, a[2] * s)
 
 
-def convex_prism(rx: float, ry: float, z0: float, z1: float, sides: int = 20, pos=(0.0, 0.0, 0.0)) -> Primitive:
+def convex_prism(rx: float, ry: float, z0: float, z1: float, sides: int = 20, pos=(0.0, 0.0, 0.0),
+                 phase: float = 0.0) -> Primitive:
     """A ``mesh`` primitive: elliptic prism with semi-axes ``rx``, ``ry`` [m] from height ``z0`` to
-    ``z1`` [m] (``sides`` vertices per cap: ``2 * sides`` in all), stand-in for a cylinder."""
-    t = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+    ``z1`` [m] (``sides`` vertices per cap: ``2 * sides`` in all, the first at angle ``phase``
+    [rad] from x), stand-in for a cylinder."""
+    t = np.linspace(0, 2 * np.pi, sides, endpoint=False) + phase
     v, f = prism_mesh(np.c_[rx * np.cos(t), ry * np.sin(t)], z0, z1)
     return Primitive("mesh", pos=pos, vertices=v, faces=f)
