@@ -1022,7 +1022,8 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
         ``O`` index arrays into each cloud's points.
       obstacles: None, or a sequence of ``O`` obstacle sets (``(n, 3)`` points [m] or
         :class:`jaxgrasp.neighbours.Obstacles`, e.g. the other objects' points) tested after the
-        kernel as :func:`evaluate` does (``hits_neighbour``).
+        kernel as :func:`evaluate` does (``hits_neighbour``; every object's test in one call,
+        :func:`jaxgrasp.neighbours.apply_many`).
 
     Returns ``O`` :class:`Candidates`, each ``(G, M_o, K)`` over that object's grasp points: the
     same reasons as one :func:`evaluate` call per object (tested). The objects are grouped by
@@ -1061,26 +1062,31 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
         U = max(int(first[o].unseen.shape[0]) for o in members)
         group = [coarse_padding(first[o], N, U) for o in members]
         for o, c in zip(members, _evaluate_group(group, g, search, [indices[o] for o in members])):
-            if obstacles is not None and obstacles[o] is not None:
-                c = neighbours.apply(c, obstacles[o], search)
             result[o] = c
+    if obstacles is not None:  # every object's obstacle test in one call
+        result = neighbours.apply_many(result, obstacles, search)
     return result
 
 
 def _evaluate_group(padded: list, g: Gripper, search: Search, indices: list) -> list[Candidates]:
     """:func:`evaluate_objects` of objects padded to one shape: one vmapped, jitted call (its
-    capacities cover every object; repeated with a larger plan if one did not fit)."""
+    capacities cover every object; repeated with a larger plan if one did not fit), planned as
+    :func:`evaluate` plans one object: a known plan is reused without a counting pass, and a
+    fresh one with static scoring batches (GPU) is tightened once to what the call needed."""
     group = group_size()
     rows = [_grasp_indices(c, i) for c, i in zip(padded, indices)]
     M = round_up(max(r[0].shape[0] for r in rows), group)
     idx, msk = (np.stack(a) for a in zip(*(_pad_to(r[0], r[1], M) for r in rows)))
-    real = [r[2] if r[2] is not None else int(r[0].shape[0]) for r in rows]
-    stack = jax.tree.map(lambda *x: jnp.stack(x), *padded)
+    real = tuple(r[2] if r[2] is not None else int(r[0].shape[0]) for r in rows)
+    stack = jax.tree.map(lambda *x: np.stack(x) if all(isinstance(a, np.ndarray) for a in x) else jnp.stack(x),
+                         *padded)  # numpy clouds are stacked on the host: one transfer per field
     ref = padded[int(np.argmax([c.num_points for c in padded]))]
-    if plans.whole_cloud_capacity() and search.neighbour_capacity is None:
+    plan = _known_plan(ref, g, search, M)
+    fresh = plan is None
+    if fresh and plans.whole_cloud_capacity() and search.neighbour_capacity is None:
         total = plans.points_capacity(ref)
         plan = _reuse_or_plan(ref, g, search, M, (total, total))
-    else:
+    elif fresh:
         counts = np.max([_both_counts(c, g, search, i, m, group).max(axis=0) for c, i, m in zip(padded, idx, msk)],
                         axis=0)
         plan = _reuse_or_plan(ref, g, search, M, (int(counts[0]), int(counts[1])))
@@ -1088,15 +1094,25 @@ def _evaluate_group(padded: list, g: Gripper, search: Search, indices: list) -> 
         ii, mm = zip(*(_pad_to(i, m, plan.chunk) for i, m in zip(idx, msk)))
         out, need = _evaluate_objects(stack, g, np.stack(ii), np.stack(mm), search=search, plan=plan)
         need = tuple(int(x) for x in np.asarray(need).max(axis=0))
-        if _fits(plan, need):
-            break
-        plan = _reuse_or_plan(ref, g, search, M, need)
-    result = []
-    for o in range(len(padded)):
-        c = jax.tree.map(lambda x: x[o], out)
-        c = dataclasses.replace(c, gripper=g)
-        result.append(c if real[o] == c.reason.shape[1] else _head(c, real[o]))
-    return result
+        if not _fits(plan, need):
+            plan = _reuse_or_plan(ref, g, search, M, need)
+            continue
+        if fresh and plan.score_capacity:
+            # as evaluate: the first plan scored every candidate; size it from the need (once)
+            fresh = False
+            tight = _reuse_or_plan(ref, g, search, M, need, tighten=True)
+            if tight != plan:
+                plan = tight
+                continue
+        break
+    return [dataclasses.replace(c, gripper=g) for c in _unstack(out, real)]
+
+
+@functools.partial(jax.jit, static_argnames=("sizes",))
+def _unstack(out: Candidates, sizes: tuple) -> tuple:
+    """The ``O`` objects' :class:`Candidates` of a vmapped call (leading object axis), object
+    ``o`` cut to its first ``sizes[o]`` grasp points: one dispatch, not one per field and object."""
+    return tuple(jax.tree.map(lambda x: x[o], out).take("m", slice(0, n)) for o, n in enumerate(sizes))
 
 
 def _call(name: str, fn, static: dict, args: tuple, mesh=None):

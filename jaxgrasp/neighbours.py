@@ -30,7 +30,7 @@ from .errors import InputError
 from .rules import Reason
 from .types import Candidates, Search, bucket_size
 
-__all__ = ["Obstacles", "apply", "hits", "BLOCK", "MIN_FEASIBLE_PAD", "VOXEL"]
+__all__ = ["Obstacles", "apply", "apply_many", "hits", "BLOCK", "MIN_FEASIBLE_PAD", "VOXEL"]
 
 VOXEL = 0.004
 """[m] :meth:`Obstacles.create` keeps one point (the first) per cube of this side: every dropped
@@ -139,8 +139,7 @@ def _frames(c: Candidates, flat: np.ndarray):
     return centre, axis, y, normal, r2, w
 
 
-@functools.partial(jax.jit, static_argnames=("wrist_radius", "clearance"))
-def _hits(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, clearance):
+def _hits_one(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, clearance):
     """``(F,)`` bool: some real obstacle point of ``points (No, 3)`` lies in the hand's path of
     candidate ``f`` (all arrays padded; ``No`` a multiple of :data:`BLOCK` or smaller)."""
     No = points.shape[0]
@@ -162,6 +161,27 @@ def _hits(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, clearan
     return acc
 
 
+_hits = jax.jit(_hits_one, static_argnames=("wrist_radius", "clearance"))
+@functools.partial(jax.jit, static_argnames=("wrist_radius", "clearance"))
+def _hits_many(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, clearance):
+    """:func:`_hits_one` over a leading object axis of every array (one dispatch for every object)."""
+    one = functools.partial(_hits_one, wrist_radius=wrist_radius, clearance=clearance)
+    return jax.vmap(one)(centre, axis, y, normal, r2, w, points, mask)
+
+
+def _padded_points(obs: Obstacles, size: int):
+    pts = np.zeros((size, 3))
+    pts[:obs.points.shape[0]] = obs.points
+    msk = np.zeros(size, bool)
+    msk[:obs.points.shape[0]] = obs.mask
+    return pts, msk
+
+
+def _block_size(No: int) -> int:
+    """Obstacle rows of the jitted test: ``No`` itself up to :data:`BLOCK`, else a multiple of it."""
+    return No if No <= BLOCK else -(-No // BLOCK) * BLOCK
+
+
 def hits(c: Candidates, obstacles, search: Search | None = None, flat_indices=None) -> np.ndarray:
     """``(F,)`` bool: which candidates ``flat_indices`` (into the flattened ``(G, M, K)`` axes;
     default: the feasible ones, reason OK) have an obstacle point in the hand's path
@@ -175,12 +195,7 @@ def hits(c: Candidates, obstacles, search: Search | None = None, flat_indices=No
         return np.zeros(flat.size, bool)
     F = max(MIN_FEASIBLE_PAD, 1 << int(np.ceil(np.log2(flat.size))))
     padded = np.concatenate([flat, np.full(F - flat.size, flat[0])])
-    No = obs.points.shape[0]
-    size = No if No <= BLOCK else -(-No // BLOCK) * BLOCK
-    pts = np.zeros((size, 3))
-    pts[:No] = obs.points
-    msk = np.zeros(size, bool)
-    msk[:No] = obs.mask
+    pts, msk = _padded_points(obs, _block_size(obs.points.shape[0]))
     dtype = jnp.asarray(c.centre).dtype
     args = [a.astype(dtype) for a in _frames(c, padded)] + [pts.astype(dtype), msk]
     out = _hits(*args, wrist_radius=float(search.wrist_radius), clearance=float(search.neighbour_clearance))
@@ -198,3 +213,51 @@ def apply(c: Candidates, obstacles, search: Search | None = None) -> Candidates:
     hit = hits(c, obs, search, flat)
     reason.reshape(-1)[flat[hit]] = int(Reason.HITS_NEIGHBOUR)
     return dataclasses.replace(c, reason=jnp.asarray(reason) if isinstance(c.reason, jax.Array) else reason)
+
+
+def apply_many(cands, obstacles, search: Search | None = None) -> list:
+    """:func:`apply` of several objects' candidates at once: ``cands`` a sequence of ``O``
+    :class:`Candidates`, ``obstacles`` ``O`` obstacle sets (:class:`Obstacles`, ``(n, 3)``
+    points [m], camera frame, or None). The same reasons as one :func:`apply` per object
+    (tested), in one transfer of the reasons and frames and one jitted call (feasible candidates
+    padded to the largest object's power of two, obstacle points to the largest set): on a GPU the
+    fixed cost of a call, not the arithmetic, dominates a test this size."""
+    search = Search() if search is None else search
+    cands = list(cands)
+    if len(obstacles) != len(cands):
+        raise InputError(f"obstacles: expected one obstacle set per candidate set ({len(cands)}), got {len(obstacles)}")
+    obs = [None if o is None else _as_obstacles(o) for o in obstacles]
+    todo = [o for o, ob in enumerate(obs) if ob is not None and ob.num_points > 0]
+    if not todo:
+        return cands
+    host = jax.device_get([(cands[o].reason, cands[o].centre, cands[o].axis, cands[o].normal) for o in todo])
+    flats = [np.flatnonzero(np.asarray(h[0]).ravel() == Reason.OK) for h in host]
+    if max(f.size for f in flats) == 0:
+        return cands
+    F = max(MIN_FEASIBLE_PAD, 1 << int(np.ceil(np.log2(max(f.size for f in flats)))))
+    size = _block_size(max(obs[o].points.shape[0] for o in todo))
+    dtype = jnp.asarray(cands[todo[0]].centre).dtype
+    frames, points, masks = [], [], []
+    for o, h, flat in zip(todo, host, flats):
+        c = dataclasses.replace(cands[o], reason=h[0], centre=h[1], axis=h[2], normal=h[3])
+        if flat.size == 0:
+            fr = [np.zeros((F, 3))] * 4 + [np.zeros(F)] * 2  # nothing to test: an empty obstacle mask below
+        else:
+            fr = _frames(c, np.concatenate([flat, np.full(F - flat.size, flat[0])]))
+        frames.append(fr)
+        p, m = _padded_points(obs[o], size)
+        points.append(p)
+        masks.append(m & (flat.size > 0))
+    args = [np.stack([fr[i] for fr in frames]).astype(dtype) for i in range(6)]
+    out = np.asarray(_hits_many(*args, np.stack(points).astype(dtype), np.stack(masks),
+                                wrist_radius=float(search.wrist_radius),
+                                clearance=float(search.neighbour_clearance)))
+    result = list(cands)
+    for row, (o, h, flat) in enumerate(zip(todo, host, flats)):
+        if flat.size == 0:
+            continue
+        reason = np.array(h[0], copy=True)
+        reason.reshape(-1)[flat[out[row, :flat.size]]] = int(Reason.HITS_NEIGHBOUR)
+        c = cands[o]
+        result[o] = dataclasses.replace(c, reason=jnp.asarray(reason) if isinstance(c.reason, jax.Array) else reason)
+    return result

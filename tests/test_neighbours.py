@@ -3,7 +3,10 @@ scene, kernel = reference."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -144,6 +147,31 @@ def test_hits_pads_feasible_and_obstacles(can):
                                     np.asarray(c.normal)[(f % (c.shape[1] * c.shape[2])) // c.shape[2]],
                                     0.06, 0.05, big, SEARCH) for f in flat[:7]]
     assert got.tolist() == want
+
+
+def test_apply_many_equals_apply_per_object(can):
+    """Every object's obstacle test in one vmapped call gives the reasons of one apply per object:
+    obstacle sets of different sizes (one over a block), a None set, and an object whose
+    candidates are all infeasible (nothing to test), in any order."""
+    lying = synthetic.cylinder(radius=0.02, length=0.15)[0]
+    from jaxgrasp.sources import grasp_indices
+
+    a = kernel.evaluate(can, GRIPPER, SEARCH, grasp_indices(can, 60))
+    b = kernel.evaluate(lying, GRIPPER, SEARCH, grasp_indices(lying, 60))
+    none_ok = dataclasses.replace(a, reason=jnp.full_like(a.reason, int(Reason.FINGERS_COLLIDE)))
+    big = _shifted(can, np.array([0.065, 0.0, 0.0]))
+    small = _shifted(lying, np.array([0.0, 0.045, 0.0]))[:300]
+    assert big.shape[0] > neighbours.BLOCK > small.shape[0]
+    cands, obs = [a, b, none_ok, a], [big, small, big, None]
+    got = neighbours.apply_many(cands, obs, SEARCH)
+    for c, o, g in zip(cands, obs, got):
+        want = c if o is None else neighbours.apply(c, o, SEARCH)
+        np.testing.assert_array_equal(np.asarray(g.reason), np.asarray(want.reason))
+    assert (np.asarray(got[0].reason) == Reason.HITS_NEIGHBOUR).any()
+    assert (np.asarray(got[1].reason) == Reason.HITS_NEIGHBOUR).any()
+    assert got[3] is a and got[2].reason is none_ok.reason
+    with pytest.raises(InputError, match="obstacles: expected one obstacle set per candidate set"):
+        neighbours.apply_many(cands, obs[:2], SEARCH)
 
 
 def test_evaluate_objects_equals_one_call_per_object(can, monkeypatch):
