@@ -1008,6 +1008,16 @@ def _evaluate_objects(clouds: ObjectCloud, gripper: Gripper, idx, idx_mask, sear
     return jax.vmap(lambda c, i, m: evaluate_planned(c, gripper, i, m, search, plan))(clouds, idx, idx_mask)
 
 
+OBJECT_BATCH = {"cpu": False, "gpu": True}
+"""Per backend: whether :func:`evaluate_objects` vmaps the objects of one size into one call
+and tests every object's obstacles in one call (:func:`jaxgrasp.neighbours.apply_many`). On a
+GPU it does (each call's fixed cost, not its arithmetic, dominates at these sizes). On a CPU
+the kernel's loops run for data-dependent counts (no work on padding), and vmapped over objects
+every object runs for the longest one, and the batched obstacle test pads every object to the
+most feasible candidates and obstacle points: there each object is one :func:`evaluate` call
+(measured on 7 objects of a table, 2-core CPU: 9.7 s vmapped against 4.7 s one by one)."""
+
+
 def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indices=None, *,
                      obstacles=None) -> list[Candidates]:
     """Every candidate of several objects in ONE jitted call: the object is one more batch axis.
@@ -1026,7 +1036,8 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
         :func:`jaxgrasp.neighbours.apply_many`).
 
     Returns ``O`` :class:`Candidates`, each ``(G, M_o, K)`` over that object's grasp points: the
-    same reasons as one :func:`evaluate` call per object (tested). The objects are grouped by
+    same reasons as one :func:`evaluate` call per object (tested). Where :data:`OBJECT_BATCH`
+    says so (a GPU; not a CPU, where each object is one :func:`evaluate` call), the objects are grouped by
     their padded number of points (:func:`jaxgrasp.types.coarse_padding`, a power of two; the
     unseen points padded to the group's largest) and each group is one vmapped, jitted call whose
     capacities cover its objects (repeated with a larger plan if one did not fit, as
@@ -1058,13 +1069,19 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
     for o, c in enumerate(first):
         buckets.setdefault(int(c.points.shape[0]), []).append(o)
     result: list = [None] * O
+    batch = OBJECT_BATCH.get(jax.default_backend(), True)
+    if not batch:
+        buckets = {}
+        result = [evaluate(c, gripper, search, i) for c, i in zip(first, indices)]
     for N, members in buckets.items():
         U = max(int(first[o].unseen.shape[0]) for o in members)
         group = [coarse_padding(first[o], N, U) for o in members]
         for o, c in zip(members, _evaluate_group(group, g, search, [indices[o] for o in members])):
             result[o] = c
-    if obstacles is not None:  # every object's obstacle test in one call
+    if obstacles is not None and batch:  # every object's obstacle test in one call
         result = neighbours.apply_many(result, obstacles, search)
+    elif obstacles is not None:
+        result = [c if o is None else neighbours.apply(c, o, search) for c, o in zip(result, obstacles)]
     return result
 
 

@@ -22,6 +22,17 @@ if "JAXGRASP_CACHE_DIR" not in os.environ:
 
 import pytest  # noqa: E402
 
+MAX_WORKERS = 4
+"""Test processes of ``-n auto`` (pyproject's addopts): one per core, at most this many (each
+holds its own compiled programs, about 1-2 GB)."""
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one pytest-xdist worker per core (2 on the 2-core CI machine, whose physics
+    and XLA compiles are single-threaded), at most :data:`MAX_WORKERS`."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, MAX_WORKERS))
+
 
 @pytest.fixture(autouse=True)
 def _program_cache_off_after_each_test():

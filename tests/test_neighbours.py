@@ -175,34 +175,45 @@ def test_apply_many_equals_apply_per_object(can):
 
 
 def test_evaluate_objects_equals_one_call_per_object(can, monkeypatch):
-    """Every object in one call (the object axis vmapped) gives the reasons of one evaluate call
-    per object, obstacles included; here with the fused Pallas kernels of the GPU path (in
-    Pallas' interpreter on a CPU; the XLA passes: tests/test_clutter_plan.py)."""
-    passes = "fused"
+    """Every object in one call (the object axis vmapped, as on a GPU) gives the reasons of one
+    evaluate call per object, obstacles included; here with the fused Pallas kernels of the GPU
+    path (in Pallas' interpreter on a CPU; the XLA passes: the test below). So does the CPU's
+    default, one evaluate call per object (kernel.OBJECT_BATCH)."""
     from jaxgrasp.sources import grasp_indices
 
     for backend in ("cpu", "gpu"):
-        monkeypatch.setitem(kernel.FUSED, backend, 64 if passes == "fused" else 0)
+        monkeypatch.setitem(kernel.FUSED, backend, 64)
     monkeypatch.setattr(kernel, "_PLANS", {})
     lying = synthetic.cylinder(radius=0.02, length=0.15)[0]
     s = Search.from_degrees(30.0)
     obstacles = [_shifted(lying, 0.0), None]
-    outs = kernel.evaluate_objects([can, lying], GRIPPER, s, 40, obstacles=obstacles)
-    assert all(bool(p.fused_tile) == (passes == "fused") for p in kernel._PLANS.values())
-    for cloud, obs, got in zip([can, lying], obstacles, outs):
-        one = kernel.evaluate(cloud, GRIPPER, s, grasp_indices(cloud, 40), obstacles=obs)
-        assert got.shape == one.shape
-        np.testing.assert_array_equal(np.asarray(got.reason), np.asarray(one.reason))
-        np.testing.assert_allclose(np.asarray(got.z_c), np.asarray(one.z_c), atol=1e-5, equal_nan=True)
+    ones = [kernel.evaluate(cloud, GRIPPER, s, grasp_indices(cloud, 40), obstacles=obs)
+            for cloud, obs in zip([can, lying], obstacles)]
+    for batch in (True, False):
+        monkeypatch.setitem(kernel.OBJECT_BATCH, "cpu", batch)
+        groups = []
+        real = kernel._evaluate_group
+        monkeypatch.setattr(kernel, "_evaluate_group", lambda padded, *a: groups.append(len(padded)) or real(padded, *a))
+        outs = kernel.evaluate_objects([can, lying], GRIPPER, s, 40, obstacles=obstacles)
+        assert bool(groups) == batch
+        assert all(p.fused_tile for p in kernel._PLANS.values())
+        for one, got in zip(ones, outs):
+            assert got.shape == one.shape
+            np.testing.assert_array_equal(np.asarray(got.reason), np.asarray(one.reason))
+            np.testing.assert_allclose(np.asarray(got.z_c), np.asarray(one.z_c), atol=1e-5, equal_nan=True)
+    assert (np.asarray(outs[0].reason) == Reason.HITS_NEIGHBOUR).any()
     with pytest.raises(InputError, match="obstacles: expected one obstacle set per cloud"):
         kernel.evaluate_objects([can, lying], GRIPPER, s, 40, obstacles=[None])
 
 
 def test_evaluate_objects_groups_by_padded_size(can, monkeypatch):
-    """Objects are padded per size bucket, not all to the largest: one vmapped call per bucket
-    (two objects of one size share a call), the results those of one call per object."""
+    """Where objects are vmapped (a GPU; here forced on the CPU's XLA passes) they are padded per
+    size bucket, not all to the largest: one vmapped call per bucket (two objects of one size
+    share a call), the results those of one call per object."""
     from jaxgrasp.sources import grasp_indices
     from jaxgrasp.types import coarse_padding
+
+    monkeypatch.setitem(kernel.OBJECT_BATCH, "cpu", True)
 
     small = synthetic.cylinder(radius=0.02, length=0.06)[0]
     off = np.array([0.0, 0.002, 0.0])
