@@ -1015,12 +1015,15 @@ GPU it does (each call's fixed cost, not its arithmetic, dominates at these size
 the kernel's loops run for data-dependent counts (no work on padding), and vmapped over objects
 every object runs for the longest one, and the batched obstacle test pads every object to the
 most feasible candidates and obstacle points: there each object is one :func:`evaluate` call
-(measured on 7 objects of a table, 2-core CPU: 9.7 s vmapped against 4.7 s one by one)."""
+(measured on 7 objects of a table, 2-core CPU, one XLA device: 9.7 s vmapped with the batched
+obstacle test against 4.7 s one by one)."""
 
 
 def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indices=None, *,
                      obstacles=None) -> list[Candidates]:
-    """Every candidate of several objects in ONE jitted call: the object is one more batch axis.
+    """Every candidate of several objects in one call: on a GPU the object is one more batch axis
+    (one jitted call per object size); on a CPU one :func:`evaluate` per object
+    (:data:`OBJECT_BATCH`).
 
     Args:
       clouds: a sequence of ``O`` :class:`ObjectCloud` (camera frame, metres; e.g.
@@ -1032,8 +1035,8 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
         ``O`` index arrays into each cloud's points.
       obstacles: None, or a sequence of ``O`` obstacle sets (``(n, 3)`` points [m] or
         :class:`jaxgrasp.neighbours.Obstacles`, e.g. the other objects' points) tested after the
-        kernel as :func:`evaluate` does (``hits_neighbour``; every object's test in one call,
-        :func:`jaxgrasp.neighbours.apply_many`).
+        kernel as :func:`evaluate` does (``hits_neighbour``; on a GPU every object's test in
+        one call, :func:`jaxgrasp.neighbours.apply_many`).
 
     Returns ``O`` :class:`Candidates`, each ``(G, M_o, K)`` over that object's grasp points: the
     same reasons as one :func:`evaluate` call per object (tested). Where :data:`OBJECT_BATCH`
@@ -1065,24 +1068,22 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
     first = [coarse_padding(c) for c in clouds]
     count = [int(c.points.shape[0]) if i is None else int(np.asarray(i).shape[0]) for c, i in zip(first, indices)]
     check_workload(sum(count), search.num_angles, g.shape[0], angle_step_deg=search.angle_step_deg)
+    if not OBJECT_BATCH.get(jax.default_backend(), True):  # a CPU: one call per object
+        result = [evaluate(c, gripper, search, i) for c, i in zip(first, indices)]
+        if obstacles is None:
+            return result
+        return [c if o is None else neighbours.apply(c, o, search) for c, o in zip(result, obstacles)]
     buckets: dict = {}
     for o, c in enumerate(first):
         buckets.setdefault(int(c.points.shape[0]), []).append(o)
     result: list = [None] * O
-    batch = OBJECT_BATCH.get(jax.default_backend(), True)
-    if not batch:
-        buckets = {}
-        result = [evaluate(c, gripper, search, i) for c, i in zip(first, indices)]
     for N, members in buckets.items():
         U = max(int(first[o].unseen.shape[0]) for o in members)
         group = [coarse_padding(first[o], N, U) for o in members]
         for o, c in zip(members, _evaluate_group(group, g, search, [indices[o] for o in members])):
             result[o] = c
-    if obstacles is not None and batch:  # every object's obstacle test in one call
-        result = neighbours.apply_many(result, obstacles, search)
-    elif obstacles is not None:
-        result = [c if o is None else neighbours.apply(c, o, search) for c, o in zip(result, obstacles)]
-    return result
+    # every object's obstacle test in one call
+    return result if obstacles is None else neighbours.apply_many(result, obstacles, search)
 
 
 def _evaluate_group(padded: list, g: Gripper, search: Search, indices: list) -> list[Candidates]:
