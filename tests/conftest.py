@@ -27,6 +27,20 @@ MAX_WORKERS = 4
 holds its own compiled programs, about 1-2 GB)."""
 
 
+FIRST = ("test_mjx.py",)
+"""Test files started before all others (the suite's longest: MJX compiles for minutes)."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """The longest files first, so that parallel workers do not end on one of them: the files of
+    :data:`FIRST`, then those holding a ``slow`` (physics) test, then the rest, each file's tests
+    together and in their order (a stable sort; pytest-xdist's ``--dist loadfile`` hands out
+    whole files in this order)."""
+    slow = {item.path for item in items if item.get_closest_marker("slow")}
+    rank = lambda item: 0 if item.path.name in FIRST else 1 if item.path in slow else 2
+    items.sort(key=rank)
+
+
 def pytest_xdist_auto_num_workers(config):
     """``-n auto``: one pytest-xdist worker per core (2 on the 2-core CI machine, whose physics
     and XLA compiles are single-threaded), at most :data:`MAX_WORKERS`."""
