@@ -162,6 +162,9 @@ def _hits_one(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, cle
 
 
 _hits = jax.jit(_hits_one, static_argnames=("wrist_radius", "clearance"))
+""":func:`_hits_one`, jitted (one object)."""
+
+
 @functools.partial(jax.jit, static_argnames=("wrist_radius", "clearance"))
 def _hits_many(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, clearance):
     """:func:`_hits_one` over a leading object axis of every array (one dispatch for every object)."""
