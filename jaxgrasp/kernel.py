@@ -967,9 +967,8 @@ def evaluate(
     elif fresh:  # first call for these shapes: size the capacities from the counts
         counts = _both_counts(cloud, g, search, idx, idx_mask, group).max(axis=0)
         plan = _reuse_or_plan(cloud, g, search, key_m, (int(counts[0]), int(counts[1])))
-    while True:
-        # The kernel reports what it needed: a known plan is reused optimistically (no counting
-        # pass) and the call repeated if it was too small.
+
+    def run(plan):
         ii, mm = _pad_to(idx, idx_mask, plan.chunk * D)
         if D == 1:
             # numpy arguments straight to the jitted call, and a device context only for another
@@ -978,25 +977,14 @@ def evaluate(
             dev = mesh.devices.ravel()[0]
             with contextlib.nullcontext() if dev == jax.devices()[0] else jax.default_device(dev):
                 out, need = _call("kernel.evaluate_planned", evaluate_planned,
-                                          {"search": search, "plan": plan}, (cloud, g, ii, mm))
+                                  {"search": search, "plan": plan}, (cloud, g, ii, mm))
         else:
             local = plan._replace(num_grasp_points=ii.shape[0] // D)
             out, need = _call("kernel.evaluate_sharded", evaluate_sharded,
-                                      {"search": search, "plan": local, "mesh": mesh}, (cloud, g, ii, mm), mesh=mesh)
-        need = tuple(int(x) for x in np.asarray(need))
-        if not _fits(plan, need):
-            plan = _reuse_or_plan(cloud, g, search, key_m, need)
-            continue
-        if fresh and plan.score_capacity:
-            # Static scoring batches (GPU) do work in proportion to the survivor capacity: the
-            # first plan covered every candidate (and per-angle lists as long as the group's);
-            # size them from what the call needed (once).
-            fresh = False
-            tight = _reuse_or_plan(cloud, g, search, key_m, need, tighten=True)
-            if tight != plan:
-                plan = tight
-                continue
-        break
+                              {"search": search, "plan": local, "mesh": mesh}, (cloud, g, ii, mm), mesh=mesh)
+        return out, tuple(int(x) for x in np.asarray(need))
+
+    out = _run_planned(run, cloud, g, search, key_m, plan, fresh)
     n = real_m if real_m is not None else M0
     return out if n == out.reason.shape[1] else _head(out, n)
 
@@ -1108,21 +1096,13 @@ def _evaluate_group(padded: list, g: Gripper, search: Search, indices: list) -> 
         counts = np.max([_both_counts(c, g, search, i, m, group).max(axis=0) for c, i, m in zip(padded, idx, msk)],
                         axis=0)
         plan = _reuse_or_plan(ref, g, search, M, (int(counts[0]), int(counts[1])))
-    while True:
+
+    def run(plan):
         ii, mm = zip(*(_pad_to(i, m, plan.chunk) for i, m in zip(idx, msk)))
         out, need = _evaluate_objects(stack, g, np.stack(ii), np.stack(mm), search=search, plan=plan)
-        need = tuple(int(x) for x in np.asarray(need).max(axis=0))
-        if not _fits(plan, need):
-            plan = _reuse_or_plan(ref, g, search, M, need)
-            continue
-        if fresh and plan.score_capacity:
-            # as evaluate: the first plan scored every candidate; size it from the need (once)
-            fresh = False
-            tight = _reuse_or_plan(ref, g, search, M, need, tighten=True)
-            if tight != plan:
-                plan = tight
-                continue
-        break
+        return out, tuple(int(x) for x in np.asarray(need).max(axis=0))  # what the neediest object needed
+
+    out = _run_planned(run, ref, g, search, M, plan, fresh)
     return [dataclasses.replace(c, gripper=g) for c in _unstack(out, real)]
 
 
@@ -1166,6 +1146,28 @@ def _in_chunks(cloud, gripper, search, indices: np.ndarray, devices, progress, s
         jax.block_until_ready(parts[-1].reason)
         progress(min(start + step, M) * per_point, M * per_point, "candidates")
     return Candidates.concatenate(parts, "m")
+
+
+def _run_planned(run, cloud, g, search, num_grasp_points, plan: Plan, fresh: bool):
+    """``run(plan) -> (out, need)`` until ``plan`` fits what the call needed: the kernel reports
+    its need, so a known plan is reused optimistically (no counting pass) and the call repeated
+    with a larger one if it was too small. Where the plan is ``fresh`` (sized from counts) and
+    scores in static batches (GPU), whose work is in proportion to the survivor capacity (the first
+    plan covers every candidate, and per-angle lists as long as a group's), it is tightened once
+    to what the call needed. Returns the last call's ``out``; the plans are remembered under
+    ``cloud``'s shapes (:func:`_reuse_or_plan`)."""
+    while True:
+        out, need = run(plan)
+        if not _fits(plan, need):
+            plan = _reuse_or_plan(cloud, g, search, num_grasp_points, need)
+            continue
+        if fresh and plan.score_capacity:
+            fresh = False
+            tight = _reuse_or_plan(cloud, g, search, num_grasp_points, need, tighten=True)
+            if tight != plan:
+                plan = tight
+                continue
+        return out
 
 
 def _fits(plan: Plan, need) -> bool:
