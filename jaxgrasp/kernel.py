@@ -1057,10 +1057,8 @@ def evaluate_objects(clouds, gripper: Gripper, search: Search = Search(), indice
     count = [int(c.points.shape[0]) if i is None else int(np.asarray(i).shape[0]) for c, i in zip(first, indices)]
     check_workload(sum(count), search.num_angles, g.shape[0], angle_step_deg=search.angle_step_deg)
     if not OBJECT_BATCH.get(jax.default_backend(), True):  # a CPU: one call per object
-        result = [evaluate(c, gripper, search, i) for c, i in zip(first, indices)]
-        if obstacles is None:
-            return result
-        return [c if o is None else neighbours.apply(c, o, search) for c, o in zip(result, obstacles)]
+        return [evaluate(c, gripper, search, i, obstacles=o)
+                for c, i, o in zip(first, indices, obstacles or [None] * O)]
     buckets: dict = {}
     for o, c in enumerate(first):
         buckets.setdefault(int(c.points.shape[0]), []).append(o)
@@ -1103,14 +1101,16 @@ def _evaluate_group(padded: list, g: Gripper, search: Search, indices: list) -> 
         return out, tuple(int(x) for x in np.asarray(need).max(axis=0))  # what the neediest object needed
 
     out = _run_planned(run, ref, g, search, M, plan, fresh)
-    return [dataclasses.replace(c, gripper=g) for c in _unstack(out, real)]
+    parts = [c if n == c.reason.shape[1] else _head(c, n) for c, n in zip(_unstack(out), real)]
+    return [dataclasses.replace(c, gripper=g) for c in parts]
 
 
-@functools.partial(jax.jit, static_argnames=("sizes",))
-def _unstack(out: Candidates, sizes: tuple) -> tuple:
-    """The ``O`` objects' :class:`Candidates` of a vmapped call (leading object axis), object
-    ``o`` cut to its first ``sizes[o]`` grasp points: one dispatch, not one per field and object."""
-    return tuple(jax.tree.map(lambda x: x[o], out).take("m", slice(0, n)) for o, n in enumerate(sizes))
+@jax.jit
+def _unstack(out: Candidates) -> tuple:
+    """The objects' :class:`Candidates` of a vmapped call (leading object axis): one dispatch,
+    not one per field and object, compiled per shape only (each object's padding rows are then
+    dropped by :func:`_head`, compiled per size as for :func:`evaluate`)."""
+    return tuple(jax.tree.map(lambda x: x[o], out) for o in range(out.reason.shape[0]))
 
 
 def _call(name: str, fn, static: dict, args: tuple, mesh=None):
