@@ -20,6 +20,41 @@ if "JAXGRASP_CACHE_DIR" not in os.environ:
     os.environ["JAXGRASP_CACHE_DIR"] = tempfile.mkdtemp(prefix="jaxgrasp-test-cache-")
 
 
+# One persistent XLA compilation cache for the whole run, shared by the pytest-xdist workers
+# (the folder is chosen once, by the first process, and inherited through the environment):
+# jax.clear_caches() after each module (below) and the workers' separate processes would
+# otherwise compile the same kernels again in every module that uses them. Only compiles of
+# at least XLA_CACHE_MIN_S are kept. Results do not change (a loaded executable is the compiled
+# one); tests that count traces (jaxgrasp.sweep.count_compiles) see the same counts, and
+# processes the tests start (fresh-process latency, notebooks) do not use it.
+if "JAXGRASP_TEST_XLA_CACHE" not in os.environ:
+    import tempfile
+
+    os.environ["JAXGRASP_TEST_XLA_CACHE"] = tempfile.mkdtemp(prefix="jaxgrasp-test-xla-")
+XLA_CACHE = os.environ["JAXGRASP_TEST_XLA_CACHE"]
+XLA_CACHE_MIN_S = 0.5
+
+
+def _suite_xla_cache() -> None:
+    """Point jax's persistent compilation cache at the run's folder (again: a test of
+    jaxgrasp.programs may have moved or switched it off)."""
+    import jax
+
+    if jax.config.jax_compilation_cache_dir == XLA_CACHE:
+        return
+    jax.config.update("jax_compilation_cache_dir", XLA_CACHE)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", XLA_CACHE_MIN_S)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    try:
+        from jax._src import compilation_cache
+
+        compilation_cache.reset_cache()  # re-opened in the folder now set
+    except (ImportError, AttributeError):
+        pass
+
+
+_suite_xla_cache()
+
 import pytest  # noqa: E402
 
 MAX_WORKERS = 4
@@ -52,11 +87,13 @@ def pytest_xdist_auto_num_workers(config):
 def _program_cache_off_after_each_test():
     """The CLI's main() turns the exported-program cache on for its process (jaxgrasp.programs);
     tests call main() in this process, so it is turned off again after each test (tests that
-    count compiles of the jitted kernel see its plain calls)."""
+    count compiles of the jitted kernel see its plain calls), and the run's XLA cache is put
+    back."""
     yield
     from jaxgrasp import programs
 
     programs.disable()
+    _suite_xla_cache()
 
 
 @pytest.fixture(autouse=True, scope="module")
