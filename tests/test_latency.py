@@ -193,7 +193,12 @@ def test_no_cache_leaves_the_folder_empty(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_bench_latency_end_to_end(tmp_path, capsys):
+def test_bench_latency_end_to_end(tmp_path, capsys, monkeypatch):
+    """Every run of the latency benchmark, each fresh process once (the benchmark's median of
+    three warm runs is one here: each is a fresh process of several seconds)."""
+    from jaxgrasp.benchmarks import latency
+
+    monkeypatch.setattr(latency, "WARM_REPEATS", 1)
     out = tmp_path / "lat.json"
     rc = main(["bench", "--latency", "--normals", "64", "--repeats", "2", "--warm-points", "0", "--set", FAST[0],
                "--json", str(out)])

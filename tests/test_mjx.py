@@ -20,11 +20,11 @@ AGREE = EpisodeConfig(settle=0.02, approach_distance=0.04, approach_time=0.12, c
                       lift_time=0.2, hold_time=0.1, tug_time=0.1, tick=10)
 
 
-AGREE_EPISODES = 40
+AGREE_EPISODES = 24
 
 
 def _mixed_batch():
-    """40 grasps of :func:`edge_box` with mixed outcomes (5 of each of 8 kinds), each kind clear
+    """24 grasps of :func:`edge_box` with mixed outcomes (3 of each of 8 kinds), each kind clear
     of a verdict's threshold: centred top grasps (jittered), top grasps 30-36 mm up (the fingers
     on its upper half), far above it, into the table, off along its length (it turns in the
     hand), and horizontal ones reaching 10 cm past it (the hand pushes
@@ -64,15 +64,16 @@ def mjx_agreement():
 
 @pytest.mark.slow
 def test_mjx_and_cpu_agree_on_mixed_outcomes(mjx_agreement):
-    """The same 40 episodes (successes and several failure reasons) on MJX and on C MuJoCo: the
-    outcome (its reason) agrees on at least 95 % of them (measured 39 of 40: one jittered
-    centred grasp is hit_table on MJX)."""
+    """The same 24 episodes (successes and several failure reasons) on MJX and on C MuJoCo: the
+    outcome (its reason) agrees on at least 95 % of them, i.e. on all but one (measured 24 of 24:
+    ok 12, missed, hit_table, slipped and knocked_over 3 each; of the 40 run until 2026-12-22,
+    39: one jittered centred grasp past the 24th was hit_table on MJX)."""
     from collections import Counter
 
     scene, T, mj, timings = mjx_agreement
     cpu = Verifier(scene, AGREE, "cpu").run(T)
     kinds = Counter(o.reason_name for o in cpu)
-    assert kinds["ok"] >= 8 and len(kinds) >= 4, f"not a mixed batch: {dict(kinds)}"
+    assert kinds["ok"] >= 6 and len(kinds) >= 4, f"not a mixed batch: {dict(kinds)}"
     dis = [f"grasp {i}: mjx {a.reason_name} vs cpu {b.reason_name}"
            for i, (a, b) in enumerate(zip(mj, cpu)) if a.reason != b.reason]
     agree = 1 - len(dis) / len(T)

@@ -13,7 +13,7 @@ from jaxgrasp.errors import InputError
 from jaxgrasp.reach import arm_for_cloud, mark_unreachable, reachable
 from jaxgrasp.select import ranking
 from jaxgrasp.sim.gripper import HandGeometry
-from jaxgrasp.types import Gripper, ObjectCloud, Reason, Search
+from jaxgrasp.types import Gripper, ObjectCloud, Reason, Search, coarse_padding
 
 from test_kernel import CAP, _compare, passes, x64  # noqa: F401 - the shared fixtures
 
@@ -39,7 +39,8 @@ def test_kernel_equals_reference_with_a_support_plane(x64, passes):
     for name, (c32, info) in [("low_box", synthetic.box(size=(0.08, 0.05, 0.03), yaw_deg=20.0)),
                               ("standing", synthetic.cylinder(radius=0.03, length=0.12, standing=True)),
                               ("lying", synthetic.cylinder(radius=0.02, length=0.16))]:
-        cloud = _with_plane(c32, info.table_plane, rng)
+        # the three clouds padded to one shape: one compiled kernel per search, not per cloud
+        cloud = coarse_padding(_with_plane(c32, info.table_plane, rng), 2048)
         assert cloud.has_plane
         idx = rng.choice(cloud.num_points, size=6, replace=False)
         for search in (Search.from_degrees(20.0, score_all=True, neighbour_capacity=CAP, support="lift"),
