@@ -27,7 +27,8 @@ if "JAXGRASP_CACHE_DIR" not in os.environ:
 # at least XLA_CACHE_MIN_S are kept. Results do not change (a loaded executable is the compiled
 # one); tests that count traces (jaxgrasp.sweep.count_compiles) see the same counts, and
 # processes the tests start (fresh-process latency, notebooks) do not use it.
-if "JAXGRASP_TEST_XLA_CACHE" not in os.environ:
+_OWN_XLA_CACHE = "JAXGRASP_TEST_XLA_CACHE" not in os.environ  # this process made it: removes it at the end
+if _OWN_XLA_CACHE:
     import tempfile
 
     os.environ["JAXGRASP_TEST_XLA_CACHE"] = tempfile.mkdtemp(prefix="jaxgrasp-test-xla-")
@@ -74,6 +75,14 @@ def pytest_collection_modifyitems(config, items):
     slow = {item.path for item in items if item.get_closest_marker("slow")}
     rank = lambda item: 0 if item.path.name in FIRST else 1 if item.path in slow else 2
     items.sort(key=rank)
+
+
+def pytest_unconfigure(config):
+    """The run's XLA cache folder goes with the process that made it (the workers inherit it)."""
+    if _OWN_XLA_CACHE:
+        import shutil
+
+        shutil.rmtree(XLA_CACHE, ignore_errors=True)
 
 
 def pytest_xdist_auto_num_workers(config):
