@@ -66,8 +66,8 @@ def mjx_agreement():
 def test_mjx_and_cpu_agree_on_mixed_outcomes(mjx_agreement):
     """The same 24 episodes (successes and several failure reasons) on MJX and on C MuJoCo: the
     outcome (its reason) agrees on at least 95 % of them, i.e. on all but one (measured 24 of 24:
-    ok 12, missed, hit_table, slipped and knocked_over 3 each; of the 40 run until 2026-12-22,
-    39: one jittered centred grasp past the 24th was hit_table on MJX)."""
+    ok 12, missed, hit_table, slipped and knocked_over 3 each; they are the first 24 of the 40
+    run until 2026-12-22, of which 39 agreed: one jittered centred grasp was hit_table on MJX)."""
     from collections import Counter
 
     scene, T, mj, timings = mjx_agreement
