@@ -27,7 +27,7 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["ENV_DIR", "ENV_SWITCH", "default_dir", "enable", "disable", "enabled_dir", "call", "program_key",
+__all__ = ["ENV_DIR", "ENV_SWITCH", "default_dir", "enable", "disable", "enabled_dir", "xla_cache", "call", "program_key",
            "stats"]
 
 ENV_DIR = "JAXGRASP_CACHE_DIR"
@@ -78,11 +78,29 @@ def enable(path=None) -> Path:
     except OSError as exc:
         raise InputError(f"cache folder {path}: cannot be written ({exc.strerror or exc}); set {ENV_DIR} to a "
                          f"writable folder, or turn the cache off (--no-cache or {ENV_SWITCH}=off)") from None
-    jax.config.update("jax_compilation_cache_dir", str(path / "xla"))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
+    xla_cache(path / "xla")
     _STATE["dir"] = path
     return path
+
+
+def xla_cache(folder, min_compile_s: float = 0.0, min_entry_bytes: int = -1) -> None:
+    """Point jax's persistent compilation cache at ``folder`` (None: off), keeping compiles of
+    at least ``min_compile_s`` [s] and entries of at least ``min_entry_bytes`` (-1: any), and
+    reset the cache object so that the next compile uses that folder. Only jax's cache: the
+    exported programs stay as :func:`enable` / :func:`disable` left them (the test run keeps
+    one folder for the whole run this way)."""
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", None if folder is None else str(folder))
+    if folder is not None:
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_s))
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", int(min_entry_bytes))
+    try:
+        from jax._src import compilation_cache
+
+        compilation_cache.reset_cache()
+    except (ImportError, AttributeError):  # another jax layout: the folder set is enough there
+        pass
 
 
 def disable() -> None:
@@ -93,15 +111,7 @@ def disable() -> None:
     _STATE["dir"] = None
     _LOADED.clear()
     if was:
-        import jax
-
-        jax.config.update("jax_compilation_cache_dir", None)
-        try:
-            from jax._src import compilation_cache
-
-            compilation_cache.reset_cache()
-        except (ImportError, AttributeError):  # another jax layout: the folder unset is enough there
-            pass
+        xla_cache(None)
 
 
 def enabled_dir() -> Path | None:

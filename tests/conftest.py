@@ -41,17 +41,10 @@ def _suite_xla_cache() -> None:
     jaxgrasp.programs may have moved or switched it off)."""
     import jax
 
-    if jax.config.jax_compilation_cache_dir == XLA_CACHE:
-        return
-    jax.config.update("jax_compilation_cache_dir", XLA_CACHE)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", XLA_CACHE_MIN_S)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    try:
-        from jax._src import compilation_cache
+    from jaxgrasp import programs
 
-        compilation_cache.reset_cache()  # re-opened in the folder now set
-    except (ImportError, AttributeError):
-        pass
+    if jax.config.jax_compilation_cache_dir != XLA_CACHE:
+        programs.xla_cache(XLA_CACHE, min_compile_s=XLA_CACHE_MIN_S)
 
 
 _suite_xla_cache()

@@ -115,6 +115,18 @@ def test_disable_stops_both_caches(tmp_path):
     assert sorted(p.name for p in (tmp_path / "xla").iterdir()) == before
 
 
+def test_xla_cache_moves_only_jax_cache(tmp_path):
+    """programs.xla_cache points jax's persistent cache at a folder (compiles are written there)
+    without turning the exported-program cache on; the test run's folder is put back after."""
+    import jax
+    import jax.numpy as jnp
+
+    programs.xla_cache(tmp_path / "x")
+    assert jax.config.jax_compilation_cache_dir == str(tmp_path / "x") and programs.enabled_dir() is None
+    jax.jit(lambda x: x * 13.0 + 5.0)(jnp.ones(3)).block_until_ready()
+    assert any((tmp_path / "x").iterdir())
+
+
 def test_planner_plans_clouds_and_files_repeatedly(tmp_path):
     cfg = load_config(overrides=FAST)
     planner = Planner(cfg, num_normals=24, top_k=3)
