@@ -9,9 +9,19 @@ sweeps on its way there (:func:`jaxgrasp.geometry.in_hand_path`, grown by
 the score: they only reject.
 
 The test runs right after the kernel on the candidates it found feasible (typically a few per
-cent of all), as one jitted program over padded sizes (feasible candidates to a power of two,
-obstacle points to :func:`jaxgrasp.types.bucket_size`), in blocks of obstacle points so that
-memory stays ``O(F x block)``. :func:`jaxgrasp.evaluate` (``obstacles=``) and
+cent of all), as jitted programs over padded sizes (feasible candidates to a power of two,
+obstacle points to :func:`jaxgrasp.types.bucket_size`). It is pruned: the obstacle points are
+put in Morton order in blocks of :data:`GROUP`, each with its bounding sphere; a block can hold a
+point of a candidate's path only if its centre lies within the sphere's radius of the box that
+bounds the path in the candidate's frame (``|q_x| <= max(w/2 + c, R_w + c)``,
+``|q_y| <= max(r2 + c, R_w + c)``, ``q_z - z_c >= -(r2 + c)``). The feasible candidates, in
+Morton order of their centres, share that list in groups of :data:`CANDIDATE_GROUP`: only the
+(group, block) pairs that some candidate of the group keeps, compacted, are tested point by point
+(the same reasons as the exact dense test, :func:`_hits_dense`: tested). On the 7 objects of the
+6-object speed table (:func:`jaxgrasp.benchmarks.clutter.speed`) that is 4.5-22 % of the dense
+test's point tests, and the largest object's test takes 25-36 ms instead of 500 ms (2-core CPU,
+one XLA device; 0.49 s instead of 0.74 s for its whole ``evaluate`` with obstacles, and 1.64 s
+instead of 2.25 s for every object of the table). :func:`jaxgrasp.evaluate` (``obstacles=``) and
 :func:`jaxgrasp.reference.evaluate` (``obstacles=``) both apply it; the reference tests every
 candidate and point in float64 with the same geometry.
 """
@@ -30,7 +40,7 @@ from .errors import InputError
 from .rules import Reason
 from .types import Candidates, Search, bucket_size
 
-__all__ = ["Obstacles", "apply", "apply_many", "hits", "BLOCK", "MIN_FEASIBLE_PAD", "VOXEL"]
+__all__ = ["Obstacles", "apply", "apply_many", "hits", "BLOCK", "GROUP", "CANDIDATE_GROUP", "PAIR_CHUNK", "MIN_FEASIBLE_PAD", "VOXEL"]
 
 VOXEL = 0.004
 """[m] :meth:`Obstacles.create` keeps one point (the first) per cube of this side: every dropped
@@ -41,7 +51,21 @@ obstacle points, 5.4 k kept; 1514 feasible candidates, padded to 2048; 2-core CP
 45 ms per test, the same 1486 candidates rejected."""
 
 BLOCK = 1024
-"""Obstacle points per step of the jitted test (memory ``O(feasible x BLOCK)``)."""
+"""Obstacle points per step of the exact dense test :func:`_hits_dense` (memory ``O(feasible x BLOCK)``)."""
+
+GROUP = 32
+"""Obstacle points per block of the pruned test (Morton order; one bounding sphere each)."""
+
+CANDIDATE_GROUP = 32
+"""Consecutive feasible candidates (sorted along a Morton curve of their centres) that share the
+pruned test's list of blocks."""
+
+PAIR_CHUNK = 256
+"""(candidate group, block) pairs per step of the pruned test's exact pass (memory
+``O(PAIR_CHUNK x CANDIDATE_GROUP x GROUP)``)."""
+
+_MARGIN = 1e-5
+"""[m] added to every block radius of the pruned test's coarse pass (float rounding)."""
 
 MIN_FEASIBLE_PAD = 256
 """Feasible candidates are padded to a power of two of at least this (one compiled program per
@@ -139,9 +163,10 @@ def _frames(c: Candidates, flat: np.ndarray):
     return centre, axis, y, normal, r2, w
 
 
-def _hits_one(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, clearance):
+def _hits_dense(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, clearance):
     """``(F,)`` bool: some real obstacle point of ``points (No, 3)`` lies in the hand's path of
-    candidate ``f`` (all arrays padded; ``No`` a multiple of :data:`BLOCK` or smaller)."""
+    candidate ``f``, every candidate against every point (all arrays padded; ``No`` a multiple of
+    :data:`BLOCK` or smaller). The exact test that :func:`_hits_pruned` prunes."""
     No = points.shape[0]
     block = min(BLOCK, No)
     nb = No // block
@@ -161,15 +186,97 @@ def _hits_one(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, cle
     return acc
 
 
-_hits = jax.jit(_hits_one, static_argnames=("wrist_radius", "clearance"))
-""":func:`_hits_one`, jitted (one object)."""
+_hits_dense_jit = jax.jit(_hits_dense, static_argnames=("wrist_radius", "clearance"))
+""":func:`_hits_dense`, jitted (one object)."""
+
+
+def _near(centre, axis, y, normal, r2, w, bcentre, bradius, wrist_radius, clearance):
+    """``(F, nb)`` bool: block ``b`` (centre ``bcentre (nb, 3)``, radius ``bradius (nb,)``, negative
+    for an empty block) may hold a point of candidate ``f``'s path: its centre lies within the
+    radius (plus :data:`_MARGIN`) of the box ``|q_x| <= max(w/2 + c, R_w + c)``,
+    ``|q_y| <= max(r2 + c, R_w + c)``, ``q_z - z_c >= -(r2 + c)``, which holds both regions of
+    :func:`jaxgrasp.geometry.in_hand_path`."""
+    d = bcentre[None, :, :] - centre[:, None, :]
+    qx = geo.dot3(d, axis[:, None, :])
+    qy = geo.dot3(d, y[:, None, :])
+    dz = geo.dot3(d, normal[:, None, :])
+    rr = r2 + clearance
+    wr = wrist_radius + clearance
+    hx = jnp.maximum(0.5 * w + clearance, wr)[:, None]
+    hy = jnp.maximum(rr, wr)[:, None]
+    tol = bradius[None, :] + _MARGIN
+    return ((jnp.abs(qx) <= hx + tol) & (jnp.abs(qy) <= hy + tol) & (dz >= -rr[:, None] - tol)
+            & (bradius >= 0.0)[None, :])
+
+
+def _groups_near(centre, axis, y, normal, r2, w, bcentre, bradius, wrist_radius, clearance):
+    """``(F / CANDIDATE_GROUP, nb)`` bool: :func:`_near` of any candidate of each run of
+    :data:`CANDIDATE_GROUP` consecutive ones."""
+    near = _near(centre, axis, y, normal, r2, w, bcentre, bradius, wrist_radius, clearance)
+    return near.reshape(-1, CANDIDATE_GROUP, near.shape[1]).any(axis=1)
+
+
+def _count_one(centre, axis, y, normal, r2, w, bcentre, bradius, *, wrist_radius, clearance):
+    """Number of (candidate group, block) pairs :func:`_groups_near` keeps (int32 scalar)."""
+    return jnp.sum(_groups_near(centre, axis, y, normal, r2, w, bcentre, bradius, wrist_radius, clearance),
+                   dtype=jnp.int32)
+
+
+def _hits_pruned(centre, axis, y, normal, r2, w, bpoints, bmask, bcentre, bradius, *, wrist_radius, clearance,
+                 capacity):
+    """``(F,)`` bool, the same as :func:`_hits_dense` (``F`` a multiple of
+    :data:`CANDIDATE_GROUP`): the (candidate group, block) pairs :func:`_groups_near` keeps (at
+    most ``capacity``, a multiple of :data:`PAIR_CHUNK` at least their number:
+    :func:`_count_one`), compacted, every candidate of the group tested against every point of
+    the block, :data:`PAIR_CHUNK` pairs a step. ``bpoints (nb, GROUP, 3)``, ``bmask (nb,
+    GROUP)``: the blocks' points and real-point flags."""
+    gnear = _groups_near(centre, axis, y, normal, r2, w, bcentre, bradius, wrist_radius, clearance)
+    count = jnp.sum(gnear, dtype=jnp.int32)
+    g_idx, b_idx = jnp.nonzero(gnear, size=capacity, fill_value=0)
+    live = jnp.arange(capacity) < count
+    steps = capacity // PAIR_CHUNK
+    lane = jnp.arange(CANDIDATE_GROUP)
+
+    def step(acc, chunk):
+        g, b, v = chunk
+        f = g[:, None] * CANDIDATE_GROUP + lane[None, :]  # (C, CG)
+        p, m = bpoints[b], bmask[b] & v[:, None]  # (C, GROUP, 3), (C, GROUP)
+        d = p[:, None, :, :] - centre[f][:, :, None, :]  # (C, CG, GROUP, 3)
+        qx = geo.dot3(d, axis[f][:, :, None, :])
+        qy = geo.dot3(d, y[f][:, :, None, :])
+        dz = geo.dot3(d, normal[f][:, :, None, :])
+        inside = geo.in_hand_path(qx, qy, dz, r2[f][..., None], w[f][..., None], wrist_radius, clearance)
+        hit = jnp.any(inside & m[:, None, :], axis=2)  # (C, CG)
+        return acc.at[f.reshape(-1)].add(hit.reshape(-1).astype(jnp.int32)), None
+
+    chunks = (g_idx.reshape(steps, PAIR_CHUNK), b_idx.reshape(steps, PAIR_CHUNK), live.reshape(steps, PAIR_CHUNK))
+    acc, _ = jax.lax.scan(step, jnp.zeros(centre.shape[0], jnp.int32), chunks)
+    return acc > 0
+
+
+_count = jax.jit(_count_one, static_argnames=("wrist_radius", "clearance"))
+_hits = jax.jit(_hits_pruned, static_argnames=("wrist_radius", "clearance", "capacity"))
+""":func:`_count_one`, :func:`_hits_pruned`, jitted (one object)."""
 
 
 @functools.partial(jax.jit, static_argnames=("wrist_radius", "clearance"))
-def _hits_many(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, clearance):
-    """:func:`_hits_one` over a leading object axis of every array (one dispatch for every object)."""
-    one = functools.partial(_hits_one, wrist_radius=wrist_radius, clearance=clearance)
-    return jax.vmap(one)(centre, axis, y, normal, r2, w, points, mask)
+def _count_many(centre, axis, y, normal, r2, w, bcentre, bradius, *, wrist_radius, clearance):
+    """:func:`_count_one` over a leading object axis of every array."""
+    one = functools.partial(_count_one, wrist_radius=wrist_radius, clearance=clearance)
+    return jax.vmap(one)(centre, axis, y, normal, r2, w, bcentre, bradius)
+
+
+@functools.partial(jax.jit, static_argnames=("wrist_radius", "clearance", "capacity"))
+def _hits_many(centre, axis, y, normal, r2, w, bpoints, bmask, bcentre, bradius, *, wrist_radius, clearance,
+               capacity):
+    """:func:`_hits_pruned` over a leading object axis of every array (one dispatch for every object)."""
+    one = functools.partial(_hits_pruned, wrist_radius=wrist_radius, clearance=clearance, capacity=capacity)
+    return jax.vmap(one)(centre, axis, y, normal, r2, w, bpoints, bmask, bcentre, bradius)
+
+
+def _capacity(count: int) -> int:
+    """Pairs of the exact pass for ``count`` kept ones: a power of two, at least :data:`PAIR_CHUNK`."""
+    return max(PAIR_CHUNK, 1 << int(np.ceil(np.log2(max(int(count), 1)))))
 
 
 def _padded_points(obs: Obstacles, size: int):
@@ -181,8 +288,60 @@ def _padded_points(obs: Obstacles, size: int):
 
 
 def _block_size(No: int) -> int:
-    """Obstacle rows of the jitted test: ``No`` itself up to :data:`BLOCK`, else a multiple of it."""
+    """Obstacle rows of the dense test: ``No`` itself up to :data:`BLOCK`, else a multiple of it."""
     return No if No <= BLOCK else -(-No // BLOCK) * BLOCK
+
+
+def _blocks(obs: Obstacles, size: int):
+    """The pruned test's blocks of ``obs`` padded to ``size`` rows (a multiple of :data:`GROUP`):
+    points ``(nb, GROUP, 3)``, mask ``(nb, GROUP)``, centres ``(nb, 3)`` (the mean of a block's
+    real points) and radii ``(nb,)`` (the largest distance of a real point from the centre; -1:
+    no real point), float64 numpy. The real points go first, in Morton order over their bounding
+    cube (1024 cells a side), so that a block's points lie close together."""
+    pts = obs.valid_points()
+    n = pts.shape[0]
+    pts = pts[_morton_order(pts)]
+    nb = size // GROUP
+    bp = np.zeros((nb * GROUP, 3))
+    bp[:n] = pts
+    bm = np.arange(nb * GROUP) < n
+    bp, bm = bp.reshape(nb, GROUP, 3), bm.reshape(nb, GROUP)
+    cnt = bm.sum(axis=1)
+    centre = (bp * bm[..., None]).sum(axis=1) / np.maximum(cnt, 1)[:, None]
+    dist = np.where(bm, np.linalg.norm(bp - centre[:, None, :], axis=2), 0.0)
+    radius = np.where(cnt > 0, dist.max(axis=1) * (1.0 + 1e-6), -1.0)
+    return bp, bm, centre, radius
+
+
+def _morton_order(xyz: np.ndarray) -> np.ndarray:
+    """``(n,)`` permutation of ``xyz (n, 3)`` along a Morton curve over their bounding cube (1024
+    cells a side; stable)."""
+    n = xyz.shape[0]
+    if n == 0:
+        return np.zeros(0, np.int64)
+    lo = xyz.min(axis=0)
+    span = max(float((xyz.max(axis=0) - lo).max()), 1e-9)
+    cell = np.clip(np.floor((xyz - lo) / span * 1023), 0, 1023).astype(np.int64)
+    code = np.zeros(n, np.int64)
+    for bit in range(10):
+        for ax in range(3):
+            code |= ((cell[:, ax] >> bit) & 1) << (3 * bit + ax)
+    return np.argsort(code, kind="stable")
+
+
+def _sorted_frames(c: Candidates, flat: np.ndarray, F: int):
+    """:func:`_frames` of the candidates ``flat`` in Morton order of their centres (so that the
+    pruned test's groups of :data:`CANDIDATE_GROUP` are compact), padded to ``F`` rows with the
+    last one, and the order (``out[order] = result rows``)."""
+    fr = _frames(c, flat)
+    order = _morton_order(fr[0])
+    pad = np.concatenate([order, np.full(F - flat.size, order[-1])])
+    return [a[pad] for a in fr], order
+
+
+def _group_size(No: int) -> int:
+    """Obstacle rows of the pruned test: ``No`` rounded up to a multiple of :data:`GROUP`."""
+    return -(-max(No, 1) // GROUP) * GROUP
 
 
 def hits(c: Candidates, obstacles, search: Search | None = None, flat_indices=None) -> np.ndarray:
@@ -197,12 +356,17 @@ def hits(c: Candidates, obstacles, search: Search | None = None, flat_indices=No
     if flat.size == 0 or obs.num_points == 0:
         return np.zeros(flat.size, bool)
     F = max(MIN_FEASIBLE_PAD, 1 << int(np.ceil(np.log2(flat.size))))
-    padded = np.concatenate([flat, np.full(F - flat.size, flat[0])])
-    pts, msk = _padded_points(obs, _block_size(obs.points.shape[0]))
+    fr, order = _sorted_frames(c, flat, F)
+    bp, bm, bc, br = _blocks(obs, _group_size(obs.points.shape[0]))
     dtype = jnp.asarray(c.centre).dtype
-    args = [a.astype(dtype) for a in _frames(c, padded)] + [pts.astype(dtype), msk]
-    out = _hits(*args, wrist_radius=float(search.wrist_radius), clearance=float(search.neighbour_clearance))
-    return np.asarray(out)[: flat.size]
+    frames = [jnp.asarray(a.astype(dtype)) for a in fr]
+    bc, br = jnp.asarray(bc.astype(dtype)), jnp.asarray(br.astype(dtype))
+    static = dict(wrist_radius=float(search.wrist_radius), clearance=float(search.neighbour_clearance))
+    capacity = _capacity(int(_count(*frames, bc, br, **static)))
+    out = np.asarray(_hits(*frames, bp.astype(dtype), bm, bc, br, capacity=capacity, **static))
+    result = np.empty(flat.size, bool)
+    result[order] = out[: flat.size]
+    return result
 
 
 def apply(c: Candidates, obstacles, search: Search | None = None) -> Candidates:
@@ -238,29 +402,35 @@ def apply_many(cands, obstacles, search: Search | None = None) -> list:
     if max(f.size for f in flats) == 0:
         return cands
     F = max(MIN_FEASIBLE_PAD, 1 << int(np.ceil(np.log2(max(f.size for f in flats)))))
-    size = _block_size(max(obs[o].points.shape[0] for o in todo))
+    size = _group_size(max(obs[o].points.shape[0] for o in todo))
     dtype = jnp.asarray(cands[todo[0]].centre).dtype
-    frames, points, masks = [], [], []
+    frames, blocks, orders = [], [], []
     for o, h, flat in zip(todo, host, flats):
         c = dataclasses.replace(cands[o], reason=h[0], centre=h[1], axis=h[2], normal=h[3])
         if flat.size == 0:
-            fr = [np.zeros((F, 3))] * 4 + [np.zeros(F)] * 2  # nothing to test: an empty obstacle mask below
+            fr, order = [np.zeros((F, 3))] * 4 + [np.zeros(F)] * 2, None  # nothing to test: no block below
         else:
-            fr = _frames(c, np.concatenate([flat, np.full(F - flat.size, flat[0])]))
+            fr, order = _sorted_frames(c, flat, F)
         frames.append(fr)
-        p, m = _padded_points(obs[o], size)
-        points.append(p)
-        masks.append(m & (flat.size > 0))
-    args = [np.stack([fr[i] for fr in frames]).astype(dtype) for i in range(6)]
-    out = np.asarray(_hits_many(*args, np.stack(points).astype(dtype), np.stack(masks),
-                                wrist_radius=float(search.wrist_radius),
-                                clearance=float(search.neighbour_clearance)))
+        orders.append(order)
+        bp, bm, bc, br = _blocks(obs[o], size)
+        if flat.size == 0:
+            bm, br = np.zeros_like(bm), np.full_like(br, -1.0)
+        blocks.append((bp, bm, bc, br))
+    args = [jnp.asarray(np.stack([fr[i] for fr in frames]).astype(dtype)) for i in range(6)]
+    bp, bm, bc, br = (np.stack([b[i] for b in blocks]) for i in range(4))
+    bc, br = jnp.asarray(bc.astype(dtype)), jnp.asarray(br.astype(dtype))
+    static = dict(wrist_radius=float(search.wrist_radius), clearance=float(search.neighbour_clearance))
+    capacity = _capacity(int(np.max(np.asarray(_count_many(*args, bc, br, **static)))))
+    out = np.asarray(_hits_many(*args, bp.astype(dtype), bm, bc, br, capacity=capacity, **static))
     result = list(cands)
-    for row, (o, h, flat) in enumerate(zip(todo, host, flats)):
+    for row, (o, h, flat, order) in enumerate(zip(todo, host, flats, orders)):
         if flat.size == 0:
             continue
+        hit = np.empty(flat.size, bool)
+        hit[order] = out[row, :flat.size]
         reason = np.array(h[0], copy=True)
-        reason.reshape(-1)[flat[out[row, :flat.size]]] = int(Reason.HITS_NEIGHBOUR)
+        reason.reshape(-1)[flat[hit]] = int(Reason.HITS_NEIGHBOUR)
         c = cands[o]
         result[o] = dataclasses.replace(c, reason=jnp.asarray(reason) if isinstance(c.reason, jax.Array) else reason)
     return result

@@ -233,3 +233,41 @@ def test_evaluate_objects_groups_by_padded_size(can, monkeypatch):
         one = kernel.evaluate(cloud, GRIPPER, s, grasp_indices(cloud, 24))
         np.testing.assert_array_equal(np.asarray(got.reason), np.asarray(one.reason))
         np.testing.assert_allclose(np.asarray(got.sigma), np.asarray(one.sigma), atol=1e-5, equal_nan=True)
+
+
+def test_pruned_test_equals_the_dense_one():
+    """The pruned obstacle test (blocks of points with bounding spheres, candidate groups, only
+    the pairs whose boxes can meet tested point by point) marks exactly the candidates the dense
+    test of every candidate against every point marks: random hand frames and two grippers among
+    obstacle points spread over and around their paths, the point count not a multiple of the
+    block, a feasible count not a multiple of the candidate group."""
+    rng = np.random.default_rng(11)
+    F, n = 300, 700
+    centre = rng.uniform(-1.0, 1.0, (F, 3)) * [1.0, 1.0, 0.02]
+    normal = rng.normal(size=(F, 3)) * [0.3, 0.3, 0.0] + [0.0, 0.0, 1.0]  # approaches from above, tilted
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    axis = np.cross(normal, rng.normal(size=(F, 3)))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    y = np.cross(normal, axis)
+    r2 = np.where(np.arange(F) % 2 == 0, 0.06, 0.05)
+    w = np.where(np.arange(F) % 2 == 0, 0.05, 0.03)
+    pts = rng.uniform(-1.1, 1.1, (n, 3)) * [1.0, 1.0, 0.1]  # a table of neighbours around the hands
+    obs = Obstacles.create(pts, voxel=0)
+    static = dict(wrist_radius=float(SEARCH.wrist_radius), clearance=float(SEARCH.neighbour_clearance))
+    Fp = 512
+    frames = [np.concatenate([a, np.repeat(a[-1:], Fp - F, axis=0)]).astype(np.float32)
+              for a in (centre, axis, y, normal, r2, w)]
+    dp, dm = neighbours._padded_points(obs, neighbours._block_size(obs.points.shape[0]))
+    dense = np.asarray(neighbours._hits_dense_jit(*frames, dp.astype(np.float32), dm, **static))[:F]
+    bp, bm, bc, br = neighbours._blocks(obs, neighbours._group_size(obs.points.shape[0]))
+    bc, br = bc.astype(np.float32), br.astype(np.float32)
+    count = int(neighbours._count(*frames, bc, br, **static))
+    assert 0 < count < (Fp // neighbours.CANDIDATE_GROUP) * bc.shape[0]  # it prunes, and keeps some
+    pruned = np.asarray(neighbours._hits(*frames, bp.astype(np.float32), bm, bc, br,
+                                         capacity=neighbours._capacity(count), **static))[:F]
+    assert 0 < dense.sum() < F
+    np.testing.assert_array_equal(pruned, dense)
+    # and the reference's float64 test of every point agrees with both
+    ref = [reference.neighbour_hit(centre[f], axis[f], normal[f], r2[f], w[f], obs.valid_points(), SEARCH)
+           for f in range(0, F, 10)]
+    assert dense[::10].tolist() == ref
