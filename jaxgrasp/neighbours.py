@@ -17,7 +17,8 @@ bounds the path in the candidate's frame (``|q_x| <= max(w/2 + c, R_w + c)``,
 ``|q_y| <= max(r2 + c, R_w + c)``, ``q_z - z_c >= -(r2 + c)``). The feasible candidates, in
 Morton order of their centres, share that list in groups of :data:`CANDIDATE_GROUP`: only the
 (group, block) pairs that some candidate of the group keeps, compacted, are tested point by point
-(the same reasons as the exact dense test, :func:`_hits_dense`: tested). On the 7 objects of the
+(the same reasons as the exact dense test, :func:`_hits_dense`: tested). Where :data:`PRUNED`
+says so (the CPU; a GPU runs the dense test). On the 7 objects of the
 6-object speed table (:func:`jaxgrasp.benchmarks.clutter.speed`) that is 4.5-22 % of the dense
 test's point tests, and the largest object's test takes 25-36 ms instead of 500 ms (2-core CPU,
 one XLA device; 0.49 s instead of 0.74 s for its whole ``evaluate`` with obstacles, and 1.64 s
@@ -40,7 +41,7 @@ from .errors import InputError
 from .rules import Reason
 from .types import Candidates, Search, bucket_size
 
-__all__ = ["Obstacles", "apply", "apply_many", "hits", "BLOCK", "GROUP", "CANDIDATE_GROUP", "PAIR_CHUNK", "MIN_FEASIBLE_PAD", "VOXEL"]
+__all__ = ["Obstacles", "apply", "apply_many", "hits", "BLOCK", "GROUP", "PRUNED", "CANDIDATE_GROUP", "PAIR_CHUNK", "MIN_FEASIBLE_PAD", "VOXEL"]
 
 VOXEL = 0.004
 """[m] :meth:`Obstacles.create` keeps one point (the first) per cube of this side: every dropped
@@ -63,6 +64,13 @@ pruned test's list of blocks."""
 PAIR_CHUNK = 256
 """(candidate group, block) pairs per step of the pruned test's exact pass (memory
 ``O(PAIR_CHUNK x CANDIDATE_GROUP x GROUP)``)."""
+
+PRUNED = {"cpu": True}
+"""Per jax backend: whether :func:`hits` and :func:`apply_many` run the pruned test (True) or the
+dense one (False; the default for a backend not named). Measured on the 7 objects of the 6-object
+speed table: on the 2-core CPU the pruned test takes 25-36 ms for the largest object against
+500 ms; on one H100 16.7 ms against 7.1 ms (there the arithmetic of the dense test is cheap and
+the pruned one's count, compaction and serial chunks cost more than they save)."""
 
 _MARGIN = 1e-5
 """[m] added to every block radius of the pruned test's coarse pass (float rounding)."""
@@ -260,6 +268,17 @@ _hits = jax.jit(_hits_pruned, static_argnames=("wrist_radius", "clearance", "cap
 
 
 @functools.partial(jax.jit, static_argnames=("wrist_radius", "clearance"))
+def _dense_many(centre, axis, y, normal, r2, w, points, mask, *, wrist_radius, clearance):
+    """:func:`_hits_dense` over a leading object axis of every array (one dispatch for every object)."""
+    one = functools.partial(_hits_dense, wrist_radius=wrist_radius, clearance=clearance)
+    return jax.vmap(one)(centre, axis, y, normal, r2, w, points, mask)
+
+
+def _pruned() -> bool:
+    return bool(PRUNED.get(jax.default_backend(), False))
+
+
+@functools.partial(jax.jit, static_argnames=("wrist_radius", "clearance"))
 def _count_many(centre, axis, y, normal, r2, w, bcentre, bradius, *, wrist_radius, clearance):
     """:func:`_count_one` over a leading object axis of every array."""
     one = functools.partial(_count_one, wrist_radius=wrist_radius, clearance=clearance)
@@ -357,13 +376,17 @@ def hits(c: Candidates, obstacles, search: Search | None = None, flat_indices=No
         return np.zeros(flat.size, bool)
     F = max(MIN_FEASIBLE_PAD, 1 << int(np.ceil(np.log2(flat.size))))
     fr, order = _sorted_frames(c, flat, F)
-    bp, bm, bc, br = _blocks(obs, _group_size(obs.points.shape[0]))
     dtype = jnp.asarray(c.centre).dtype
     frames = [jnp.asarray(a.astype(dtype)) for a in fr]
-    bc, br = jnp.asarray(bc.astype(dtype)), jnp.asarray(br.astype(dtype))
     static = dict(wrist_radius=float(search.wrist_radius), clearance=float(search.neighbour_clearance))
-    capacity = _capacity(int(_count(*frames, bc, br, **static)))
-    out = np.asarray(_hits(*frames, bp.astype(dtype), bm, bc, br, capacity=capacity, **static))
+    if _pruned():
+        bp, bm, bc, br = _blocks(obs, _group_size(obs.points.shape[0]))
+        bc, br = jnp.asarray(bc.astype(dtype)), jnp.asarray(br.astype(dtype))
+        capacity = _capacity(int(_count(*frames, bc, br, **static)))
+        out = np.asarray(_hits(*frames, bp.astype(dtype), bm, bc, br, capacity=capacity, **static))
+    else:
+        pts, msk = _padded_points(obs, _block_size(obs.points.shape[0]))
+        out = np.asarray(_hits_dense_jit(*frames, pts.astype(dtype), msk, **static))
     result = np.empty(flat.size, bool)
     result[order] = out[: flat.size]
     return result
@@ -402,7 +425,9 @@ def apply_many(cands, obstacles, search: Search | None = None) -> list:
     if max(f.size for f in flats) == 0:
         return cands
     F = max(MIN_FEASIBLE_PAD, 1 << int(np.ceil(np.log2(max(f.size for f in flats)))))
-    size = _group_size(max(obs[o].points.shape[0] for o in todo))
+    pruned = _pruned()
+    No = max(obs[o].points.shape[0] for o in todo)
+    size = _group_size(No) if pruned else _block_size(No)
     dtype = jnp.asarray(cands[todo[0]].centre).dtype
     frames, blocks, orders = [], [], []
     for o, h, flat in zip(todo, host, flats):
@@ -413,16 +438,24 @@ def apply_many(cands, obstacles, search: Search | None = None) -> list:
             fr, order = _sorted_frames(c, flat, F)
         frames.append(fr)
         orders.append(order)
-        bp, bm, bc, br = _blocks(obs[o], size)
-        if flat.size == 0:
-            bm, br = np.zeros_like(bm), np.full_like(br, -1.0)
-        blocks.append((bp, bm, bc, br))
+        if pruned:
+            bp, bm, bc, br = _blocks(obs[o], size)
+            if flat.size == 0:
+                bm, br = np.zeros_like(bm), np.full_like(br, -1.0)
+            blocks.append((bp, bm, bc, br))
+        else:
+            p, m = _padded_points(obs[o], size)
+            blocks.append((p, m & (flat.size > 0)))
     args = [jnp.asarray(np.stack([fr[i] for fr in frames]).astype(dtype)) for i in range(6)]
-    bp, bm, bc, br = (np.stack([b[i] for b in blocks]) for i in range(4))
-    bc, br = jnp.asarray(bc.astype(dtype)), jnp.asarray(br.astype(dtype))
     static = dict(wrist_radius=float(search.wrist_radius), clearance=float(search.neighbour_clearance))
-    capacity = _capacity(int(np.max(np.asarray(_count_many(*args, bc, br, **static)))))
-    out = np.asarray(_hits_many(*args, bp.astype(dtype), bm, bc, br, capacity=capacity, **static))
+    if pruned:
+        bp, bm, bc, br = (np.stack([b[i] for b in blocks]) for i in range(4))
+        bc, br = jnp.asarray(bc.astype(dtype)), jnp.asarray(br.astype(dtype))
+        capacity = _capacity(int(np.max(np.asarray(_count_many(*args, bc, br, **static)))))
+        out = np.asarray(_hits_many(*args, bp.astype(dtype), bm, bc, br, capacity=capacity, **static))
+    else:
+        pts, msk = (np.stack([b[i] for b in blocks]) for i in range(2))
+        out = np.asarray(_dense_many(*args, pts.astype(dtype), msk, **static))
     result = list(cands)
     for row, (o, h, flat, order) in enumerate(zip(todo, host, flats, orders)):
         if flat.size == 0:

@@ -149,10 +149,13 @@ def test_hits_pads_feasible_and_obstacles(can):
     assert got.tolist() == want
 
 
-def test_apply_many_equals_apply_per_object(can):
+@pytest.mark.parametrize("pruned", [True, False])
+def test_apply_many_equals_apply_per_object(can, pruned, monkeypatch):
     """Every object's obstacle test in one vmapped call gives the reasons of one apply per object:
     obstacle sets of different sizes (one over a block), a None set, and an object whose
-    candidates are all infeasible (nothing to test), in any order."""
+    candidates are all infeasible (nothing to test), in any order; with the pruned test (the
+    CPU's) and the dense one (a GPU's: :data:`jaxgrasp.neighbours.PRUNED`), the same reasons."""
+    monkeypatch.setitem(neighbours.PRUNED, jax.default_backend(), pruned)
     lying = synthetic.cylinder(radius=0.02, length=0.15)[0]
     from jaxgrasp.sources import grasp_indices
 
@@ -167,6 +170,10 @@ def test_apply_many_equals_apply_per_object(can):
     for c, o, g in zip(cands, obs, got):
         want = c if o is None else neighbours.apply(c, o, SEARCH)
         np.testing.assert_array_equal(np.asarray(g.reason), np.asarray(want.reason))
+        if o is not None:  # and the other test's
+            monkeypatch.setitem(neighbours.PRUNED, jax.default_backend(), not pruned)
+            np.testing.assert_array_equal(np.asarray(neighbours.apply(c, o, SEARCH).reason), np.asarray(want.reason))
+            monkeypatch.setitem(neighbours.PRUNED, jax.default_backend(), pruned)
     assert (np.asarray(got[0].reason) == Reason.HITS_NEIGHBOUR).any()
     assert (np.asarray(got[1].reason) == Reason.HITS_NEIGHBOUR).any()
     assert got[3] is a and got[2].reason is none_ok.reason
