@@ -30,6 +30,7 @@ search:
   rank_sigma_tol_deg: 5.0       # [deg] sigma tolerance of the centred ranking's first tier
   rank_min_grasped: 0.25        # first tier: at least this share of the largest grasped count
   rank_oblique_deg: [15.0, 65.0] # [deg] approach elevations strictly between these go last
+  rank_width_tol: 0.01          # [m] first tier: grasped width within this of the narrowest at the grasp point (1: off)
   rank_centre_step: 0.0         # [m] centre distances compared in steps of this size (0: exactly)
 
 camera:                         # virtual depth camera (jaxgrasp.perception.CameraConfig)

@@ -5,8 +5,9 @@ The ranking (ALGORITHM.md 6c, ``Search.rank``) orders the feasible (reason OK) c
 * ``"paper"``: ascending ``sigma_s``, ties to the lowest flattened ``(g, m, k)`` index
   (ALGORITHM.md 6);
 * ``"centred"`` (default): the candidates whose ``sigma_s`` lies within
-  ``Search.rank_sigma_tol_deg`` of the smallest and that grasp at least
-  ``Search.rank_min_grasped`` of the largest grasped count come first; within each of the
+  ``Search.rank_sigma_tol_deg`` of the smallest, that grasp at least
+  ``Search.rank_min_grasped`` of the largest grasped count, and whose grasped width lies within
+  ``Search.rank_width_tol`` of the narrowest feasible one at their grasp point come first; within each of the
   two tiers, approaches that are neither near-horizontal nor near-vertical (elevation above
   the table strictly inside ``Search.rank_oblique_deg``, when the cloud has a plane) go last;
   then the grasp centre nearest the object's estimated centre (:func:`object_centre`) first,
@@ -63,7 +64,8 @@ def _rule(search) -> tuple[str, float]:
     if not isinstance(search, Search):
         raise InputError(f"search: must be a jaxgrasp.Search or None, got {type(search).__name__}")
     return (search.rank, float(np.radians(search.rank_sigma_tol_deg)), float(search.rank_min_grasped),
-            tuple(float(v) for v in search.rank_oblique_deg), float(search.rank_centre_step))
+            tuple(float(v) for v in search.rank_oblique_deg), float(search.rank_centre_step),
+            float(search.rank_width_tol))
 
 
 class Reference(NamedTuple):
@@ -88,7 +90,7 @@ def ranking(c: Candidates, search: Search | None = None, centre=None) -> np.ndar
     :class:`Reference` (:func:`reference` of the cloud: centre and the table's up direction),
     or the object's centre ``(3,)`` [m] alone (camera frame), or None: ``c.object_centre``
     (the kernel's estimate from the seen points) and no up direction."""
-    rank, tol, frac, (lo, hi), step = _rule(search)
+    rank, tol, frac, (lo, hi), step, wtol = _rule(search)
     reason = np.asarray(c.reason).ravel()
     sigma = np.asarray(c.sigma, dtype=np.float64).ravel()
     feasible = np.nonzero((reason == Reason.OK) & np.isfinite(sigma))[0]
@@ -103,6 +105,12 @@ def ranking(c: Candidates, search: Search | None = None, centre=None) -> np.ndar
         dist = np.floor(dist / step)
     n = np.asarray(c.n_grasped).ravel()[feasible]
     tier = (s > s.min() + tol) | (n < frac * n.max())
+    if wtol < 1.0:  # not the narrowest chord at its grasp point (same gripper, any axis angle)
+        width = np.asarray(c.width, np.float64).ravel()[feasible]
+        point = feasible // K  # the (g, m) of each candidate
+        narrowest = np.full(G * M, np.inf)
+        np.minimum.at(narrowest, point, width)
+        tier |= width > narrowest[point] + wtol
     if ref.up is None:
         oblique = np.zeros(feasible.size, bool)
     else:  # the approach's elevation above the table: asin(n . up) (approach along -n)

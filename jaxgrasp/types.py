@@ -270,6 +270,11 @@ class Search:
       rank_oblique_deg: with ``"centred"`` and a plane, approaches whose elevation above the
         table lies strictly between these two angles [deg] (in [0, 90]) go after the others
         within their tier (measured: 2-6 % held against 16-83 % horizontal, 11-39 % top-down).
+      rank_width_tol: with ``"centred"``, a candidate whose grasped width exceeds the smallest
+        grasped width of the feasible candidates at its grasp point (same gripper, every axis
+        angle) by more than this [m] goes to the second tier (the fingers close along a locally
+        shortest chord: a squeeze along a longer one turns the object towards the shorter), in
+        [0, 1] (1: off).
       rank_centre_step: with ``"centred"``, centre distances are compared in steps of this size
         [m], in [0, 0.1] (0: exactly): candidates whose distances fall in the same step are
         ordered by ``sigma_s`` (distances closer than the centre estimate's noise tie).
@@ -312,6 +317,8 @@ class Search:
                                       help="centred ranking: fraction of the largest grasped count a first-tier grasp needs")
     rank_oblique_deg: tuple = setting((15.0, 65.0), "deg", 0.0, 90.0, kind=list, item=float, length=2, compare=False,
                                       help="centred ranking: approach elevations strictly between these go last")
+    rank_width_tol: float = setting(0.01, "m", 0.0, 1.0, compare=False,
+                                    help="centred ranking: first tier only within this of the narrowest width at the grasp point")
     rank_centre_step: float = setting(0.0, "m", 0.0, 0.1, compare=False,
                                       help="centred ranking: centre distances compared in steps of this size (0: exactly)")
     finger_thickness: float = setting(0.5, "", 0.0, 1.0, lo_open=True,

@@ -208,7 +208,7 @@ def test_centred_ranking_prefers_near_best_sigma_nearest_the_centre():
     cloud, _ = synthetic.cylinder(radius=0.03, length=0.12, standing=True)
     c = kernel.evaluate(cloud, Gripper(0.04, 0.06, 0.05), Search(), indices=np.arange(0, cloud.num_points, 10))
     paper = ranking(c, Search(rank="paper"))
-    cen = ranking(c, Search())
+    cen = ranking(c, Search(rank_width_tol=1.0))  # the width rule off (its own test below)
     sigma = np.asarray(c.sigma, float).ravel()
     assert sigma[paper[0]] == np.nanmin(sigma[paper])
     centre = np.asarray(c.centre, float).reshape(-1, 3)
@@ -223,7 +223,7 @@ def test_centred_ranking_centre_step_ties_near_distances_to_sigma():
     size and, within a step, by ``sigma_s``: at 0 the distance alone orders it."""
     cloud, _ = synthetic.cylinder(radius=0.03, length=0.12, standing=True)
     c = kernel.evaluate(cloud, Gripper(0.04, 0.06, 0.05), Search(), indices=np.arange(0, cloud.num_points, 10))
-    one_tier = dict(rank_min_grasped=0.0, rank_sigma_tol_deg=180.0)
+    one_tier = dict(rank_min_grasped=0.0, rank_sigma_tol_deg=180.0, rank_width_tol=1.0)
     sigma = np.asarray(c.sigma, float).ravel()
     centre = np.asarray(c.centre, float).reshape(-1, 3)
     dist = np.linalg.norm(centre - np.asarray(c.object_centre, float), axis=1)
@@ -238,6 +238,40 @@ def test_centred_ranking_centre_step_ties_near_distances_to_sigma():
     assert not np.array_equal(exact, stepped) and sorted(exact.tolist()) == sorted(stepped.tolist())
     with pytest.raises(InputError, match="rank_centre_step"):
         Search(rank_centre_step=-0.001)
+
+
+def test_centred_ranking_prefers_the_narrowest_chord_at_a_grasp_point():
+    """A candidate whose grasped width exceeds the narrowest feasible one at its grasp point (same
+    gripper, any axis angle) by more than ``rank_width_tol`` goes to the second tier: on a
+    standing can (5 cm) the best side grasp then closes across the can with the hand's axis along
+    the can's (its narrowest chord) at 3 mm, within 11 deg of it at the default 10 mm, where
+    without the rule it is tilted 20 deg and grasps a 68 mm oblique section."""
+    from jaxgrasp.select import reference
+
+    cloud, _ = synthetic.cylinder(radius=0.025, length=0.12, standing=True)
+    c = kernel.evaluate(cloud, Gripper(0.04, 0.06, 0.05), Search(), indices=np.arange(0, cloud.num_points, 10))
+    ref = reference(cloud)
+    G, M, K = c.shape
+    width = np.asarray(c.width, float).ravel()
+    axis = np.asarray(c.axis, float).reshape(-1, 3)
+    tol = Search().rank_width_tol
+    one_tier = dict(rank_min_grasped=0.0, rank_sigma_tol_deg=180.0)
+    order = ranking(c, Search(**one_tier), ref)
+    narrowest = {}
+    for f in order:
+        narrowest[f // K] = min(narrowest.get(f // K, np.inf), width[f])
+    wide = np.array([width[f] > narrowest[f // K] + tol for f in order])
+    assert wide.any() and (~wide).any()
+    assert np.all(np.diff(wide.astype(int)) >= 0)  # every narrow chord before every wide one
+    off = ranking(c, Search(rank_width_tol=1.0, **one_tier), ref)
+    assert not np.array_equal(off, order) and sorted(off.tolist()) == sorted(order.tolist())
+    best, before = ranking(c, Search(rank_width_tol=0.003), ref)[0], ranking(c, Search(rank_width_tol=1.0), ref)[0]
+    assert abs(axis[best] @ ref.up) > 0.99 and width[best] < 0.052
+    assert abs(axis[before] @ ref.up) < 0.95 and width[before] > 0.06
+    default = ranking(c, Search(), ref)[0]  # 10 mm: a tilt of 11 deg, a 55 mm chord
+    assert abs(axis[default] @ ref.up) > 0.97 and width[default] < 0.058
+    with pytest.raises(InputError, match="rank_width_tol"):
+        Search(rank_width_tol=-0.001)
 
 
 def test_bad_plane_is_a_clear_error():
@@ -279,7 +313,7 @@ def test_centred_ranking_puts_oblique_approaches_after_aligned_ones():
     ref = reference(cloud)
     assert isinstance(ref, Reference) and ref.up is not None
     np.testing.assert_allclose(ref.up, np.asarray(cloud.plane)[:3])
-    order = ranking(c, Search(rank_min_grasped=0.0, rank_sigma_tol_deg=180.0), ref)  # one tier
+    order = ranking(c, Search(rank_min_grasped=0.0, rank_sigma_tol_deg=180.0, rank_width_tol=1.0), ref)  # one tier
     G, M, K = c.shape
     elev = np.degrees(np.arcsin(np.asarray(c.normal, float)[(order % (M * K)) // K] @ ref.up))
     oblique = (elev > 15.0) & (elev < 65.0)
