@@ -65,6 +65,10 @@ PAIR_CHUNK = 256
 """(candidate group, block) pairs per step of the pruned test's exact pass (memory
 ``O(PAIR_CHUNK x CANDIDATE_GROUP x GROUP)``)."""
 
+NEAR_CHUNK = 1024
+"""Feasible candidates per step of the pruned test's coarse pass (a power of two, a multiple of
+:data:`CANDIDATE_GROUP`)."""
+
 PRUNED = {"cpu": True}
 """Per jax backend: whether :func:`hits` and :func:`apply_many` run the pruned test (True) or the
 dense one (False; the default for a backend not named). Measured on the 7 objects of the 6-object
@@ -219,9 +223,17 @@ def _near(centre, axis, y, normal, r2, w, bcentre, bradius, wrist_radius, cleara
 
 def _groups_near(centre, axis, y, normal, r2, w, bcentre, bradius, wrist_radius, clearance):
     """``(F / CANDIDATE_GROUP, nb)`` bool: :func:`_near` of any candidate of each run of
-    :data:`CANDIDATE_GROUP` consecutive ones."""
-    near = _near(centre, axis, y, normal, r2, w, bcentre, bradius, wrist_radius, clearance)
-    return near.reshape(-1, CANDIDATE_GROUP, near.shape[1]).any(axis=1)
+    :data:`CANDIDATE_GROUP` consecutive ones, :data:`NEAR_CHUNK` candidates a step (memory
+    ``O(NEAR_CHUNK x nb)``)."""
+    F, nb = centre.shape[0], bcentre.shape[0]
+    chunk = min(F, NEAR_CHUNK)
+
+    def one(args):
+        near = _near(*args, bcentre, bradius, wrist_radius, clearance)
+        return near.reshape(-1, CANDIDATE_GROUP, nb).any(axis=1)
+
+    parts = [a.reshape(F // chunk, chunk, *a.shape[1:]) for a in (centre, axis, y, normal, r2, w)]
+    return jax.lax.map(one, parts).reshape(F // CANDIDATE_GROUP, nb)
 
 
 def _count_one(centre, axis, y, normal, r2, w, bcentre, bradius, *, wrist_radius, clearance):
