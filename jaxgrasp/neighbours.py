@@ -346,7 +346,10 @@ def _blocks(obs: Obstacles, size: int):
 
 def _morton_order(xyz: np.ndarray) -> np.ndarray:
     """``(n,)`` permutation of ``xyz (n, 3)`` along a Morton curve over their bounding cube (1024
-    cells a side; stable)."""
+    cells a side; stable). The host (numpy) twin of the kernel's jitted
+    :func:`jaxgrasp.kernel._morton_codes`: the same curve, here on the host because the blocks are
+    built there, once per obstacle set and call, and calling the jitted one would compile a program
+    per obstacle count."""
     n = xyz.shape[0]
     if n == 0:
         return np.zeros(0, np.int64)
