@@ -93,20 +93,28 @@ def test_tip_rise_follows_the_simulated_fingers(gripper):
 
 
 def test_sink_is_capped_by_lift_and_contact():
-    """``planned_sink`` = min(lift, contact rise at half the width); 0 with ``sink: stay``; the
-    knots rise to it and never exceed it."""
+    """``planned_sink`` = min(lift, contact rise at half the width + ``sink_past_contact``); 0
+    with ``sink: stay``; the knots rise to it and never exceed it; a bad value is a clear error."""
     h = HandGeometry.from_gripper(FETCH)
     lift = np.array([0.0, 0.005, 0.03, 0.03])
     width = np.array([0.01, 0.01, 0.01, 0.07])
+    past = EpisodeConfig().sink_past_contact
+    assert past == 0.005  # the default: the planner's table clearance (search.support_clearance)
     s = planned_sink(h, EpisodeConfig(), lift, width)
-    np.testing.assert_allclose(s, [0.0, 0.005, float(h.contact_rise(0.005)), float(h.contact_rise(0.035))])
-    assert s[2] > 0.01 and s[3] < 0.002
+    np.testing.assert_allclose(s, [0.0, 0.005, float(h.contact_rise(0.005)) + past,
+                                   float(h.contact_rise(0.035)) + past])
+    assert s[2] > 0.015 and s[3] < 0.007
+    s0 = planned_sink(h, EpisodeConfig(sink_past_contact=0.0), lift, width)
+    np.testing.assert_allclose(s0, [0.0, 0.005, float(h.contact_rise(0.005)), float(h.contact_rise(0.035))])
     np.testing.assert_array_equal(planned_sink(h, EpisodeConfig(sink="stay"), lift, width), 0.0)
     k = close_sink(h, EpisodeConfig(), 0.002, s)
     assert k.shape == (4, SINK_KNOTS)
     assert np.all(np.diff(k, axis=1) >= 0) and np.allclose(k[:, -1], s) and np.all(k <= s[:, None] + 1e-15)
     with pytest.raises(InputError, match="sink"):
         EpisodeConfig(sink="down")
+    for bad in (-0.001, 0.06, float("nan")):
+        with pytest.raises(InputError, match="sink_past_contact"):
+            EpisodeConfig(sink_past_contact=bad)
 
 
 def test_sink_moves_the_hand_along_its_approach():
@@ -152,7 +160,11 @@ def test_a_raised_hand_closing_over_low_boxes_lifts_them_only_when_it_sinks():
     boxes' sides and lifts all three; closing where it stands the tips swing up and catch the
     boxes above their middle, and at most one is held (measured: 1 of 3, the others turn 24-38
     deg out of the hand). With Coulomb's friction cone the result depends on the shape: of four
-    boxes 1.6 cm tall (1.2-2.4 cm wide) the sink lifts one, closing in place none."""
+    boxes 1.6 cm tall (1.2-2.4 cm wide) the sink lifts one, closing in place none. The sink here
+    stops where the tips reach the boxes' sides (``sink_past_contact`` 0): the default goes 5 mm
+    further, for tips 5 mm over the table (the planner's clearance); from this 3 mm gap that
+    drives blocked tips 2 mm into the table, and the 2.4 cm box then slips (measured; the flat
+    plates below show what going further gains)."""
     stay, follow = [], []
     for half_y in (0.008, 0.010, 0.012):
         ts = TableScene(obj=lying_box(half_y, 0.020), object_pose=np.eye(4), camera_pose=None)
@@ -161,8 +173,30 @@ def test_a_raised_hand_closing_over_low_boxes_lifts_them_only_when_it_sinks():
         assert lift > 0.03
         (off,) = verify(T[None], ts, FETCH, episode=EpisodeConfig(sink="stay"), frame="world", lift=lift,
                         width=2 * half_y)
-        (on,) = verify(T[None], ts, FETCH, episode=EpisodeConfig(), frame="world", lift=lift, width=2 * half_y)
+        (on,) = verify(T[None], ts, FETCH, episode=EpisodeConfig(sink_past_contact=0.0), frame="world", lift=lift,
+                       width=2 * half_y)
         stay.append(off)
         follow.append(on)
     assert all(o.success for o in follow), [(o.reason_name, round(o.lift, 3)) for o in follow]
     assert sum(o.success for o in stay) <= 1, [o.reason_name for o in stay]
+
+
+@pytest.mark.slow
+def test_flat_plates_are_lifted_only_when_the_sink_goes_past_the_contact():
+    """Plates 6 and 6.5 cm wide, 8 and 10 mm tall, grasped from above as the kernel raises the
+    hand (its open tips 5 mm over the table, the planner's default clearance): following the tips
+    only until they reach the plate's sides (``sink_past_contact`` 0), the tips go on curling and
+    ride up over the thin edges, and no plate is held (measured: 4 slipped); following them 5 mm
+    further (the default) they slide down the edges to the table and lift all four (a 12 mm plate
+    is lifted either way, a 5 cm one neither)."""
+    past, at = [], []
+    for half_y in (0.030, 0.0325):
+        for height in (0.008, 0.010):
+            ts = TableScene(obj=lying_box(half_y, height), object_pose=np.eye(4), camera_pose=None)
+            hand = build_scene(ts, FETCH).hand
+            T, lift = top_down(height, hand, gap=0.005)
+            for cfg, out in ((EpisodeConfig(), past), (EpisodeConfig(sink_past_contact=0.0), at)):
+                (o,) = verify(T[None], ts, FETCH, episode=cfg, frame="world", lift=lift, width=2 * half_y)
+                out.append(o)
+    assert all(o.success for o in past), [o.reason_name for o in past]
+    assert not any(o.success for o in at), [o.reason_name for o in at]

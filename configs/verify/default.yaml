@@ -29,3 +29,4 @@ verify:
   max_joint_jump: 0.6     # [rad] between IK knots
   contact_window: 0.06    # [s] a finger touches at a moment if it touched within this window
   sink: follow            # follow | stay: a hand raised to clear the table sinks back with its fingertips while closing
+  sink_past_contact: 0.005 # [m] with follow: how much further the hand follows its tips once they reach the grasped width, in [0, 0.05] (at most search.support_clearance)

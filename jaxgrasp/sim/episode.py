@@ -125,6 +125,12 @@ class EpisodeConfig:
         (:attr:`jaxgrasp.Grasp.lift`) sinks back along its approach while its fingertips close,
         keeping them at their open height (:func:`planned_sink`, :func:`close_sink`); ``"stay"``:
         it closes where it stands (the tips swing up by up to 27 mm as the fingers curl).
+      sink_past_contact: with ``sink: follow``, how much further [m] the hand keeps following
+        its fingertips once they reach the sides of the grasped part (:func:`planned_sink`),
+        in [0, 0.05]: the tips go on curling and sliding down a low part's side instead of
+        riding up over it. Keep it at most the table clearance the planner leaves
+        (``search.support_clearance``, default 5 mm; so is this): tips the part blocks are
+        then driven at most down to the table plane, not into it.
     """
 
     settle: float = setting(0.08, "s", 0.0, 60.0, help="arm at the pre-grasp, hand open")
@@ -157,6 +163,8 @@ class EpisodeConfig:
                                     help="a finger touches at a moment if it touched within this window")
     sink: str = setting("follow", kind=str, choices=("follow", "stay"),
                         help="a hand raised to clear the table sinks back with its fingertips while closing (follow) or closes where it stands (stay)")
+    sink_past_contact: float = setting(0.005, "m", 0.0, 0.05,
+                                       help="with sink: follow, how much further the hand follows its tips once they reach the grasped width")
 
     def __post_init__(self):
         check(self)
@@ -361,16 +369,18 @@ def close_sink(hand, cfg: EpisodeConfig, dt: float, sink) -> np.ndarray:
 
 def planned_sink(hand, cfg: EpisodeConfig, lift, width) -> np.ndarray:
     """``(B,)`` how far the hand sinks along its approach while it closes [m]
-    (ALGORITHM.md 6b): with ``cfg.sink == "follow"``, ``min(lift, contact_rise(width / 2))``
+    (ALGORITHM.md 6b): with ``cfg.sink == "follow"``,
+    ``min(lift, contact_rise(width / 2) + cfg.sink_past_contact)``
     (:meth:`HandGeometry.contact_rise`): a hand that the plan raised by ``lift`` above its first
     contact so that its open fingertips clear the table sinks back while they close, keeping
     them at their open height until they reach the sides of the grasped part (``width`` [m]
-    across), and never below the first contact (the palm stays off the object). ``"stay"``: 0."""
+    across) and ``sink_past_contact`` beyond (the tips keep curling down a low part's side),
+    and never below the first contact (the palm stays off the object). ``"stay"``: 0."""
     lift = np.asarray(lift, float).reshape(-1)
     if cfg.sink == "stay":
         return np.zeros_like(lift)
     width = np.broadcast_to(np.asarray(width, float), lift.shape)
-    return np.minimum(lift, np.asarray(hand.contact_rise(width / 2.0)))
+    return np.minimum(lift, np.asarray(hand.contact_rise(width / 2.0)) + cfg.sink_past_contact)
 
 
 def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray] = None,
