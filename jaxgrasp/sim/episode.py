@@ -129,8 +129,8 @@ class EpisodeConfig:
         its fingertips once they reach the sides of the grasped part (:func:`planned_sink`),
         in [0, 0.05]: the tips go on curling and sliding down a low part's side instead of
         riding up over it. Keep it at most the table clearance the planner leaves
-        (``search.support_clearance``, default 5 mm; so is this): tips the part blocks are
-        then driven at most down to the table plane, not into it.
+        (``search.support_clearance``; both default to 5 mm): tips the part blocks are then
+        driven at most down to the table plane, not into it.
     """
 
     settle: float = setting(0.08, "s", 0.0, 60.0, help="arm at the pre-grasp, hand open")
