@@ -305,6 +305,23 @@ def _hits_many(centre, axis, y, normal, r2, w, bpoints, bmask, bcentre, bradius,
     return jax.vmap(one)(centre, axis, y, normal, r2, w, bpoints, bmask, bcentre, bradius)
 
 
+def _test(frames, arrays, dtype, search: Search, many: bool) -> np.ndarray:
+    """The obstacle test of padded, Morton-sorted ``frames`` (six arrays, :func:`_sorted_frames`;
+    ``many``: with a leading object axis) against ``arrays``: the obstacle blocks
+    ``(points, mask, centre, radius)`` of :func:`_blocks` where :data:`PRUNED` says so, else the
+    padded ``(points, mask)`` of :func:`_padded_points` (stacked over the objects with ``many``).
+    Host bool array of the frames' shape without the vector axis."""
+    static = dict(wrist_radius=float(search.wrist_radius), clearance=float(search.neighbour_clearance))
+    if _pruned():
+        bp, bm, bc, br = arrays
+        bc, br = jnp.asarray(bc.astype(dtype)), jnp.asarray(br.astype(dtype))
+        count, test = (_count_many, _hits_many) if many else (_count, _hits)
+        capacity = _capacity(int(np.max(np.asarray(count(*frames, bc, br, **static)))))
+        return np.asarray(test(*frames, bp.astype(dtype), bm, bc, br, capacity=capacity, **static))
+    pts, msk = arrays
+    return np.asarray((_dense_many if many else _hits_dense_jit)(*frames, pts.astype(dtype), msk, **static))
+
+
 def _capacity(count: int) -> int:
     """Pairs of the exact pass for ``count`` kept ones: a power of two, at least :data:`PAIR_CHUNK`."""
     return max(PAIR_CHUNK, 1 << int(np.ceil(np.log2(max(int(count), 1)))))
@@ -393,15 +410,9 @@ def hits(c: Candidates, obstacles, search: Search | None = None, flat_indices=No
     fr, order = _sorted_frames(c, flat, F)
     dtype = jnp.asarray(c.centre).dtype
     frames = [jnp.asarray(a.astype(dtype)) for a in fr]
-    static = dict(wrist_radius=float(search.wrist_radius), clearance=float(search.neighbour_clearance))
-    if _pruned():
-        bp, bm, bc, br = _blocks(obs, _group_size(obs.points.shape[0]))
-        bc, br = jnp.asarray(bc.astype(dtype)), jnp.asarray(br.astype(dtype))
-        capacity = _capacity(int(_count(*frames, bc, br, **static)))
-        out = np.asarray(_hits(*frames, bp.astype(dtype), bm, bc, br, capacity=capacity, **static))
-    else:
-        pts, msk = _padded_points(obs, _block_size(obs.points.shape[0]))
-        out = np.asarray(_hits_dense_jit(*frames, pts.astype(dtype), msk, **static))
+    No = obs.points.shape[0]
+    arrays = _blocks(obs, _group_size(No)) if _pruned() else _padded_points(obs, _block_size(No))
+    out = _test(frames, arrays, dtype, search, many=False)
     result = np.empty(flat.size, bool)
     result[order] = out[: flat.size]
     return result
@@ -462,15 +473,7 @@ def apply_many(cands, obstacles, search: Search | None = None) -> list:
             p, m = _padded_points(obs[o], size)
             blocks.append((p, m & (flat.size > 0)))
     args = [jnp.asarray(np.stack([fr[i] for fr in frames]).astype(dtype)) for i in range(6)]
-    static = dict(wrist_radius=float(search.wrist_radius), clearance=float(search.neighbour_clearance))
-    if pruned:
-        bp, bm, bc, br = (np.stack([b[i] for b in blocks]) for i in range(4))
-        bc, br = jnp.asarray(bc.astype(dtype)), jnp.asarray(br.astype(dtype))
-        capacity = _capacity(int(np.max(np.asarray(_count_many(*args, bc, br, **static)))))
-        out = np.asarray(_hits_many(*args, bp.astype(dtype), bm, bc, br, capacity=capacity, **static))
-    else:
-        pts, msk = (np.stack([b[i] for b in blocks]) for i in range(2))
-        out = np.asarray(_dense_many(*args, pts.astype(dtype), msk, **static))
+    out = _test(args, [np.stack(a) for a in zip(*blocks)], dtype, search, many=True)
     result = list(cands)
     for row, (o, h, flat, order) in enumerate(zip(todo, host, flats, orders)):
         if flat.size == 0:
