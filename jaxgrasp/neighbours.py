@@ -305,14 +305,14 @@ def _hits_many(centre, axis, y, normal, r2, w, bpoints, bmask, bcentre, bradius,
     return jax.vmap(one)(centre, axis, y, normal, r2, w, bpoints, bmask, bcentre, bradius)
 
 
-def _test(frames, arrays, dtype, search: Search, many: bool) -> np.ndarray:
+def _test(frames, arrays, dtype, search: Search, pruned: bool, many: bool) -> np.ndarray:
     """The obstacle test of padded, Morton-sorted ``frames`` (six arrays, :func:`_sorted_frames`;
     ``many``: with a leading object axis) against ``arrays``: the obstacle blocks
-    ``(points, mask, centre, radius)`` of :func:`_blocks` where :data:`PRUNED` says so, else the
+    ``(points, mask, centre, radius)`` of :func:`_blocks` where ``pruned`` (:data:`PRUNED`), else the
     padded ``(points, mask)`` of :func:`_padded_points` (stacked over the objects with ``many``).
     Host bool array of the frames' shape without the vector axis."""
     static = dict(wrist_radius=float(search.wrist_radius), clearance=float(search.neighbour_clearance))
-    if _pruned():
+    if pruned:
         bp, bm, bc, br = arrays
         bc, br = jnp.asarray(bc.astype(dtype)), jnp.asarray(br.astype(dtype))
         count, test = (_count_many, _hits_many) if many else (_count, _hits)
@@ -411,8 +411,9 @@ def hits(c: Candidates, obstacles, search: Search | None = None, flat_indices=No
     dtype = jnp.asarray(c.centre).dtype
     frames = [jnp.asarray(a.astype(dtype)) for a in fr]
     No = obs.points.shape[0]
-    arrays = _blocks(obs, _group_size(No)) if _pruned() else _padded_points(obs, _block_size(No))
-    out = _test(frames, arrays, dtype, search, many=False)
+    pruned = _pruned()
+    arrays = _blocks(obs, _group_size(No)) if pruned else _padded_points(obs, _block_size(No))
+    out = _test(frames, arrays, dtype, search, pruned, many=False)
     result = np.empty(flat.size, bool)
     result[order] = out[: flat.size]
     return result
@@ -473,7 +474,7 @@ def apply_many(cands, obstacles, search: Search | None = None) -> list:
             p, m = _padded_points(obs[o], size)
             blocks.append((p, m & (flat.size > 0)))
     args = [jnp.asarray(np.stack([fr[i] for fr in frames]).astype(dtype)) for i in range(6)]
-    out = _test(args, [np.stack(a) for a in zip(*blocks)], dtype, search, many=True)
+    out = _test(args, [np.stack(a) for a in zip(*blocks)], dtype, search, pruned, many=True)
     result = list(cands)
     for row, (o, h, flat, order) in enumerate(zip(todo, host, flats, orders)):
         if flat.size == 0:
