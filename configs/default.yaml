@@ -114,7 +114,8 @@ sim:                            # physics and the generated hand (jaxgrasp.sim.S
   grip_force: 20.0              # [N] normal force of one finger pressing with a phalanx middle (Robotiq 2F-85: 20-235 N)
   stiffness: 10.0               # [N m/rad] tendon servo gain, as proximal joint stiffness
   squeeze: 0.3                  # command above the closed length when grasping
-  distal_ratio: 0.6             # distal/proximal tendon moment arm
+  distal_ratio: 1.0             # distal/proximal tendon moment arm (1: equal pulleys, both phalanges rated at grip_force)
+  palm: arc                     # arc: palm pads on the kernel's inner arc rho = r1 (a pocket) | flat: in the plane z = r1
   friction: 0.6                 # pad friction coefficient (the object's wins by geom priority)
   timestep: 0.002               # [s] physics step
   iterations: 8                 # constraint-solver iterations (Newton)

@@ -47,10 +47,14 @@ def standing_box(half, mass, height=0.16) -> ObjectModel:
     return ObjectModel("box", (Primitive("box", (half, half, height / 2), pos=(0, 0, height / 2)),), mass=mass)
 
 
-def side_grasp(half_width, r1, height=0.08) -> np.ndarray:
+def side_grasp(half_width, r1, height=0.08, box=False) -> np.ndarray:
     """Side grasp from +x (the robot's side) of an object standing at the origin, its axis
-    vertical; the centre where the kernel puts it: the palm's inner face (z = r1) on the object."""
-    return grasp_pose((0, 0, 1), (1, 0, 0), (half_width - r1, 0, height))
+    vertical; the centre where the kernel puts it (first contact of the inner arc): a round
+    object touches the arc's apex (the palm's centre row, z = r1), a square box's flat face its
+    edges at ``|y| = half_width``, so the face lies ``sqrt(r1^2 - half_width^2)`` from the centre
+    (the palm's arc rows then clear it)."""
+    depth = math.sqrt(r1 * r1 - half_width * half_width) if box else r1
+    return grasp_pose((0, 0, 1), (1, 0, 0), (half_width - depth, 0, height))
 
 
 def hand_frame(m, d, scene) -> np.ndarray:
@@ -174,11 +178,28 @@ def test_open_fingers_in_the_kernels_free_region(gripper):
     below = z < 0
     assert below.any(), "the open fingers reach below the axis"
     assert (rho[below] + rad <= r2 + 1e-9).all(), f"open fingertip at rho {(rho[below] + rad).max():.4f} m > r2"
-    # the palm's inner face is the kernel's contact arc apex (z = r1)
+    # the palm (arc, default): the rows between the finger bases have their inner face on the
+    # kernel's inner arc rho = r1 (inside the annulus it keeps free, rho <= r1 + t <= r2), the
+    # centre row at the arc's apex z = r1, the end rows at the finger bases
     palm = scene.groups["palm"][[m.geom(g).name.startswith("palm_pad") for g in scene.groups["palm"]]]
     assert len(palm) == 2 * scene.hand.pads - 1
     Pp = capsule_points(m, d, palm, hand_frame(m, d, scene))
-    np.testing.assert_allclose(Pp[..., 2] - rad, r1, atol=1e-9)
+    py, pz = Pp[..., 1], Pp[..., 2]
+    ends = np.abs(py[:, 0]) > scene.hand.base_y - 1e-9
+    assert ends.sum() == 2
+    np.testing.assert_allclose(pz[ends] - rad, r1, atol=1e-9)
+    np.testing.assert_allclose(np.hypot(py[~ends], pz[~ends]) - rad, r1, atol=1e-9)
+    assert (np.hypot(py[~ends], pz[~ends]) + rad <= r2 + 1e-9).all()
+    assert np.isclose(pz[~ends] - rad, r1, atol=1e-9).any(), "a row at the apex"
+    assert (pz[~ends] - rad < r1 - 1e-3).any(), "rows below the plane z = r1: a pocket"
+    # the flat palm: every inner face in the plane z = r1
+    flat = build_scene(obj=standing_capsule(0.02), object_pose=np.eye(4), gripper=gripper,
+                       config=SimConfig(palm="flat"))
+    mf, df = flat.model, mujoco.MjData(flat.model)
+    df.qpos[flat.arm_qadr] = HOME
+    mujoco.mj_forward(mf, df)
+    pf = flat.groups["palm"][[mf.geom(g).name.startswith("palm_pad") for g in flat.groups["palm"]]]
+    np.testing.assert_allclose(capsule_points(mf, df, pf, hand_frame(mf, df, flat))[..., 2] - rad, r1, atol=1e-9)
 
 
 def test_grip_force_limit_in_the_model_and_in_mjx():
@@ -223,7 +244,13 @@ def test_shapes_in_the_grasp_frame(gripper):
     tips = [s.segment()[1] for s in hand.phalanx_shapes("closed") if s.name.endswith("2")]
     assert all(abs(t[1]) < 0.006 and t[2] < 0 for t in tips)
     palm, mount, wrist = hand.behind_shapes()
-    assert palm.centre[2] - palm.size[2] == pytest.approx(r1)
+    # the palm box holds every palm pad (the arc's dip below z = r1 included) up to r1 + t
+    yz, rad = hand.pad_params()[0], hand.pad_radius
+    assert palm.centre[2] - palm.size[2] == pytest.approx(yz[:, 1].min() - rad) and yz[:, 1].min() - rad < r1
+    assert palm.centre[2] + palm.size[2] == pytest.approx(r1 + hand.thickness)
+    assert (np.abs(yz[:, 0]) + rad <= palm.size[1] + 1e-12).all()
+    flat = HandGeometry.from_gripper(gripper, palm="flat").behind_shapes()[0]
+    assert flat.centre[2] - flat.size[2] == pytest.approx(r1)
     assert mount.segment()[:, 2].min() >= palm.centre[2] + palm.size[2]
     assert mount.segment()[:, 2].max() + mount.size[0] == pytest.approx(hand.palm_offset)
     assert wrist.segment()[:, 2].min() > hand.palm_offset and wrist.size[0] == pytest.approx(0.038)
@@ -279,7 +306,7 @@ def test_force_limit_decides_whether_a_heavy_box_slips():
     a light (0.2 kg) box is held at the defaults (20 N, the scene's friction)."""
     r1 = FETCH[0]
     half = 0.025
-    T = side_grasp(half, r1)
+    T = side_grasp(half, r1, box=True)
     low_mu = dict(object_friction=0.3)
     heavy = TableScene(obj=standing_box(half, 2.0), object_pose=np.eye(4), camera_pose=None)
     light = TableScene(obj=standing_box(half, 0.2), object_pose=np.eye(4), camera_pose=None)
@@ -294,8 +321,9 @@ def test_force_limit_decides_whether_a_heavy_box_slips():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("obj, half", [(standing_capsule(0.028, mass=0.143), 0.028), (standing_box(0.025, 0.3), 0.025)])
-def test_measured_normal_force_within_the_limit(obj, half):
+@pytest.mark.parametrize("obj, half, box", [(standing_capsule(0.028, mass=0.143), 0.028, False),
+                                            (standing_box(0.025, 0.3), 0.025, True)])
+def test_measured_normal_force_within_the_limit(obj, half, box):
     """Holding after the lift, the normal force of each finger on the object (sum over its pads'
     contacts, mj_contactForce, averaged over 20 ms as a force sensor would: single steps carry
     the impulses of contacts that chatter) stays within grip_force plus the object's weight,
@@ -303,7 +331,7 @@ def test_measured_normal_force_within_the_limit(obj, half):
     before the limit existed.)"""
     gf = 20.0
     scene = build_scene(obj=obj, object_pose=np.eye(4), gripper=FETCH, config=SimConfig(grip_force=gf))
-    rec, ph = run_episode(scene, side_grasp(half, FETCH[0]))
+    rec, ph = run_episode(scene, side_grasp(half, FETCH[0], box=box))
     b = ph.bounds
     hold = slice(b["lift"], b["hold"])
     weight = obj.mass * G
@@ -327,3 +355,84 @@ def test_closed_pose_for_thick_and_thin_annuli():
     assert not thin.tips_below_axis
     tip = thin.finger_pose(*thin.closed_angles)[2]
     assert tip[0] == pytest.approx(thin.pad_radius + thin.tip_gap / 2, abs=1e-6)
+
+
+def test_equal_pulleys_rate_both_phalanges():
+    """The default distal pulley equals the proximal one (``distal_ratio`` 1): the tension limit
+    then rates both phalanges: each presses ``grip_force`` at its middle or at least 0.8 of it
+    (springs included; within 2 % on the default hand; the larger distal preload of a hand with a
+    wide proximal range takes more), where with 0.6 the distal pressed at most about half of it at
+    the same limit. The distal preload starts the curl at :attr:`HandGeometry.distal_start`
+    whatever the pulley."""
+    from jaxgrasp.sim.gripper import _K_DIST, _K_PROX, _REF_PROX, PULLEY
+
+    def middles(h):
+        (a1, a2), (L1, L2), T = h.closed_angles, h.phalanx_lengths, h.tendon_force
+        f1 = (T * PULLEY - _K_PROX * (a1 / 2 - _REF_PROX)) / (L1 / 2)
+        f2 = (T * h.distal_ratio * PULLEY - _K_DIST * (a2 / 2 - h.distal_springref)) / (L2 / 2)
+        return np.array([f1, f2])
+
+    for g in GRIPPERS:
+        h = HandGeometry.from_gripper(g)
+        assert h.distal_ratio == 1.0 and h.palm == "arc"
+        f = middles(h)
+        assert f.max() == pytest.approx(h.grip_force, rel=1e-9) and f.min() > 0.8 * h.grip_force, (g, f)
+        if g == FETCH:
+            assert f.min() > 0.98 * h.grip_force, f
+        old = middles(HandGeometry.from_gripper(g, distal_ratio=0.6))
+        assert old[1] < 0.6 * h.grip_force, (g, old)
+        for r in (0.6, 1.0):
+            hr = HandGeometry.from_gripper(g, distal_ratio=r)
+            # the preload torque balances the tension distal_start on the distal pulley
+            assert -_K_DIST * hr.distal_springref == pytest.approx(hr.distal_start * r * PULLEY)
+    assert HandGeometry.from_gripper(FETCH).distal_start == pytest.approx(5.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("half", [0.025, 0.03])
+def test_equal_pulleys_pinch_a_box_narrower_than_the_palm_harder(half):
+    """A box narrower than the palm (5 and 6 cm) grasped from the side where the kernel puts it:
+    the straight fingers meet it with their distal phalanges. At the same tension limit (within
+    2 %) the equal pulleys press each finger on it at least 1.4x as hard as ``distal_ratio`` 0.6,
+    and never more than ``grip_force`` plus the box's weight (measured: 15.2 against 9.8 N on
+    the 5 cm box, 11.0 against 6.4 N on the 6 cm one)."""
+    box = standing_box(half, 0.3)
+    press = {}
+    for r in (0.6, 1.0):
+        scene = build_scene(obj=box, object_pose=np.eye(4), gripper=FETCH, config=SimConfig(distal_ratio=r))
+        rec, ph = run_episode(scene, side_grasp(half, FETCH[0], box=True))
+        b = ph.bounds
+        hold = slice(b["lift"], b["hold"])
+        assert rec["obj_z"][b["hold"] - 1] > 0.8 * QUICK.lift_height, (r, "the box is held")
+        f = np.array([np.convolve(rec[s], np.ones(10) / 10, mode="same")[hold] for s in ("left", "right")])
+        assert f.max() <= scene.hand.grip_force + box.mass * G
+        press[r] = (f.mean(), scene.hand.tendon_force)
+    assert press[1.0][1] == pytest.approx(press[0.6][1], rel=0.02)
+    assert press[1.0][0] > 1.4 * press[0.6][0], press
+
+
+@pytest.mark.slow
+def test_the_arc_palm_centres_a_ball_pressed_into_it():
+    """Balls 3.8-4.7 cm across lying on the table, grasped from above as the kernel raises the
+    hand (its open tips 5 mm over the table), centred and 3 mm off: the tips pinch each ball
+    below its equator and squeeze it up into the palm. The arc palm (default), a pocket on the
+    kernel's inner arc, centres it between the fingers and every one is held; on the flat palm
+    the ball rolls aside until one finger closes past it (measured: 2 of the 8 dropped in the
+    tugs, both 4.1 cm balls)."""
+    from test_sink import top_down
+
+    out = {"arc": [], "flat": []}
+    for r in (0.019, 0.0205, 0.022, 0.0235):
+        ts = TableScene(obj=ObjectModel("ball", (Primitive("sphere", (r,), pos=(0, 0, r)),), mass=0.05),
+                        object_pose=np.eye(4), camera_pose=None)
+        for palm in out:
+            cfg = SimConfig(palm=palm)
+            T, lift = top_down(2 * r, build_scene(ts, FETCH, cfg).hand, gap=0.005)
+            for dy in (0.0, 0.003):
+                Ty = T.copy()
+                Ty[1, 3] += dy
+                (o,) = verify(Ty[None], ts, FETCH, episode=EpisodeConfig(), config=cfg, frame="world", lift=lift,
+                              width=2 * r)
+                out[palm].append(o.reason_name)
+    assert all(x == "ok" for x in out["arc"]), out
+    assert sum(x == "ok" for x in out["flat"]) < len(out["flat"]), out

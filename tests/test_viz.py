@@ -234,7 +234,8 @@ def test_world_frame_table_is_horizontal_under_the_object(scene):
 
 def test_the_hand_is_drawn_where_the_grasp_puts_it(scene):
     """The drawn solids are the simulated hand's (same names, same sizes), placed by the grasp
-    pose: top-down, the palm's inner face lies r1 above the centre, its thickness t further up;
+    pose: top-down, the palm box reaches down to its lowest pad (on the inner arc, below r1;
+    ``HandGeometry.behind_shapes``) and up to r1 + t;
     the open fingers hang inside the annulus r1..r2 beside the centre; the wrist is behind the
     flange at palm_offset."""
     cloud, Twc, g, Tw = scene
@@ -244,7 +245,9 @@ def test_the_hand_is_drawn_where_the_grasp_puts_it(scene):
     assert list(meshes) == [s.name for s in hand.shapes("open")]
     c = Tw[:3, 3]
     palm = meshes["palm"] - c  # world: the approach is -z, so "behind" is up
-    assert palm[:, 2].min() == pytest.approx(r1, abs=1e-9)
+    lowest = hand.behind_shapes()[0]
+    assert palm[:, 2].min() == pytest.approx(lowest.centre[2] - lowest.size[2], abs=1e-9)
+    assert palm[:, 2].min() < r1
     assert palm[:, 2].max() == pytest.approx(r1 + hand.thickness, abs=1e-9)
     local = palm @ Tw[:3, :3]
     assert np.abs(local[:, 0]).max() == pytest.approx(w / 2) and np.abs(local[:, 1]).max() == pytest.approx(

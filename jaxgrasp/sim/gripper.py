@@ -8,8 +8,15 @@ Geometry (ALGORITHM.md sections 0, 5 and 6b: the two-layer cylinder is the *open
 
 * every pad is a capsule along x spanning the finger width ``w`` (a line contact along the
   grasp axis; MJX collides capsules with every primitive and convex mesh);
-* palm: ``2 pads - 1`` capsules from ``y = -y_base`` to ``y_base`` (the finger bases), their
-  inner face at ``z = r1`` (where the kernel's inner arc touches the object);
+* palm: ``2 pads - 1`` capsules from ``y = -y_base`` to ``y_base`` (the finger bases at the
+  ends). With ``palm: arc`` (default) the rows between the bases lie on the kernel's inner arc,
+  their inner face at ``rho = r1``: the palm is the inner cylinder of the two-layer model where
+  the object touches it (the centre row at ``z = r1``), inside the annulus the kernel keeps free
+  of object and unseen points, and it is a pocket that centres a round object the fingers press
+  into it. With ``palm: flat`` every row's inner face is the plane ``z = r1``. (Measured, the
+  quality benchmark, README: with the flat palm and the stronger distal pulley below a 4.3 cm
+  ball pinched below its equator popped up into the palm, rolled 12 mm aside and left one finger;
+  the pocket holds it.);
 * two fingers (L on +y, R on -y), each a proximal and a distal phalanx of ``pads`` capsules
   along its length (the last distal one is the fingertip). The finger is
   ``t = finger_thickness * (r2 - r1)`` thick; its base joint sits at the palm's end,
@@ -37,15 +44,19 @@ tendon: a position servo on its length (ctrl 0 open, ctrl 1 the closed-on-nothin
 The servo is stiff, so against an object the tension sits at the limit: a force-controlled
 grip. Joint springs open the hand; the distal springs are preloaded so that the proximal
 phalanx closes first and the distal one curls only once the proximal stops (on the object or
-its limit).
+its limit). ``distal_ratio`` 1 (default: equal pulleys) makes the tension limit rate *both*
+phalanges at ``grip_force`` (:attr:`HandGeometry.tendon_force`: the proximal and the distal
+tension within 1 % of each other); with 0.6 the distal phalanx pressed at most half of it.
 
 Grip force: ``grip_force`` [N] is the normal force of one finger pressing an object with the
 middle of a phalanx (the tension limit, :attr:`HandGeometry.tendon_force`, is the largest at
 which neither phalanx pushes harder there). As on any tendon-driven under-actuated hand the
 force depends on where the object touches (force = joint torque / lever arm): a contact nearer a
-joint presses harder, one towards the tip softer; pressing with the fingertip gives about
-0.35-0.4 ``grip_force`` (measured 7.2 N per finger at the default on a 58 mm bottle held with the
-distal tips, 19 N on an 80 mm cylinder wrapped by the proximal phalanges; tests/test_hand.py).
+joint presses harder, one towards the tip softer, and a finger touching with both phalanges
+presses with both. Measured per finger at the default (mean over the hold, tests/test_hand.py):
+9.5 N on a 56 mm bottle held with the distal tips, 15 and 11 N on boxes 5 and 6 cm wide pinched
+by the distal phalanges, 31 N on an 80 mm cylinder wrapped by both phalanges; with the earlier
+``distal_ratio`` 0.6 and the same tension limit (42 N) 7.5, 9.8, 6.4 and 17 N.
 Default 20 N: the low end of the Robotiq 2F-85 range (grip force 20-235 N on Robotiq's 2F-85 /
 2F-140 specification sheet; the 2F-140 lists 10-125 N) and below the Franka Hand's 70 N
 continuous force (Franka Emika's data sheet); both figures from memory of those sheets, not
@@ -75,9 +86,13 @@ __all__ = ["HandConfig", "HandGeometry", "HandShape", "gripper_mjcf", "inner_rad
 
 #: proximal tendon moment arm (pulley radius) [m].
 PULLEY = 0.01
-#: joint springs [N m/rad] and their preloads [rad] (springref below the open limit 0).
+#: joint springs [N m/rad] and the proximal preload [rad] (springref below the open limit 0).
 _K_PROX, _REF_PROX = 0.05, -0.1
-_K_DIST, _REF_DIST = 0.05, -1.0
+_K_DIST = 0.05
+#: tendon tension [N] at which the open distal joint starts to curl (its spring's preload, whatever
+#: the distal pulley; :attr:`HandGeometry.distal_start`), and its least multiple of the tension
+#: that closes the proximal joint to its limit (so that the proximal phalanx closes first).
+_DISTAL_START, _DISTAL_OVER_PROXIMAL = 5.0, 3.0
 #: servo damping ratio and the tendon-space inertia of the fingers it is set for [kg].
 _SERVO_DAMPING, _TENDON_INERTIA = 0.5, 15.0
 #: phalanx masses [kg], palm (hand body) mass [kg].
@@ -99,7 +114,9 @@ class HandConfig:
         docstring: default and source).
       stiffness: tendon servo gain, as the stiffness it gives a proximal joint [N m/rad], > 0.
       squeeze: command above the closed-on-nothing length when grasping, in [0, 0.5].
-      distal_ratio: distal/proximal tendon moment arm, > 0.
+      distal_ratio: distal/proximal tendon moment arm, > 0 (module docstring: default 1, equal
+        pulleys, so that the tension limit rates both phalanges at ``grip_force``).
+      palm: ``"arc"`` (default) or ``"flat"``: where the palm's inner pads lie (module docstring).
       friction: pad friction coefficient, > 0 (the scene's geom priorities decide whether the
         pad's or the object's friction applies: see :mod:`jaxgrasp.sim.scene`).
     """
@@ -115,7 +132,10 @@ class HandConfig:
     stiffness: float = setting(10.0, "N m/rad", 0.0, None, lo_open=True,
                                help="tendon servo gain, as proximal joint stiffness")
     squeeze: float = setting(0.3, "", 0.0, 0.5, help="command above the closed length when grasping")
-    distal_ratio: float = setting(0.6, "", 0.0, None, lo_open=True, help="distal/proximal tendon moment arm")
+    distal_ratio: float = setting(1.0, "", 0.0, None, lo_open=True,
+                                  help="distal/proximal tendon moment arm (1: equal pulleys, both phalanges rated)")
+    palm: str = setting("arc", kind=str, choices=("arc", "flat"),
+                        help="palm pads on the kernel's inner arc rho = r1 (arc) or in the plane z = r1 (flat)")
     friction: float = setting(0.6, "", 0.0, None, lo_open=True, help="pad friction coefficient")
 
     def __post_init__(self):
@@ -320,8 +340,24 @@ class HandGeometry(HandConfig):
         a1, a2 = self.closed_angles
         (L1, L2), c1 = self.phalanx_lengths, PULLEY
         t1 = (self.grip_force * L1 / 2 + _K_PROX * (a1 / 2 - _REF_PROX)) / c1
-        t2 = (self.grip_force * L2 / 2 + _K_DIST * (a2 / 2 - _REF_DIST)) / (self.distal_ratio * c1)
+        t2 = (self.grip_force * L2 / 2 + _K_DIST * (a2 / 2 - self.distal_springref)) / (self.distal_ratio * c1)
         return min(t1, t2)
+
+    @property
+    def distal_start(self) -> float:
+        """Tendon tension [N] at which the open distal joints start to curl: 5 N, or 3x the
+        tension that closes the proximal joints to their limit (``k (a1 - springref) / PULLEY``)
+        where that is more (a wide proximal range), so that the proximal phalanx closes first
+        (tests/test_hand.py). 5 N for the default hand (its proximal closes at 1.4 N)."""
+        a1 = self.closed_angles[0]
+        return max(_DISTAL_START, _DISTAL_OVER_PROXIMAL * _K_PROX * (a1 - _REF_PROX) / PULLEY)
+
+    @property
+    def distal_springref(self) -> float:
+        """Rest angle of the distal joints' springs [rad], below their open limit 0: the preload
+        that holds them open up to :attr:`distal_start`
+        (``-distal_start * distal_ratio * PULLEY / k``; -1 rad for the default hand)."""
+        return -self.distal_start * self.distal_ratio * PULLEY / _K_DIST
 
     @property
     def servo_gain(self) -> float:
@@ -351,14 +387,25 @@ class HandGeometry(HandConfig):
         return self.pad_radius, max(self.w / 2 - self.pad_radius, 1e-4)
 
     def pad_params(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Where the capsule rows sit: palm ``y`` [m] (``2 pads - 1`` rows from ``-base_y`` to
-        ``base_y``, one on the centre line where the kernel's arc touches the object), and the
+        """Where the capsule rows sit: palm ``(y, z)`` centres [m] ``(2 pads - 1, 2)``, and the
         ``pads`` proximal / distal rows as fractions of the phalanx length from its joint
         (proximal at ``(k + 0.5) / pads``, distal at ``(k + 1) / pads``: the last row is the
-        fingertip)."""
+        fingertip).
+
+        The palm rows are evenly spaced in ``y`` from ``-base_y`` to ``base_y``, one on the centre
+        line (``2 pads - 1`` rows; with one pad the single row sits there). The two end rows are
+        the finger bases, at ``z = base_z``; with :attr:`palm` ``"arc"`` every other row lies on
+        the kernel's inner arc, its inner face at ``rho = r1`` (centre at
+        ``z = sqrt((r1 + t/2)^2 - y^2)``), with ``"flat"`` at ``z = base_z`` (inner face
+        ``z = r1``). The centre row is at ``z = base_z`` either way."""
         n = self.pads
-        palm = np.linspace(-self.base_y, self.base_y, 2 * n - 1)
-        return palm, (np.arange(n) + 0.5) / n, (np.arange(n) + 1.0) / n
+        y = np.linspace(-self.base_y, self.base_y, 2 * n - 1) if n > 1 else np.zeros(1)
+        z = np.full_like(y, self.base_z)
+        if self.palm == "arc":
+            inner = np.abs(y) < self.base_y - 1e-9
+            R = self.r1 + self.pad_radius
+            z[inner] = np.sqrt(np.maximum(R * R - y[inner] ** 2, 0.0))
+        return np.stack([y, z], axis=1), (np.arange(n) + 0.5) / n, (np.arange(n) + 1.0) / n
 
     # -- simple solids in the grasp frame -----------------------------------------------------
 
@@ -386,13 +433,16 @@ class HandGeometry(HandConfig):
     def behind_shapes(self, wrist: bool = True) -> list[HandShape]:
         """The volume behind the grasp along +z, in the grasp frame [m]: the palm (a box over
         its pads and the finger bases: ``|x| <= w/2``, ``|y| <= base_y + t/2``,
-        ``r1 <= z <= r1 + t``), the flange adapter ``mount`` (capsule up to the flange at
-        ``z = palm_offset``) and, with ``wrist``, the UR5's wrist-3 link capsule behind the
-        flange (radius 38 mm, as :mod:`jaxgrasp.sim.ur5` collides it)."""
+        ``z_low <= z <= r1 + t`` with ``z_low`` the lowest palm pad surface: ``r1`` for the
+        flat palm, below it for the arc, whose pads stay in the annulus ``r1 <= rho``), the
+        flange adapter ``mount`` (capsule up to the flange at ``z = palm_offset``) and, with
+        ``wrist``, the UR5's wrist-3 link capsule behind the flange (radius 38 mm, as
+        :mod:`jaxgrasp.sim.ur5` collides it)."""
         rad = self.pad_radius
         eye = np.eye(3)
-        out = [HandShape("palm", "box", np.array([0.0, 0.0, self.r1 + rad]), eye,
-                         (max(self.w / 2, rad), self.base_y + rad, rad))]
+        lo, hi = float(self.pad_params()[0][:, 1].min()) - rad, self.r1 + self.thickness
+        out = [HandShape("palm", "box", np.array([0.0, 0.0, (lo + hi) / 2]), eye,
+                         (max(self.w / 2, rad), self.base_y + rad, (hi - lo) / 2))]
         if self.mount_length > 0:
             z0, z1 = self._mount_span()
             mr = self.mount_radius
@@ -514,7 +564,7 @@ def gripper_mjcf(hand: HandGeometry, collide: tuple[int, int] = (4, 3), gravcomp
         f'type="capsule" size="{rad:.6g} {hx:.6g}" quat="0.707106781187 0 0.707106781187 0" '
         f'contype="{ct}" conaffinity="{ca}" friction="{hand.friction:.6g} 0.005 0.0001" solref="0.004 1" mass="0"'
     )
-    palm_y, s1, s2 = hand.pad_params()
+    palm_yz, s1, s2 = hand.pad_params()
     lines = [
         f'<body name="hand" pos="0 0 {hand.palm_offset:.9g}" quat="0 1 0 0"{gc}>',
         f'  <inertial pos="0 0 {hand.r1 + t / 2 + hand.mount_length / 2:.6g}" mass="{_M_PALM}" '
@@ -527,8 +577,8 @@ def gripper_mjcf(hand: HandGeometry, collide: tuple[int, int] = (4, 3), gravcomp
             f'  <geom name="mount" type="capsule" fromto="0 0 {z0:.6g} 0 0 {z1:.6g}" size="{hand.mount_radius:.4g}" '
             f'contype="{ct}" conaffinity="{ca}" mass="0" rgba="0.25 0.25 0.28 1"/>'
         )
-    for k, y in enumerate(palm_y):
-        lines.append(f'  <geom name="palm_pad{k}" pos="0 {y:.6g} {zb:.6g}" {pad_attr} rgba="0.2 0.2 0.22 1"/>')
+    for k, (y, z) in enumerate(palm_yz):
+        lines.append(f'  <geom name="palm_pad{k}" pos="0 {y:.6g} {z:.9g}" {pad_attr} rgba="0.2 0.2 0.22 1"/>')
     for side, sgn in (("L", 1.0), ("R", -1.0)):
         axis = "-1 0 0" if sgn > 0 else "1 0 0"
         lines += [
@@ -543,7 +593,7 @@ def gripper_mjcf(hand: HandGeometry, collide: tuple[int, int] = (4, 3), gravcomp
             f'    <body name="{side}2" pos="0 0 {-L1:.6g}"{gc}>',
             f'      <inertial pos="0 0 {-L2 / 2:.6g}" mass="{_M_DIST}" diaginertia="{_box_inertia(_M_DIST, hand.w, t, L2)}"/>',
             f'      <joint name="{side}2" type="hinge" axis="{axis}" range="0 {a2:.9g}" stiffness="{_K_DIST}" '
-            f'springref="{_REF_DIST}" damping="0.005" armature="0.002" solreflimit="0.004 1"/>',
+            f'springref="{hand.distal_springref:.9g}" damping="0.005" armature="0.002" solreflimit="0.004 1"/>',
         ]
         for k, f in enumerate(s2):
             lines.append(f'      <geom name="{side}2_pad{k}" pos="0 0 {-L2 * f:.6g}" {pad_attr} rgba="0.45 0.45 0.5 1"/>')
