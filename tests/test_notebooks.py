@@ -58,11 +58,18 @@ def test_01_quickstart(tmp_path):
     assert r["axis_alignment"] > 0.9
     assert math.degrees(r["top5_sigma"][0]) == pytest.approx(r["best_sigma_deg"], abs=1e-9)  # top-5 starts at the best
     # the interactive view: world frame (the table horizontal at z = 0, the object on it), the hand's
-    # palm r1 behind the grasp centre, saved as a self-contained HTML file holding every trace
+    # palm box from its lowest pad (on the inner arc, below r1) behind the grasp centre, saved as
+    # a self-contained HTML file holding every trace
     html = Path(r["html"])
     assert html.is_file() and html.is_relative_to(tmp_path)
     assert r["table_z"] == pytest.approx([0.0] * 4, abs=1e-6) and r["cloud_min_z"] > -1e-3
-    assert r["palm_behind"] == pytest.approx(r["r1"], abs=1e-6)  # float32 pose
+    from jaxgrasp.config import load_config
+    from jaxgrasp.sim import HandGeometry
+
+    cfg = load_config("grippers/lacquey_fetch")
+    palm = HandGeometry.from_gripper(cfg.gripper_value(), cfg.sim).behind_shapes()[0]
+    assert r["palm_behind"] == pytest.approx(palm.centre[2] - palm.size[2], abs=1e-6)  # float32 pose
+    assert r["palm_behind"] < r["r1"]
     text = html.read_text()
     assert "plotly.js v" in text and not re.search(r"<script[^>]*\bsrc\s*=", text)
     for name in ("cloud", "ok (", "table", "two-layer cylinder", "palm", "wrist", "L1", "R2", "approach"):
