@@ -13,10 +13,10 @@ Geometry (ALGORITHM.md sections 0, 5 and 6b: the two-layer cylinder is the *open
   their inner face at ``rho = r1``: the palm is the inner cylinder of the two-layer model where
   the object touches it (the centre row at ``z = r1``), inside the annulus the kernel keeps free
   of object and unseen points, and it is a pocket that centres a round object the fingers press
-  into it. With ``palm: flat`` every row's inner face is the plane ``z = r1``. (Measured, the
-  quality benchmark, README: with the flat palm and the stronger distal pulley below a 4.3 cm
-  ball pinched below its equator popped up into the palm, rolled 12 mm aside and left one finger;
-  the pocket holds it.);
+  into it. With ``palm: flat`` every row's inner face is the plane ``z = r1``. (Measured in the
+  quality benchmark, README: with the flat palm and equal pulleys a 4.3 cm ball pinched below
+  its equator popped up into the palm, rolled 12 mm aside and lost one finger; the pocket
+  centres it.);
 * two fingers (L on +y, R on -y), each a proximal and a distal phalanx of ``pads`` capsules
   along its length (the last distal one is the fingertip). The finger is
   ``t = finger_thickness * (r2 - r1)`` thick; its base joint sits at the palm's end,
@@ -42,9 +42,10 @@ tendon: a position servo on its length (ctrl 0 open, ctrl 1 the closed-on-nothin
 ``close_command = 1 + squeeze`` what an episode sends), with the tension limited by MuJoCo's
 ``forcerange`` (MJX honours it) to :attr:`HandGeometry.tendon_force`, derived from ``grip_force``.
 The servo is stiff, so against an object the tension sits at the limit: a force-controlled
-grip. Joint springs open the hand; the distal springs are preloaded so that the proximal
-phalanx closes first and the distal one curls only once the proximal stops (on the object or
-its limit). ``distal_ratio`` 1 (default: equal pulleys) makes the tension limit rate *both*
+grip. Joint springs open the hand; the distal springs are preloaded (to hold the distal joints
+open up to :attr:`HandGeometry.distal_start`, 5 N of tension) so that the proximal phalanx
+closes first and the distal one curls only once the proximal stops (on the object or its
+limit). ``distal_ratio`` 1 (default: equal pulleys) makes the tension limit rate *both*
 phalanges at ``grip_force`` (:attr:`HandGeometry.tendon_force`: the proximal and the distal
 tension within 1 % of each other); with 0.6 the distal phalanx pressed at most half of it.
 
