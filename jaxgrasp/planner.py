@@ -256,7 +256,7 @@ class Planner:
                          obstacles=obstacles)
         jax.block_until_ready(cands.reason)
         t2 = time.perf_counter()
-        arm, centre = got.arm(self.config), reference(cloud)
+        arm, centre = got.arm(self.config), reference(cloud, self.search)
         if arm is not None and obstacles is not None:  # the arm's links clear of the other objects too
             arm = arm.with_obstacles(np.asarray(obstacles.valid_points()), self.search.neighbour_clearance)
         grasps, cands = choose(cands, int(k), arm, self.search, centre)  # counts() then include unreachable
@@ -309,7 +309,7 @@ class Planner:
         chosen = []
         arms = []
         for c, cl, ob in zip(cands, padded, obstacles):
-            centre = reference(cl)
+            centre = reference(cl, self.search)
             a = arm if arm is None or ob is None else arm.with_obstacles(np.asarray(ob.valid_points()),
                                                                           self.search.neighbour_clearance)
             grasps, marked = choose(c, int(k), a, self.search, centre)

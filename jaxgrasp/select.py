@@ -10,7 +10,8 @@ The ranking (ALGORITHM.md 6c, ``Search.rank``) orders the feasible (reason OK) c
   ``Search.rank_width_tol`` of the narrowest feasible one at their grasp point come first; within each of the
   two tiers, approaches that are neither near-horizontal nor near-vertical (elevation above
   the table strictly inside ``Search.rank_oblique_deg``, when the cloud has a plane) go last;
-  then the grasp centre nearest the object's estimated centre (:func:`object_centre`) first,
+  then the grasp centre nearest the object's estimated centre of mass (:func:`object_centre`,
+  ``Search.rank_centre``) first,
   then ascending ``sigma_s``, then the lowest index.
 
 With an arm (:class:`jaxgrasp.reach.Arm`) :func:`best` and :func:`top_k` return the best
@@ -29,34 +30,75 @@ from .rules import Reason
 from .types import Candidates, Grasp, Search
 
 __all__ = ["best", "top_k", "choose", "best_per_gripper", "to_grasp", "ranking", "reachable_ranking", "object_centre",
-           "reference", "Reference", "NEAR_UNSEEN"]
+           "reference", "Reference", "NEAR_UNSEEN", "COLUMN_CELL"]
 
 NEAR_UNSEEN = 0.05
 """[m] unseen points within this distance of a seen point count towards :func:`object_centre`
 (measured on the 42 development objects, one view each: median horizontal error 4.0 mm, 90th
 percentile 16 mm; seen points alone 18 / 25 mm, every unseen point 17 / 44 mm)."""
 
+COLUMN_CELL = 0.005
+"""[m] the side of the square columns of the ``"columns"`` centre (:func:`object_centre`): about
+the unseen points' spacing (4 mm), so that a column holds a point where the object stands."""
 
-def object_centre(cloud) -> np.ndarray:
-    """``(3,)`` an estimate of the object's centre [m], camera frame, for the ranking
-    (ALGORITHM.md 6c): the mean of the seen points and of the unseen points within
-    :data:`NEAR_UNSEEN` of a seen point (the hidden back of the object, not the far end of the
-    shadow rays); with a support plane, moved along its normal to half the highest seen point's
-    height above it. ``cloud``: an :class:`jaxgrasp.ObjectCloud`."""
+
+def object_centre(cloud, method: str = "columns") -> np.ndarray:
+    """``(3,)`` an estimate of the object's centre of mass [m], camera frame, for the ranking
+    (ALGORITHM.md 6c), from the seen points and the unseen points within :data:`NEAR_UNSEEN` of
+    a seen point (the hidden back of the object, not the far end of the shadow rays).
+
+    ``method`` (``Search.rank_centre``): ``"columns"`` (default), with a support plane, the
+    centroid of the solid that fills every :data:`COLUMN_CELL` square column of the plane from
+    the table up to the highest of those points in it (an object of uniform density standing on
+    the table, hollow nowhere below its top: the column's height weighs it, so a thick part
+    outweighs a thin one of the same footprint, as its mass does); ``"mean"``: the mean of those
+    points, moved along the plane's normal to half the highest seen point's height above it.
+    Without a plane (or with every point on it) both are the points' mean.
+    ``cloud``: an :class:`jaxgrasp.ObjectCloud`."""
     from scipy.spatial import cKDTree
 
+    if method not in ("columns", "mean"):
+        raise InputError(f"method: must be 'columns' or 'mean', got {method!r}")
     P = np.asarray(cloud.valid_points(), np.float64)
     U = np.asarray(cloud.valid_unseen(), np.float64)
     if len(U):
         d, _ = cKDTree(P).query(U, distance_upper_bound=NEAR_UNSEEN)
         U = U[np.isfinite(d)]
-    mean = np.concatenate([P, U]).mean(0)
+    X = np.concatenate([P, U])
+    mean = X.mean(0)
     plane = np.asarray(cloud.plane, np.float64)
-    if np.any(plane != 0):
-        m, d0 = plane[:3], plane[3]
-        top = float(np.max(P @ m + d0))
-        mean = mean + (0.5 * top - (mean @ m + d0)) * m
-    return mean
+    if not np.any(plane != 0):
+        return mean
+    m, d0 = plane[:3], plane[3]
+    if method == "columns":
+        centre = _column_centroid(X, m, d0)
+        if centre is not None:
+            return centre
+    top = float(np.max(P @ m + d0))
+    return mean + (0.5 * top - (mean @ m + d0)) * m
+
+
+def _column_centroid(X: np.ndarray, m: np.ndarray, d0: float) -> np.ndarray | None:
+    """The centroid ``(3,)`` of the column solid of ``(n, 3)`` points over the plane
+    ``m . p + d0 = 0`` (unit ``m`` towards the points): on a grid of :data:`COLUMN_CELL` squares
+    of the plane, each cell's column reaches from the plane to the greatest height ``h`` of the
+    points in it (heights below the plane count 0), so a cell weighs ``h`` and its centroid lies
+    at the cell's middle, ``h / 2`` up. None when every height is 0."""
+    a = np.cross(m, (1.0, 0.0, 0.0) if abs(m[0]) < 0.9 else (0.0, 1.0, 0.0))
+    a /= np.linalg.norm(a)
+    b = np.cross(m, a)
+    h = np.maximum(X @ m + d0, 0.0)
+    cell = np.floor(np.stack([X @ a, X @ b], axis=1) / COLUMN_CELL).astype(np.int64)
+    keys, inverse = np.unique(cell, axis=0, return_inverse=True)
+    height = np.zeros(len(keys))
+    np.maximum.at(height, inverse.reshape(-1), h)
+    volume = height.sum()
+    if volume <= 0.0:
+        return None
+    uv = (keys + 0.5) * COLUMN_CELL
+    u, v = (height @ uv) / volume
+    up = float(height @ height) / (2.0 * volume)
+    return u * a + v * b + (up - d0) * m
 
 
 def _rule(search) -> tuple[str, float]:
@@ -76,11 +118,15 @@ class Reference(NamedTuple):
     up: np.ndarray | None = None
 
 
-def reference(cloud) -> Reference:
-    """The :class:`Reference` of an :class:`jaxgrasp.ObjectCloud`: :func:`object_centre` and
-    the support plane's normal (None when the cloud has none)."""
+def reference(cloud, search: Search | None = None) -> Reference:
+    """The :class:`Reference` of an :class:`jaxgrasp.ObjectCloud`: :func:`object_centre` (by
+    ``search.rank_centre``, default ``Search()``'s) and the support plane's normal (None when
+    the cloud has none)."""
+    search = Search() if search is None else search
+    if not isinstance(search, Search):
+        raise InputError(f"search: must be a jaxgrasp.Search or None, got {type(search).__name__}")
     plane = np.asarray(cloud.plane, np.float64)
-    return Reference(object_centre(cloud), plane[:3].copy() if np.any(plane != 0) else None)
+    return Reference(object_centre(cloud, search.rank_centre), plane[:3].copy() if np.any(plane != 0) else None)
 
 
 def ranking(c: Candidates, search: Search | None = None, centre=None) -> np.ndarray:

@@ -370,7 +370,7 @@ def sweep(
             kept[grp.base_deg] = parts[0] if len(parts) == 1 else Candidates.concatenate(parts, "g")
 
     codes = [int(r.code) for r in rules.by_code()]
-    centre = reference(cloud)
+    centre = reference(cloud, search)
     rows: dict[float, tuple] = {}
     for grp, parts, t_group in per_group:
         n_rows = len(grp.members) * G

@@ -243,19 +243,23 @@ def test_centred_ranking_centre_step_ties_near_distances_to_sigma():
 def test_centred_ranking_prefers_the_narrowest_chord_at_a_grasp_point():
     """A candidate whose grasped width exceeds the narrowest feasible one at its grasp point (same
     gripper, any axis angle) by more than ``rank_width_tol`` goes to the second tier: on a
-    standing can (5 cm) the best side grasp then closes across the can with the hand's axis along
-    the can's (its narrowest chord) at 3 mm, within 11 deg of it at the default 10 mm, where
-    without the rule it is tilted 20 deg and grasps a 68 mm oblique section."""
+    standing can (5 cm), ranked against the points' mean (``rank_centre: mean``), the best side
+    grasp then closes across the can with the hand's axis along the can's (its narrowest chord)
+    at 3 mm, within 11 deg of it at the default 10 mm, where without the rule it is tilted 20 deg
+    and grasps a 68 mm oblique section. Against the default column centre (the can's middle,
+    lower than the mean of the points seen from above) the best one closes along the narrowest
+    chord with or without the rule."""
     from jaxgrasp.select import reference
 
     cloud, _ = synthetic.cylinder(radius=0.025, length=0.12, standing=True)
     c = kernel.evaluate(cloud, Gripper(0.04, 0.06, 0.05), Search(), indices=np.arange(0, cloud.num_points, 10))
-    ref = reference(cloud)
+    mean = dict(rank_centre="mean")
+    ref = reference(cloud, Search(**mean))
     G, M, K = c.shape
     width = np.asarray(c.width, float).ravel()
     axis = np.asarray(c.axis, float).reshape(-1, 3)
     tol = Search().rank_width_tol
-    one_tier = dict(rank_min_grasped=0.0, rank_sigma_tol_deg=180.0)
+    one_tier = dict(rank_min_grasped=0.0, rank_sigma_tol_deg=180.0, **mean)
     order = ranking(c, Search(**one_tier), ref)
     narrowest = {}
     for f in order:
@@ -265,11 +269,16 @@ def test_centred_ranking_prefers_the_narrowest_chord_at_a_grasp_point():
     assert np.all(np.diff(wide.astype(int)) >= 0)  # every narrow chord before every wide one
     off = ranking(c, Search(rank_width_tol=1.0, **one_tier), ref)
     assert not np.array_equal(off, order) and sorted(off.tolist()) == sorted(order.tolist())
-    best, before = ranking(c, Search(rank_width_tol=0.003), ref)[0], ranking(c, Search(rank_width_tol=1.0), ref)[0]
+    best = ranking(c, Search(rank_width_tol=0.003, **mean), ref)[0]
+    before = ranking(c, Search(rank_width_tol=1.0, **mean), ref)[0]
     assert abs(axis[best] @ ref.up) > 0.99 and width[best] < 0.052
     assert abs(axis[before] @ ref.up) < 0.95 and width[before] > 0.06
-    default = ranking(c, Search(), ref)[0]  # 10 mm: a tilt of 11 deg, a 55 mm chord
+    default = ranking(c, Search(**mean), ref)[0]  # 10 mm: a tilt of 11 deg, a 55 mm chord
     assert abs(axis[default] @ ref.up) > 0.97 and width[default] < 0.058
+    columns = reference(cloud)
+    for rule in (Search(), Search(rank_width_tol=1.0)):
+        b = ranking(c, rule, columns)[0]
+        assert abs(axis[b] @ columns.up) > 0.99 and width[b] < 0.052
     with pytest.raises(InputError, match="rank_width_tol"):
         Search(rank_width_tol=-0.001)
 

@@ -16,7 +16,8 @@ seeded camera views of it, the whole path a user runs:
 4. **physics on the true object**: the library :class:`~jaxgrasp.objects.base.ObjectModel` in its
    true pose (not the cloud's proxy), the configuration's ``verify`` episode and ``sim`` hand, for
    the top-1, the top-5, ``RANDOM`` random feasible candidates (seeded, drawn without
-   replacement) and the ``WORST`` feasible ones of largest sigma_s.
+   replacement from the feasible ones in index order: the same draw whatever the ranking rule)
+   and the ``WORST`` feasible ones of largest sigma_s.
 
 With ``--proxy-select K`` each case also gets the pick of the planner's own physics check: its
 top ``K`` reachable candidates simulated on a convex proxy of what it perceived (the target's
@@ -256,7 +257,7 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
     arm = _arm(cfg, scene)
     if obs is not None:  # the arm's links clear of the other objects too (jaxgrasp.reach)
         arm = arm.with_obstacles(np.asarray(obs.valid_points()), cfg.search.neighbour_clearance)
-    ref = reference(cloud)
+    ref = reference(cloud, search)
     centre = ref.centre
     feasible = ranking(cands, search, ref)
     # The arm's reachability (ALGORITHM.md 6b): each selection walks its own order (ranking,
@@ -264,7 +265,9 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
     # top, random and worst are all drawn from the kernel-feasible, reachable candidates.
     t3 = time.perf_counter()
     top, cands = reachable_ranking(cands, arm, TOP, order=feasible)
-    rand, cands = reachable_ranking(cands, arm, RANDOM, order=rng.permutation(feasible))
+    # random: a permutation of the feasible candidates in index order, not in ranked order, so
+    # that the random baseline does not depend on the ranking rule being measured
+    rand, cands = reachable_ranking(cands, arm, RANDOM, order=rng.permutation(np.sort(feasible)))
     worst, cands = reachable_ranking(cands, arm, WORST, order=feasible[::-1])
     timing["reach_s"] += time.perf_counter() - t3
     counts = cands.counts()
