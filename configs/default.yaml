@@ -32,7 +32,7 @@ search:
   rank_oblique_deg: [15.0, 65.0] # [deg] approach elevations strictly between these go last
   rank_width_tol: 0.01          # [m] first tier: grasped width within this of the narrowest at the grasp point (1: off)
   rank_centre_step: 0.0         # [m] centre distances compared in steps of this size (0: exactly)
-  rank_centre: columns          # object centre estimate: columns (centroid of the column solid over the table) or mean
+  rank_centre: columns          # object centre estimate: columns (centroid of the column solid over the table, carved by the view) or mean
 
 camera:                         # virtual depth camera (jaxgrasp.perception.CameraConfig)
   distance: 0.6                 # [m] camera centre to the object's bounding-box centre

@@ -30,7 +30,7 @@ from .rules import Reason
 from .types import Candidates, Grasp, Search
 
 __all__ = ["best", "top_k", "choose", "best_per_gripper", "to_grasp", "ranking", "reachable_ranking", "object_centre",
-           "reference", "Reference", "NEAR_UNSEEN", "COLUMN_CELL"]
+           "reference", "Reference", "NEAR_UNSEEN", "COLUMN_CELL", "CARVE_MARGIN"]
 
 NEAR_UNSEEN = 0.05
 """[m] unseen points within this distance of a seen point count towards :func:`object_centre`
@@ -38,8 +38,14 @@ NEAR_UNSEEN = 0.05
 percentile 16 mm; seen points alone 18 / 25 mm, every unseen point 17 / 44 mm)."""
 
 COLUMN_CELL = 0.005
-"""[m] the side of the square columns of the ``"columns"`` centre (:func:`object_centre`): about
-the unseen points' spacing (4 mm), so that a column holds a point where the object stands."""
+"""[m] the side of the square columns (and the height of their voxels) of the ``"columns"``
+centre (:func:`object_centre`): about the unseen points' spacing (4 mm), so that a column holds
+a point where the object stands."""
+
+CARVE_MARGIN = 0.01
+"""[m] a voxel of the ``"columns"`` centre is carved away where the camera saw through it: where
+it lies nearer the camera than the nearest seen point in its direction by more than this (two
+voxels: the seen surface's own voxels, and the sensor's noise, stay)."""
 
 
 def object_centre(cloud, method: str = "columns") -> np.ndarray:
@@ -49,9 +55,10 @@ def object_centre(cloud, method: str = "columns") -> np.ndarray:
 
     ``method`` (``Search.rank_centre``): ``"columns"`` (default), with a support plane, the
     centroid of the solid that fills every :data:`COLUMN_CELL` square column of the plane from
-    the table up to the highest of those points in it (an object of uniform density standing on
-    the table, hollow nowhere below its top: the column's height weighs it, so a thick part
-    outweighs a thin one of the same footprint, as its mass does); ``"mean"``: the mean of those
+    the table up to the highest of those points in it, less the voxels the camera saw through
+    (nearer it than the seen surface in their direction: the space under an overhang that the
+    view looks into): an object of uniform density standing on the table, so a thick part
+    outweighs a thin one of the same footprint, as its mass does; ``"mean"``: the mean of those
     points, moved along the plane's normal to half the highest seen point's height above it.
     Without a plane (or with every point on it) both are the points' mean.
     ``cloud``: an :class:`jaxgrasp.ObjectCloud`."""
@@ -71,34 +78,69 @@ def object_centre(cloud, method: str = "columns") -> np.ndarray:
         return mean
     m, d0 = plane[:3], plane[3]
     if method == "columns":
-        centre = _column_centroid(X, m, d0)
+        centre = _column_centroid(X, m, d0, P, np.asarray(cloud.camera, np.float64))
         if centre is not None:
             return centre
     top = float(np.max(P @ m + d0))
     return mean + (0.5 * top - (mean @ m + d0)) * m
 
 
-def _column_centroid(X: np.ndarray, m: np.ndarray, d0: float) -> np.ndarray | None:
+def _column_centroid(X: np.ndarray, m: np.ndarray, d0: float, seen: np.ndarray | None = None,
+                     camera: np.ndarray | None = None) -> np.ndarray | None:
     """The centroid ``(3,)`` of the column solid of ``(n, 3)`` points over the plane
-    ``m . p + d0 = 0`` (unit ``m`` towards the points): on a grid of :data:`COLUMN_CELL` squares
-    of the plane, each cell's column reaches from the plane to the greatest height ``h`` of the
-    points in it (heights below the plane count 0), so a cell weighs ``h`` and its centroid lies
-    at the cell's middle, ``h / 2`` up. None when every height is 0."""
+    ``m . p + d0 = 0`` (unit ``m`` towards the points), carved by the rays of the ``(k, 3)``
+    ``seen`` points from ``camera`` ``(3,)`` (both or neither; ALGORITHM.md 6c): on a grid of
+    :data:`COLUMN_CELL` squares of the plane, each cell's column reaches from the plane to the
+    greatest height ``h`` of the points in it (heights below the plane count 0) and is cut into
+    ``max(1, round(h / s))`` voxels of height ``s = COLUMN_CELL`` (centres at ``(k + 1/2) s``, at
+    most ``h``); a voxel nearer the camera than the nearest seen point in its direction (an
+    angular bin of ``s`` at the seen points' mean distance) by more than :data:`CARVE_MARGIN`
+    lies where the camera saw through, and is removed. The mean of the voxels left; None when
+    every height is 0."""
+    s = COLUMN_CELL
     a = np.cross(m, (1.0, 0.0, 0.0) if abs(m[0]) < 0.9 else (0.0, 1.0, 0.0))
     a /= np.linalg.norm(a)
     b = np.cross(m, a)
     h = np.maximum(X @ m + d0, 0.0)
-    cell = np.floor(np.stack([X @ a, X @ b], axis=1) / COLUMN_CELL).astype(np.int64)
+    cell = np.floor(np.stack([X @ a, X @ b], axis=1) / s).astype(np.int64)
     keys, inverse = np.unique(cell, axis=0, return_inverse=True)
     height = np.zeros(len(keys))
     np.maximum.at(height, inverse.reshape(-1), h)
-    volume = height.sum()
-    if volume <= 0.0:
+    if not np.any(height > 0.0):
         return None
-    uv = (keys + 0.5) * COLUMN_CELL
-    u, v = (height @ uv) / volume
-    up = float(height @ height) / (2.0 * volume)
-    return u * a + v * b + (up - d0) * m
+    layers = np.maximum(np.round(height / s).astype(np.int64), 1)
+    column = np.repeat(np.arange(len(keys)), layers)
+    level = np.arange(column.size) - np.repeat(np.cumsum(layers) - layers, layers)
+    uv = (keys[column] + 0.5) * s
+    up = np.minimum((level + 0.5) * s, height[column])
+    voxels = uv[:, :1] * a + uv[:, 1:] * b + (up - d0)[:, None] * m
+    if seen is None or not len(seen):
+        return voxels.mean(0)
+    o = np.asarray(camera, np.float64)
+    view = (seen - o).mean(0)
+    view /= np.linalg.norm(view)
+    e1 = np.cross(view, m if abs(view @ m) < 0.99 else a)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(view, e1)
+    step = s / float(np.linalg.norm(seen - o, axis=1).mean())  # [rad] s at the object's distance
+
+    def bins(q):
+        r = q - o
+        depth = r @ view
+        ok = depth > 1e-9
+        t = np.stack([r @ e1, r @ e2], axis=1) / np.where(ok, depth, 1.0)[:, None]
+        return np.floor(t / step).astype(np.int64), np.linalg.norm(r, axis=1), ok
+
+    kp, dp, okp = bins(seen)
+    kv, dv, okv = bins(voxels)
+    both = np.concatenate([kp[okp], kv])
+    uniq, idx = np.unique(both, axis=0, return_inverse=True)
+    idx = idx.reshape(-1)
+    nearest = np.full(len(uniq), np.inf)
+    np.minimum.at(nearest, idx[:int(okp.sum())], dp[okp])
+    through = okv & (dv < nearest[idx[int(okp.sum()):]] - CARVE_MARGIN)
+    kept = voxels[~through]
+    return (kept if len(kept) else voxels).mean(0)
 
 
 def _rule(search) -> tuple[str, float]:

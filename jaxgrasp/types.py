@@ -281,8 +281,9 @@ class Search:
       rank_centre: with ``"centred"``, how the object's centre is estimated
         (:func:`jaxgrasp.select.object_centre`, ALGORITHM.md 6c): ``"columns"`` (default) the
         centroid of the solid that fills each 5 mm column of the support plane from the table up
-        to the highest seen or near unseen point in it (a volume's centre: a screwdriver's thick
-        handle outweighs its thin shaft), ``"mean"`` the mean of those points (a surface's
+        to the highest seen or near unseen point in it, less the space the camera saw through (a
+        volume's centre: a screwdriver's thick handle outweighs its thin shaft; the space under
+        a drill's motor is not filled), ``"mean"`` the mean of those points (a surface's
         centre). Without a plane both are the mean.
       hand_behind: length [m] of the wrist column behind the fingers (from ``z = r2`` along the
         normal: the flange adapter and the arm's last link), in [0, 1].
@@ -328,7 +329,7 @@ class Search:
     rank_centre_step: float = setting(0.0, "m", 0.0, 0.1, compare=False,
                                       help="centred ranking: centre distances compared in steps of this size (0: exactly)")
     rank_centre: str = setting("columns", kind=str, choices=("columns", "mean"), compare=False,
-                               help="centred ranking: the object centre as the centroid of its columns over the table, or the points' mean")
+                               help="centred ranking: object centre as the centroid of its columns over the table (carved by the view), or the points' mean")
     finger_thickness: float = setting(0.5, "", 0.0, 1.0, lo_open=True,
                                       help="finger thickness / (r2 - r1) of the hand volume (copied from sim.finger_thickness)")
     hand_behind: float = setting(0.15, "m", 0.0, 1.0, help="wrist column behind the fingers (flange adapter, last link)")
