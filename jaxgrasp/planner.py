@@ -72,7 +72,11 @@ class PlanResult:
         return self.grasps[0] if self.grasps else None
 
     def to_dict(self, cfg) -> dict:
-        """The JSON record of ``jaxgrasp plan`` (``cfg``: the planner's configuration)."""
+        """The JSON record of ``jaxgrasp plan`` (``cfg``: the planner's configuration). Besides the
+        grasp (camera frame, and ``pose_world`` where the camera pose is known) it carries
+        ``object_centre``: the estimate of the object's centre of mass the centred ranking
+        measured the grasps against (``camera_m`` and, where known, ``world_m`` ``(3,)`` [m];
+        ``estimate``: ``Search.rank_centre``)."""
         res, cands, grasp = self.perception, self.candidates, self.grasp
         g, s = cfg.gripper, cfg.search_value()
         out = {
@@ -91,6 +95,12 @@ class PlanResult:
         pose = None if res is None else res.camera_pose
         if grasp is not None and pose is not None:
             out["grasp"]["pose_world"] = (np.asarray(pose) @ np.asarray(grasp.pose)).tolist()
+        if self.centre is not None:  # what the centred ranking measured the grasps against
+            c = np.asarray(self.centre.centre, np.float64)
+            out["object_centre"] = {"estimate": s.rank_centre, "camera_m": c.tolist()}
+            if pose is not None:
+                T = np.asarray(pose, np.float64)
+                out["object_centre"]["world_m"] = (T[:3, :3] @ c + T[:3, 3]).tolist()
         return out
 
 

@@ -50,6 +50,13 @@ def test_plan_depth_png_writes_json_and_png(planned, capsys):
     assert np.allclose(pose_w[:3, :3].T @ pose_w[:3, :3], np.eye(3), atol=1e-4)
     assert 0.0 < pose_w[2, 3] < 0.25  # world height of the grasp centre: on the bottle
     assert abs(pose_w[0, 3]) < 0.08 and abs(pose_w[1, 3]) < 0.08
+    # the ranking's estimate of the bottle's centre of mass: on its axis, about half its height up
+    centre = rec["object_centre"]
+    assert centre["estimate"] == "columns"
+    cw, cc = np.asarray(centre["world_m"]), np.asarray(centre["camera_m"])
+    world_from_camera = pose_w @ np.linalg.inv(np.asarray(g["pose"]))
+    np.testing.assert_allclose(world_from_camera[:3, :3] @ cc + world_from_camera[:3, 3], cw, atol=1e-6)
+    assert np.hypot(cw[0], cw[1]) < 0.015 and 0.06 < cw[2] < 0.14, cw
 
 
 def test_plan_reports_a_raised_hand(tmp_path, capsys):
@@ -62,6 +69,7 @@ def test_plan_reports_a_raised_hand(tmp_path, capsys):
     g = json.loads(out.with_name("gun.json").read_text())["grasp"]
     assert g["lift_m"] > 0.005, g["lift_m"]
     assert f"raised {g['lift_m'] * 1e3:.1f} mm above first contact" in text
+    assert "mm from the object's estimated centre of mass" in text
 
 
 def test_plan_saved_object_cloud_and_point_file(depth_file, tmp_path, capsys):

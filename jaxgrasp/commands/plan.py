@@ -155,6 +155,9 @@ def _print(src: str, r) -> None:
               f"axis angle {np.degrees(grasp.angle):.1f} deg, width {grasp.width * 1e3:.1f} mm, "
               f"{grasp.n_grasped} points grasped")
         print(f"  centre [m] (camera) {np.array2string(c, precision=4)}, approach {np.array2string(a, precision=3)}")
+        if r.centre is not None:
+            print(f"  {np.linalg.norm(c - np.asarray(r.centre.centre)) * 1e3:.1f} mm from the object's estimated centre "
+                  f"of mass {np.array2string(np.asarray(r.centre.centre), precision=4)} (camera; search.rank_centre)")
         if grasp.lift > 0:
             print(f"  raised {grasp.lift * 1e3:.1f} mm above first contact to clear the table: sink back with the "
                   f"fingertips while closing (ALGORITHM.md 6b)")
