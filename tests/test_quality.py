@@ -59,6 +59,8 @@ def test_quick_quality_benchmark(tmp_path, capsys):
         assert p["proxy_ranked"] == p["top"][:2] and len(c["proxy_outcomes"]) == len(p["proxy_ranked"])
         held = [i for i, o in zip(p["proxy_ranked"], c["proxy_outcomes"]) if o["success"]]
         assert all(o["reason"] in names and o["success"] == (o["reason"] == ok_name) for o in c["proxy_outcomes"])
+        assert all(math.isfinite(o[k]) for o in c["proxy_outcomes"]
+                   for k in ("lift_m", "final_lift_m", "shift_in_hand_m", "rotation_in_hand_deg"))
         assert p["proxy_pick"] == [held[0] if held else p["top"][0]]
         assert c["proxy_pick"]["success"] == c["episodes"][str(p["proxy_pick"][0])]["success"]
         for sel in ("top", "random", "worst"):
@@ -88,6 +90,13 @@ def test_quick_quality_benchmark(tmp_path, capsys):
              for i, o in zip(c["picks"]["proxy_ranked"], c["proxy_outcomes"])]
     assert a["episodes"] == len(pairs) and a["agree"] == sum(p == q for p, q in pairs)
     assert a["both_held"] <= min(a["proxy_held"], a["object_held"]) and 0.0 <= a["accuracy"] <= 1.0
+    conf = t["proxy_confidence"]
+    assert conf["held"]["cases"] + conf["none"]["cases"] == len(planned)
+    assert conf["held"]["cases"] == sum(any(o["success"] for o in c["proxy_outcomes"]) for c in planned)
+    assert conf["held"]["success"] + conf["none"]["success"] == t["proxy_top1"]["success"]
+    assert conf["none"]["success"] == sum(c["top1_success"] for c in planned
+                                          if not any(o["success"] for o in c["proxy_outcomes"]))
+    assert "proxy confidence" in out
     per = r["per_object"]
     assert set(per) == {c["object"] for c in cases}
     assert sum(o["cases"] for o in per.values()) == t["cases"]

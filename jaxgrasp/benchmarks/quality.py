@@ -24,7 +24,9 @@ top ``K`` reachable candidates simulated on a convex proxy of what it perceived 
 seen points and unseen part as one convex body shaped by ``sim.proxy_shape``, each other object
 likewise: no ground truth), the first that held there (else the top-1), verified on the true
 object (``proxy_top1``); and how often the proxy's verdicts agree with the true object's
-(``proxy_agreement``: the trust a user can put in ``jaxgrasp verify`` on a bare cloud).
+(``proxy_agreement``: the trust a user can put in ``jaxgrasp verify`` on a bare cloud), and
+the check as a confidence (``proxy_confidence``: how often the pick lifted the object where
+some of the top ``K`` held on the proxy, and how often the top-1 did where none held).
 
 With ``--true-surface`` there is no camera and no perception: each case plans on the object's
 true, complete, noise-free surface (:func:`jaxgrasp.perception.truth.true_cloud`, voxels of
@@ -310,7 +312,8 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
 
 
 def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
-    """Outcomes (``{"success", "reason"}``, one per index of ``idx`` into the flattened
+    """Outcomes (``{"success", "reason", "lift_m", "final_lift_m", "shift_in_hand_m",
+    "rotation_in_hand_deg"}`` of :class:`jaxgrasp.sim.Outcome`, one per index of ``idx`` into the flattened
     candidates ``cands``) of the episodes on a PROXY of the perceived scene: the target's seen and
     unseen points (``res``, a :class:`jaxgrasp.perception.PerceptionResult`) as one convex body
     (:func:`jaxgrasp.sim.cloud_proxy`: shaped by ``sim.proxy_shape``, ``sim.object_density``,
@@ -338,7 +341,9 @@ def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
     poses = np.stack([scene.camera_to_world(gr.pose) for gr in grasps])
     outs = verify_many(poses, ps, gripper, config=_sim_config(cfg, scene), frame="world",
                        lift=[gr.lift for gr in grasps], width=[gr.width for gr in grasps], **cfg.verify.options())
-    return [{"success": bool(o.success), "reason": o.reason_name} for o in outs]
+    return [{"success": bool(o.success), "reason": o.reason_name, "lift_m": float(o.lift),
+             "final_lift_m": float(o.final_lift), "shift_in_hand_m": float(o.shift),
+             "rotation_in_hand_deg": float(o.rotation_deg)} for o in outs]
 
 
 def _sim_config(cfg, scene):
@@ -493,9 +498,25 @@ def totals(cases: list[dict]) -> dict:
             "accuracy": sum(p == t for p, t in pairs) / len(pairs) if pairs else float("nan"),
             "proxy_held": sum(p for p, _ in pairs), "object_held": sum(t for _, t in pairs), "both_held": tp,
             "precision": tp / max(1, sum(p for p, _ in pairs)), "recall": tp / max(1, sum(t for _, t in pairs))}
+        out["proxy_confidence"] = _proxy_confidence(planned)
     any_v = sum(any(e["success"] for e in c["episodes"].values()) for c in planned)
     out["any_verified"] = {"success": any_v, "n": len(cases), "rate": any_v / len(cases) if cases else float("nan"),
                            "ci95": wilson(any_v, len(cases))}
+    return out
+
+
+def _proxy_confidence(planned: list) -> dict:
+    """The proxy check as a confidence: of the planned cases with a proxy pick, those where some
+    of the top ``K`` held on the proxy (``held``: the pick is the first that held) and those where
+    none did (``none``: the pick is the top-1), each ``{cases, success, rate, ci95}`` (success:
+    the pick lifted the true object)."""
+    out = {}
+    for key, want in (("held", True), ("none", False)):
+        sel = [c for c in planned if "proxy_pick" in c
+               and any(o["success"] for o in c["proxy_outcomes"]) == want]
+        ok = sum(c["proxy_pick"]["success"] for c in sel)
+        out[key] = {"cases": len(sel), "success": ok, "rate": ok / len(sel) if sel else float("nan"),
+                    "ci95": wilson(ok, len(sel))}
     return out
 
 
@@ -699,6 +720,10 @@ def _print_totals(r: dict) -> None:
         print(f"  proxy verdicts  {a['agree']:>4}/{a['episodes']:<4} = {pct(a['accuracy']):>7} agree with the object's "
               f"(held on the proxy {a['proxy_held']}, on the object {a['object_held']}, both {a['both_held']}: "
               f"precision {pct(a['precision'])}, recall {pct(a['recall'])})")
+        h, n = t["proxy_confidence"]["held"], t["proxy_confidence"]["none"]
+        print(f"  proxy confidence: some of the top-{s['k']} held on the proxy in {h['cases']} cases, its pick lifted "
+              f"{h['success']} = {pct(h['rate'])} {ci(h)}; none held in {n['cases']}, the top-1 lifted "
+              f"{n['success']} = {pct(n['rate'])} {ci(n)}")
     s = t["any_verified"]
     print(f"  any simulated    {s['success']:>4}/{s['n']:<4} = {pct(s['rate']):>7} {ci(s):<11} (cases where any of the "
           f"top, random and worst candidates lifted the object: the sampled ceiling of a re-ranking)")
