@@ -25,6 +25,7 @@ search:
   hand_behind: 0.15             # [m] wrist column behind the fingers (adapter + last link), in [0, 1]
   wrist_radius: 0.038           # [m] its radius (UR5 wrist link), in [0, 0.2]
   neighbour_clearance: 0.005    # [m] gap the hand keeps to the other objects of a scene, in [0, 0.05]
+  max_sigma_deg: 80.0           # [deg] largest sigma_s of a feasible grasp (above: unbalanced, a corner), in [0, 180] (180: no bound)
   reach_contacts: true          # grasped set: only points the closing fingers can reach
   rank: centred                 # centred (near-best sigma, nearest the object centre) or paper (smallest sigma)
   rank_sigma_tol_deg: 5.0       # [deg] sigma tolerance of the centred ranking's first tier

@@ -681,7 +681,7 @@ def _evaluate_body(cloud: ObjectCloud, gripper: Gripper, idx, idx_mask, search: 
         to_score, out.z_c, out.u0, out.v0, cos, sin, out.o, q, cloud.normals[rows], out.lists, out.counts,
         blk, g, eps, search, plan)
     reason = _reasons(plan.rules, search, live=rmask.reshape(-1, 1, plan.group, 1), has_band=out.has_band,
-                      flags=out.flags, scored=scored, below=below, hits=hits)
+                      flags=out.flags, scored=scored, below=below, hits=hits, sigma=sigma)
 
     def merge(x):  # (NG, G, m, ...) -> (G, M, ...)
         x = jnp.moveaxis(x, 1, 0)
@@ -729,11 +729,12 @@ def _support_stages(search: Search, floor, contact):
     return below, hits
 
 
-def _reasons(rows, search: Search, *, live, has_band, flags, scored, below=False, hits=False):
+def _reasons(rows, search: Search, *, live, has_band, flags, scored, below=False, hits=False, sigma=None):
     """``Candidates.reason`` (int32): the code of the first rule of ``rows`` (a rule table, in
     precedence order) that each candidate fails, OK where none. Stages: ``live`` (False:
     padding), ``below`` (``approach_below``), ``has_band``, ``hits`` (``hits_support``),
-    ``scored``; point rules: their bit of ``flags``, where active under ``search``.
+    ``scored``, ``sigma`` (``unbalanced`` above ``search.max_sigma_deg``; None: never); point
+    rules: their bit of ``flags``, where active under ``search``.
     ``unreachable`` and ``hits_neighbour`` are never set here (:func:`jaxgrasp.select.reachable_ranking`,
     :mod:`jaxgrasp.neighbours`). Broadcastable arrays."""
     bits = {r.name: 1 << i for i, r in enumerate(point_rules(rows))}
@@ -741,7 +742,8 @@ def _reasons(rows, search: Search, *, live, has_band, flags, scored, below=False
     stage = {Reason.PADDING: lambda: ~live, Reason.NO_BAND_POINTS: lambda: ~has_band,
              Reason.TOO_FEW_SLICES: lambda: ~scored, Reason.APPROACH_BELOW: lambda: jnp.asarray(below),
              Reason.HITS_SUPPORT: lambda: jnp.asarray(hits), Reason.UNREACHABLE: lambda: false,
-             Reason.HITS_NEIGHBOUR: lambda: false}
+             Reason.HITS_NEIGHBOUR: lambda: false,
+             Reason.UNBALANCED: lambda: false if sigma is None else sigma > math.radians(search.max_sigma_deg)}
     conds, codes = [], []
     for r in rows:
         if r.code == Reason.OK:

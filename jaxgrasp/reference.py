@@ -499,6 +499,9 @@ def _candidate(P, Nrm, U, i, k, r1, r2, w, search, u0, centre="points", plane=No
         if rule.code == Reason.TOO_FEW_SLICES and occupied < 2:
             reason = rule.code
             break
+        if rule.code == Reason.UNBALANCED and sigma > math.radians(search.max_sigma_deg):
+            reason = rule.code
+            break
     if rejected and not search.score_all:
         sigma, n_grasped, width = math.nan, -1, math.nan
     flags = sum(1 << i for i, rule in enumerate(rules.point_rules()) if hit[rule.name])

@@ -1,7 +1,7 @@
 """Why a candidate is rejected: one table of rules, read by every part of the package.
 
 Each row of the table is a :class:`Rule`: its name, its reason code (:class:`Reason` for the
-built-in ones; 11, 12, ... for registered ones), a colour for the figures, its precedence (the
+built-in ones; 12, 13, ... for registered ones), a colour for the figures, its precedence (the
 first rule a candidate fails, in ascending precedence, names it) and, for a **point rule**, the
 mask function that flags the points that break it and whether it rejects under a given
 :class:`~jaxgrasp.types.Search`. The table is read by
@@ -15,7 +15,8 @@ mask function that flags the points that break it and whether it rejects under a
 Built-in rows, in precedence order: ``padding`` (not a real candidate), ``approach_below`` and
 (after ``no_band_points``) ``hits_support`` (the support plane, ALGORITHM.md 6b), then
 ``fingers_collide``, ``palm_collides`` and ``corridor_collides`` (point rules, bits 0, 2 and 1),
-the registered point rules, ``too_few_slices``, ``hits_neighbour`` (the other objects of a
+the registered point rules, ``too_few_slices``, ``unbalanced`` (``sigma_s`` above
+``Search.max_sigma_deg``), ``hits_neighbour`` (the other objects of a
 scene, tested on the candidates that pass the rules before it: :mod:`jaxgrasp.neighbours`) and
 ``unreachable`` (set after the kernel by :func:`jaxgrasp.select.reachable_ranking` with an
 arm); ``ok`` is what passes them all.
@@ -54,7 +55,7 @@ __all__ = [
 
 class Reason(enum.IntEnum):
     """Codes of the built-in rules (:data:`BUILTIN`). Registered rules take the codes after the
-    largest built-in one (11, 12, ...): :func:`by_code` and :func:`names` cover every code."""
+    largest built-in one (12, 13, ...): :func:`by_code` and :func:`names` cover every code."""
 
     OK = 0
     NO_BAND_POINTS = 1  #: no slab point within r1 of the axis in y: nothing to grasp
@@ -67,6 +68,7 @@ class Reason(enum.IntEnum):
     PALM_COLLIDES = 8  #: a point lies behind the fingers' annulus over the palm and wrist column
     UNREACHABLE = 9  #: the arm cannot reach the grasp (IK, joint limits; after the kernel)
     HITS_NEIGHBOUR = 10  #: another object lies in the hand's volume or its approach, or in the arm's way
+    UNBALANCED = 11  #: sigma_s above Search.max_sigma_deg: the contact lines nearly perpendicular (a corner)
 
     @classmethod
     def names(cls) -> list[str]:
@@ -171,6 +173,9 @@ BUILTIN: tuple[Rule, ...] = (
          doc="a point lies in the approach corridor (rejects only with Search.corridor)"),
     Rule("too_few_slices", Reason.TOO_FEW_SLICES, "#9467bd", 100.0,
          doc="fewer than two occupied slices: no force-balance score"),
+    Rule("unbalanced", Reason.UNBALANCED, "#aec7e8", 102.0,
+         doc="sigma_s above search.max_sigma_deg: the two contact lines nearly perpendicular (a corner "
+             "or an edge), the squeeze pushes the part out"),
     Rule("hits_neighbour", Reason.HITS_NEIGHBOUR, "#17becf", 105.0,
          doc="another object of the scene lies in the hand's volume or its approach (with obstacles), "
              "or the arm's links pass within the clearance of it on the path (after the IK, with an arm)"),

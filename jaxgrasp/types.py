@@ -257,6 +257,12 @@ class Search:
       finger_thickness: the simulated hand's finger thickness as a fraction of ``r2 - r1``, in
         (0, 1] (``sim.finger_thickness``; a configuration copies it here so that the kernel's
         hand volume is the simulated hand's, :func:`jaxgrasp.geometry.hand_depth`).
+      max_sigma_deg: the largest ``sigma_s`` [deg] a feasible candidate may have, in [0, 180]
+        (180: no bound, the paper's); a scored candidate above it is ``unbalanced`` (ALGORITHM.md
+        6): its two contact lines are within ``180 - max_sigma_deg`` of perpendicular, a corner or
+        an edge that the squeeze pushes out of the hand. Default 80: measured on the quality
+        benchmark's simulated candidates, 2 of 661 with ``sigma_s`` of 80 deg or more held, 43 %
+        to 5 % between 65 and 80 deg.
       reach_contacts: whether the grasped set (force balance, ``n_grasped``, ``width``) keeps
         only points the closing fingers can reach (:func:`jaxgrasp.geometry.in_reach`,
         ALGORITHM.md 6c; default True); False: the paper's grasped set (``rho <= r1``).
@@ -315,6 +321,8 @@ class Search:
     max_lift: float = setting(0.04, "m", 0.0, 0.5, help="most the hand may be raised above first contact (lift)")
     min_elevation_deg: float = setting(-10.0, "deg", -45.0, 89.0,
                                        help="smallest descent angle of the approach towards the plane")
+    max_sigma_deg: float = setting(80.0, "deg", 0.0, 180.0,
+                                   help="largest sigma_s of a feasible grasp (above: unbalanced; 180: no bound)")
     reach_contacts: bool = setting(True, kind=bool, help="grasped set: only points the closing fingers can reach")
     rank: str = setting("centred", kind=str, choices=("centred", "paper"), compare=False,
                         help="ranking of feasible grasps: centred (near-best sigma, nearest the object centre) or paper")

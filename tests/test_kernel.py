@@ -46,7 +46,8 @@ def _compare(kc, rc, where: str, check_sigma_everywhere: bool):
     else:
         scored = np.isfinite(ks)
         # sigma is computed exactly where the candidate could be selected, and equals the reference
-        np.testing.assert_array_equal(scored, np.isin(kr, [Reason.OK]) | (np.isfinite(rs) & np.isin(kr, [Reason.OK, Reason.TOO_FEW_SLICES])))
+        np.testing.assert_array_equal(scored, np.isin(kr, [Reason.OK, Reason.UNBALANCED])
+                                          | (np.isfinite(rs) & np.isin(kr, [Reason.OK, Reason.TOO_FEW_SLICES])))
         np.testing.assert_allclose(ks[scored], rs[scored], rtol=RTOL, atol=ATOL_RAD, err_msg=f"{where}: sigma")
 
 

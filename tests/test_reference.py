@@ -382,7 +382,7 @@ def test_evaluate_shapes_and_consistency():
     np.testing.assert_allclose(C.centre[g, m, k], P[200] + C.z_c[g, m, k] * N[200], atol=1e-7)
     assert set(C.counts()) == {"ok", "no_band_points", "fingers_collide", "corridor_collides", "too_few_slices",
                                "approach_below", "hits_support", "palm_collides", "unreachable",
-                               "hits_neighbour"}
+                               "hits_neighbour", "unbalanced"}
     # the grasp point lies in its own band: NO_BAND_POINTS cannot occur for a real grasp point
     assert not np.any(C.reason == Reason.NO_BAND_POINTS)
     # tuples and default indices

@@ -60,10 +60,10 @@ GRIPPERS = dict(r1=np.array([0.03, 0.045]), r2=np.array([0.045, 0.065]), w=np.ar
 def test_builtin_table():
     assert Reason.names() == ["ok", "no_band_points", "fingers_collide", "corridor_collides", "too_few_slices",
                               "padding", "approach_below", "hits_support", "palm_collides", "unreachable",
-                              "hits_neighbour"]
+                              "hits_neighbour", "unbalanced"]
     assert [r.name for r in rules.table()] == ["padding", "approach_below", "no_band_points", "hits_support",
                                                "fingers_collide", "palm_collides", "corridor_collides",
-                                               "too_few_slices", "hits_neighbour", "unreachable", "ok"]
+                                               "too_few_slices", "unbalanced", "hits_neighbour", "unreachable", "ok"]
     assert [r.name for r in rules.point_rules()] == ["fingers_collide", "corridor_collides", "palm_collides"]
     assert rules.bit("fingers_collide") == 0 and rules.bit("corridor_collides") == 1
     assert rules.bit("palm_collides") == 2
@@ -71,7 +71,7 @@ def test_builtin_table():
 
 
 def test_registered_rule_in_kernel_reference_and_counts(deep, passes):
-    assert deep.code == 11 and rules.bit("deep_inside") == 3
+    assert deep.code == 12 and rules.bit("deep_inside") == 3
     with jax.enable_x64(True):
         cloud, idx = _cloud()
         g = Gripper(**GRIPPERS)
@@ -188,5 +188,36 @@ def test_register_checks_its_arguments(deep):
     with pytest.raises(InputError, match="not a registered rule"):
         rules.unregister("fingers_collide")
     with rules.registered("later", deep_inside, colour=COLOUR) as later:
-        assert later.code == 12 and later.precedence > deep.precedence
+        assert later.code == 13 and later.precedence > deep.precedence
         assert [r.name for r in rules.point_rules()][-2:] == ["deep_inside", "later"]
+
+
+def test_unbalanced_rule_in_kernel_and_reference(passes):
+    """``unbalanced`` (ALGORITHM.md 6): a scored candidate with ``sigma_s`` above
+    ``Search.max_sigma_deg`` (a box's corners and edges: the contact lines nearly perpendicular),
+    the same in the kernel and the reference; the bound at 180 deg makes them feasible again with
+    the same scores."""
+    with jax.enable_x64(True):
+        base = synthetic.box(size=(0.07, 0.05, 0.04))[0]
+        p, nrm, u = base.valid_points(), base.valid_normals(), base.valid_unseen()
+        cloud = ObjectCloud.create(p.astype(np.float64), nrm.astype(np.float64), u.astype(np.float64))
+        idx = np.random.default_rng(3).choice(cloud.num_points, size=48, replace=False)
+        g = Gripper(0.04, 0.06, 0.05)
+        s = Search.from_degrees(15.0, corridor=False, max_sigma_deg=60.0)
+        kc = kernel.evaluate(cloud, g, s, indices=idx)
+        rc = reference.evaluate(cloud, g, s, indices=idx)
+        off = kernel.evaluate(cloud, g, Search.from_degrees(15.0, corridor=False, max_sigma_deg=180.0), indices=idx)
+    kr = np.asarray(kc.reason)
+    np.testing.assert_array_equal(kr, rc.reason)
+    bad, ok = kr == Reason.UNBALANCED, kr == Reason.OK
+    assert bad.any() and ok.any()
+    sig = np.asarray(kc.sigma)
+    np.testing.assert_allclose(sig[bad], np.asarray(rc.sigma)[bad], atol=1e-5)
+    assert (sig[bad] > np.radians(60.0)).all() and (sig[ok] <= np.radians(60.0)).all()
+    # without the bound they are feasible, with the same sigma; nothing else changes
+    ro = np.asarray(off.reason)
+    assert (ro[bad] == Reason.OK).all() and (ro[~bad] == kr[~bad]).all()
+    np.testing.assert_allclose(np.asarray(off.sigma)[bad], sig[bad], atol=1e-9)
+    assert kc.counts()["unbalanced"] == int(bad.sum()) == rc.counts()["unbalanced"]
+    with pytest.raises(InputError, match="max_sigma_deg"):
+        Search(max_sigma_deg=181.0)

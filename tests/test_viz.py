@@ -129,7 +129,7 @@ def test_reason_bars(cands):
     bars = {t.get_text(): p.get_width() for t, p in zip(ax.get_yticklabels(), ax.patches)}
     assert bars == {"ok": 1, "no_band_points": 4, "fingers_collide": 8, "corridor_collides": 1, "too_few_slices": 1,
                     "approach_below": 0, "hits_support": 0, "palm_collides": 0, "unreachable": 0,
-                    "hits_neighbour": 0}
+                    "hits_neighbour": 0, "unbalanced": 0}
     table = {"n_ok": np.array([2, 3]), "n_fingers_collide": np.array([5, 5]), "n_no_band_points": np.array([0, 1])}
     ax2 = viz.reason_bar_figure(table).axes[0]
     assert [p.get_width() for p in ax2.patches] == [5, 1, 10]
