@@ -259,10 +259,10 @@ class Search:
         hand volume is the simulated hand's, :func:`jaxgrasp.geometry.hand_depth`).
       max_sigma_deg: the largest ``sigma_s`` [deg] a feasible candidate may have, in [0, 180]
         (180: no bound, the paper's); a scored candidate above it is ``unbalanced`` (ALGORITHM.md
-        6): its two contact lines are within ``180 - max_sigma_deg`` of perpendicular, a corner or
-        an edge that the squeeze pushes out of the hand. Default 80: measured on the quality
-        benchmark's simulated candidates, 2 of 661 with ``sigma_s`` of 80 deg or more held, 43 %
-        to 5 % between 65 and 80 deg.
+        6): its two contact lines meet at more than that angle (at the default 80, within 10 deg
+        of perpendicular or beyond: a corner or an edge that the squeeze pushes out of the hand).
+        Default 80: measured on the quality benchmark's simulated candidates, 2 of 661 with
+        ``sigma_s`` of 80 deg or more held, 5-43 % in each 5 deg band from 50 to 80 deg.
       reach_contacts: whether the grasped set (force balance, ``n_grasped``, ``width``) keeps
         only points the closing fingers can reach (:func:`jaxgrasp.geometry.in_reach`,
         ALGORITHM.md 6c; default True); False: the paper's grasped set (``rho <= r1``).
