@@ -101,14 +101,6 @@ def _gripper_floats(r1, r2, w) -> tuple[float, float, float]:
     return r1, r2, w
 
 
-def _check_search(search) -> Search:
-    if search is None:
-        return Search()
-    if not isinstance(search, Search):
-        raise InputError(f"search: must be a jaxgrasp.types.Search, got {type(search).__name__}")
-    return search
-
-
 def _check_index(name: str, value, n: int) -> int:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise InputError(f"{name}: must be an integer in [0, {n - 1}], got {value!r}")
@@ -405,7 +397,7 @@ def evaluate_candidate(points, normals, unseen, i, k, r1, r2, w, search=None, *,
       ``n_grasped`` (int), ``width`` [m] (0 if empty) and ``sigma`` [rad] (-1, nan and nan where
       not scored; see the module's conventions).
     """
-    search = _check_search(search)
+    search = Search.or_default(search)
     P = _points_array("points", points)
     Nrm = _points_array("normals", normals)
     if Nrm.shape != P.shape:
@@ -550,7 +542,7 @@ def neighbour_hit(centre, axis, normal, r2: float, w: float, obstacles, search=N
     """Whether an obstacle point ``obstacles (n, 3)`` [m] lies in the hand's path of one
     candidate (centre ``(3,)`` [m], unit axis and normal ``(3,)``, camera frame; ALGORITHM.md
     6d, :func:`jaxgrasp.geometry.in_hand_path`), float64."""
-    search = _check_search(search)
+    search = Search.or_default(search)
     O = np.asarray(obstacles, np.float64).reshape(-1, 3)
     if not len(O):
         return False
@@ -583,7 +575,7 @@ def evaluate(cloud, gripper, search=None, indices=None, *, centre: str = "points
       ``centre``/``axis`` ``(G, M, K, 3)``, ``normal`` ``(M, 3)``, ``point_index`` ``(M,)``,
       ``angles`` ``(K,)``; ``gripper`` is the :class:`Gripper` of shape ``(G,)``.
     """
-    search = _check_search(search)
+    search = Search.or_default(search)
     _check_centre(centre)
     P, Nrm, U = _cloud_arrays(cloud)
     if isinstance(plane, str) and plane == "cloud":

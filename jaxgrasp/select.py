@@ -143,17 +143,8 @@ def _column_centroid(X: np.ndarray, m: np.ndarray, d0: float, seen: np.ndarray |
     return (kept if len(kept) else voxels).mean(0)
 
 
-def _search(search) -> Search:
-    """``search``, or ``Search()`` for None; anything else is an error naming the argument."""
-    if search is None:
-        return Search()
-    if not isinstance(search, Search):
-        raise InputError(f"search: must be a jaxgrasp.Search or None, got {type(search).__name__}")
-    return search
-
-
 def _rule(search) -> tuple[str, float]:
-    search = _search(search)
+    search = Search.or_default(search)
     return (search.rank, float(np.radians(search.rank_sigma_tol_deg)), float(search.rank_min_grasped),
             tuple(float(v) for v in search.rank_oblique_deg), float(search.rank_centre_step),
             float(search.rank_width_tol))
@@ -171,7 +162,7 @@ def reference(cloud, search: Search | None = None) -> Reference:
     """The :class:`Reference` of an :class:`jaxgrasp.ObjectCloud`: :func:`object_centre` (by
     ``search.rank_centre``, default ``Search()``'s) and the support plane's normal (None when
     the cloud has none)."""
-    search = _search(search)
+    search = Search.or_default(search)
     plane = np.asarray(cloud.plane, np.float64)
     return Reference(object_centre(cloud, search.rank_centre), plane[:3].copy() if np.any(plane != 0) else None)
 

@@ -369,6 +369,16 @@ class Search:
         deg = settings_value("Search.angle_step_deg", angle_step_deg, specs(Search)["angle_step"].yaml_view())
         return Search(angle_step=math.radians(deg), **kw)
 
+    @staticmethod
+    def or_default(search) -> "Search":
+        """``search`` itself, or ``Search()`` for None; anything else is an
+        :class:`~jaxgrasp.errors.InputError` naming the argument."""
+        if search is None:
+            return Search()
+        if not isinstance(search, Search):
+            raise InputError(f"search: must be a jaxgrasp.Search or None, got {type(search).__name__}")
+        return search
+
 
 @dataclasses.dataclass(frozen=True)
 class ObjectCloud:
