@@ -251,7 +251,9 @@ _YAML_LOADER = None
 
 
 def _loader():
-    """``yaml.SafeLoader`` that also reads ``1e-6`` (no decimal point) as a float (YAML 1.2)."""
+    """``yaml.SafeLoader`` read as YAML 1.2 in two places: ``1e-6`` (no decimal point) is a
+    float, and only ``true`` / ``false`` are booleans (YAML 1.1 also reads ``on``, ``off``,
+    ``yes``, ``no`` as booleans, so ``search.support=off`` would give False, not the choice)."""
     global _YAML_LOADER
     if _YAML_LOADER is None:
         import yaml
@@ -259,6 +261,10 @@ def _loader():
         class Loader(yaml.SafeLoader):
             pass
 
+        bool_tag = "tag:yaml.org,2002:bool"
+        Loader.yaml_implicit_resolvers = {
+            k: [(tag, rx) for tag, rx in v if tag != bool_tag] for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+        Loader.add_implicit_resolver(bool_tag, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF"))
         Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
         _YAML_LOADER = Loader
     return _YAML_LOADER

@@ -493,6 +493,17 @@ def test_numbers_in_yaml_and_overrides_parse_as_numbers(tmp_path):
     assert C.parse_override("gripper.name=1e3x") == ("gripper", "name", "1e3x")  # not a number: a string
 
 
+def test_only_true_and_false_are_booleans(tmp_path):
+    """YAML 1.1 reads on/off/yes/no as booleans: ``search.support=off`` (a choice) gave False and
+    was refused as not one of lift, reject, off. Read as YAML 1.2: only true/false are booleans."""
+    assert C.load_config(overrides=["search.support=off"]).search.support == "off"
+    cfg = C.load_config(_write(tmp_path, "search:\n  support: off\n  corridor: false\n"))
+    assert cfg.search.support == "off" and cfg.search.corridor is False
+    assert C.parse_override("search.corridor=True") == ("search", "corridor", True)
+    with pytest.raises(ConfigError, match=r"search\.corridor: must be true or false, got 'no'"):
+        C.load_config(overrides=["search.corridor=no"])
+
+
 @pytest.mark.parametrize("text, field, rng", [
     ("verify:\n  contact_window: 0\n", "verify.contact_window", "(0, 1] s"),
     ("verify:\n  waypoints: 0\n", "verify.waypoints", "[1, 100]"),

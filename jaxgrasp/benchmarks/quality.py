@@ -75,7 +75,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["NOISE", "RANDOM", "WORST", "TOP", "QUICK_OBJECTS", "add_arguments", "make_views", "measure",
-           "proxy_outcomes", "run", "totals", "figure", "wilson"]
+           "proxy_outcomes", "run", "totals", "figure", "wilson", "object_names_arg"]
 
 #: The camera's sensor model in this benchmark (overrides of the ``camera.noise`` section).
 NOISE = ["camera.noise.sigma_a=0.0005", "camera.noise.sigma_b=0.0028",
@@ -110,7 +110,9 @@ def add_arguments(p) -> None:
     p.add_argument("--quick", action="store_true",
                    help=f"--quality on {len(QUICK_OBJECTS)} objects x 1 view, {QUICK_NORMALS} grasp points")
     p.add_argument("--objects", metavar="NAMES",
-                   help="comma-separated object names (default: the development set)")
+                   help="comma-separated object names (default: the development set); 'heldout' for the held-out "
+                        "set of seeded random objects the planner was never tuned on (jaxgrasp.objects.heldout), "
+                        "'heldout:N' for its first N")
     p.add_argument("--views", type=int, default=None, metavar="N", help="camera views per object (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the views and random picks (default 0)")
     p.add_argument("--add-view", dest="add_views", action="append", default=[], metavar="NAME@D,EL,AZ",
@@ -769,6 +771,31 @@ def _noise_overrides(presets) -> list[str]:
     return list(NOISE)
 
 
+def object_names_arg(text: str) -> list[str]:
+    """The object names of ``--objects``: comma-separated names, where ``heldout`` stands for the
+    held-out set (:func:`jaxgrasp.objects.heldout.heldout_names`, :data:`~jaxgrasp.objects.heldout.HELDOUT_COUNT`
+    objects) and ``heldout:N`` for its first ``N``; duplicates dropped, order kept."""
+    from ..errors import InputError
+    from ..objects.heldout import HELDOUT_COUNT, MAX_INDEX, heldout_names
+
+    out = []
+    for token in (t.strip() for t in str(text).split(",")):
+        if not token:
+            continue
+        if token == "heldout":
+            out += heldout_names(HELDOUT_COUNT)
+        elif token.startswith("heldout:"):
+            count = token.split(":", 1)[1]
+            if not count.isdigit() or not 1 <= int(count) <= MAX_INDEX + 1:
+                raise InputError(f"--objects: {token!r}: N of heldout:N must be an integer in [1, {MAX_INDEX + 1}]")
+            out += heldout_names(int(count))
+        else:
+            out.append(token)
+    if not out:
+        raise InputError(f"--objects: no object name in {text!r}")
+    return list(dict.fromkeys(out))
+
+
 def run(args) -> int:
     """``jaxgrasp bench --quality`` entry point."""
     from ..config import load_config
@@ -781,7 +808,7 @@ def run(args) -> int:
     overrides = _noise_overrides(presets) + list(getattr(args, "overrides", None) or [])
     cfg = load_config(*presets, overrides=overrides)
     if getattr(args, "objects", None):
-        names = [n.strip() for n in args.objects.split(",") if n.strip()]
+        names = object_names_arg(args.objects)
     else:
         names = list(QUICK_OBJECTS) if quick else development_names()
     for n in names:

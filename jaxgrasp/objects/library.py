@@ -118,10 +118,15 @@ def object_names() -> list[str]:
 def get_object(name: str) -> ObjectModel:
     """The object ``name``, a fresh :class:`ObjectModel`: one of the paper's five (:data:`OBJECTS`)
     or of the household development set (:data:`jaxgrasp.objects.household.HOUSEHOLD`)."""
+    from . import heldout
+
     key = str(name).strip().lower().replace("-", "_").replace(" ", "_")
+    if heldout.is_heldout_name(key):
+        return heldout.from_name(key)
     known = development_set()
     if key not in known:
-        raise InputError(f"object name: unknown object {name!r}; valid: {', '.join(known)}")
+        raise InputError(f"object name: unknown object {name!r}; valid: {', '.join(known)}, or heldout_0 ... "
+                         f"heldout_{heldout.MAX_INDEX} (the held-out set, jaxgrasp.objects.heldout)")
     return known[key]()
 
 

@@ -1,0 +1,71 @@
+"""The held-out objects: seeded, valid, resting on the table, apart from the development set."""
+
+from __future__ import annotations
+
+import collections
+
+import numpy as np
+import pytest
+
+from jaxgrasp.benchmarks.quality import object_names_arg
+from jaxgrasp.errors import InputError
+from jaxgrasp.objects import development_names, get_object
+from jaxgrasp.objects.heldout import (FAMILIES, HELDOUT_COUNT, MAX_INDEX, family_of, heldout_names, heldout_object,
+                                      is_heldout_name)
+from jaxgrasp.objects.mesh import object_mesh
+
+
+def test_names_families_and_the_development_set_apart():
+    names = heldout_names()
+    assert len(names) == HELDOUT_COUNT == 3 * len(FAMILIES)
+    assert not set(names) & set(development_names())
+    assert collections.Counter(family_of(i) for i in range(HELDOUT_COUNT)) == {f: 3 for f in FAMILIES}
+    assert all(is_heldout_name(n) for n in names)
+    assert not is_heldout_name("heldout_") and not is_heldout_name("book") and not is_heldout_name("heldout_12345")
+    assert get_object("heldout_5").name == "heldout_5"
+    a, b = object_mesh(get_object(" Heldout_5 ")), object_mesh(heldout_object(5))
+    assert np.array_equal(a[0], b[0]) and get_object("heldout_5").mass == heldout_object(5).mass
+
+
+def test_deterministic_and_distinct():
+    a, b = object_mesh(heldout_object(7)), object_mesh(heldout_object(7))
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    # two objects of one family differ in size
+    s = [np.ptp(object_mesh(heldout_object(i))[0], axis=0) for i in (0, 8, 16)]
+    assert not np.allclose(s[0], s[1]) and not np.allclose(s[1], s[2])
+
+
+@pytest.mark.parametrize("index", range(HELDOUT_COUNT))
+def test_object_is_valid_and_rests_on_the_table(index):
+    obj = heldout_object(index)
+    v, _ = object_mesh(obj)
+    lo, hi = v.min(0), v.max(0)
+    assert abs(lo[2]) < 1e-9, f"lowest point at z = {lo[2]:.3g} m, not on the table"
+    assert np.allclose((lo[:2] + hi[:2]) / 2, 0.0, atol=1e-9), "the footprint is not centred on the origin"
+    size = hi - lo
+    assert 0.015 <= size.min() and size.max() <= 0.30, size
+    assert 0.02 <= obj.mass <= 1.2 and 0.4 <= obj.friction <= 0.7
+    for part in obj.parts:
+        if part.kind == "mesh":  # MJX's limits: small convex prisms, at most 20 vertices on a face
+            assert len(part.vertices) <= 40
+            z = np.round(np.asarray(part.vertices)[:, 2], 9)
+            assert max(collections.Counter(z).values()) <= 20
+
+
+def test_bad_names_and_indices_are_refused():
+    with pytest.raises(InputError, match=r"heldout_0 \.\.\. heldout_9999"):
+        get_object("heldout_x")
+    with pytest.raises(InputError, match=r"index: .*\[0, 9999\]"):
+        heldout_object(MAX_INDEX + 1)
+    with pytest.raises(InputError, match="index"):
+        heldout_object(True)
+    with pytest.raises(InputError, match=r"count: .*\[1, 10000\]"):
+        heldout_names(0)
+
+
+def test_objects_argument_of_the_quality_benchmark():
+    assert object_names_arg("heldout") == heldout_names()
+    assert object_names_arg("heldout:3, book,heldout_1") == ["heldout_0", "heldout_1", "heldout_2", "book"]
+    for bad in ("heldout:0", "heldout:x", " , "):
+        with pytest.raises(InputError, match="--objects"):
+            object_names_arg(bad)
