@@ -31,7 +31,9 @@ def register(subparsers) -> None:
                     "evaluate every candidate grasp, pick the best; optionally verify in physics. " + UNITS,
     )
     p.add_argument("--object", default="spray_bottle", metavar="NAME",
-                   help="library object (spray_bottle, electric_drill, table_tennis_racket, toy_gun, water_bottle)")
+                   help="object: the paper's five (spray_bottle, electric_drill, table_tennis_racket, toy_gun, "
+                        "water_bottle), a household development object (jaxgrasp.objects.household) or a held-out "
+                        "one, heldout_0 ... heldout_9999 (jaxgrasp.objects.heldout)")
     p.add_argument("--synthetic", action="store_true",
                    help="use the numpy-only synthetic bottle (no open3d, no physics scene)")
     p.add_argument("--clutter", type=int, nargs="?", const=0, default=None, metavar="SEED",

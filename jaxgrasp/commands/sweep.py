@@ -36,8 +36,9 @@ def add_cloud_arguments(p: argparse.ArgumentParser) -> None:
                      help="a cloud file: .npz ObjectCloud (points, normals, unseen, camera [m]), or "
                           "PLY/PCD/depth image run through the perception pipeline")
     src.add_argument("--object", metavar="NAME",
-                     help="a library object (spray_bottle, electric_drill, table_tennis_racket, toy_gun, "
-                          "water_bottle) rendered by the virtual camera of the preset's camera section")
+                     help="a library object (the paper's five: spray_bottle, electric_drill, table_tennis_racket, "
+                          "toy_gun, water_bottle; a household or heldout_<i> object) rendered by the virtual "
+                          "camera of the preset's camera section")
     src.add_argument("--shape", metavar="NAME",
                      help="a synthetic shape (cylinder, box, cone, sphere, bottle; numpy only); the "
                           "default is the demo's bottle")

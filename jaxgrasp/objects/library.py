@@ -116,8 +116,9 @@ def object_names() -> list[str]:
 
 
 def get_object(name: str) -> ObjectModel:
-    """The object ``name``, a fresh :class:`ObjectModel`: one of the paper's five (:data:`OBJECTS`)
-    or of the household development set (:data:`jaxgrasp.objects.household.HOUSEHOLD`)."""
+    """The object ``name``, a fresh :class:`ObjectModel`: one of the paper's five (:data:`OBJECTS`),
+    of the household development set (:data:`jaxgrasp.objects.household.HOUSEHOLD`), or a
+    held-out one, ``heldout_<i>`` (:func:`jaxgrasp.objects.heldout.heldout_object`)."""
     from . import heldout
 
     key = str(name).strip().lower().replace("-", "_").replace(" ", "_")
