@@ -195,13 +195,24 @@ def clutter_scene(seed, cfg=None):
 
 
 def target_point(scene) -> np.ndarray:
-    """``(3,)`` the bounding-box centre [m] of ``scene``'s own target object (``scene.obj``) in its
-    camera frame: ``target=`` this point plans on that object (the object nearest it)."""
+    """``(3,)`` [m], camera frame: the point a user would click to name ``scene``'s own target
+    object (``scene.obj``): of its surface points that the scene's camera sees (a noise-free
+    render, every object of the scene present), the one nearest its bounding-box centre; the
+    bounding-box centre itself where the camera sees none of it (a target hidden behind its
+    neighbours, which perception then refuses to name). ``target=`` this point plans on that
+    object (the object nearest it). (The centre alone lies more than
+    :data:`jaxgrasp.perception.preprocess.TARGET_RADIUS` inside objects over 10 cm across.)"""
     from .objects.scene import object_bounds
+    from .perception.camera import OBJECT_LABEL, render
 
     lo, hi = object_bounds(scene.obj)
     centre_w = np.asarray(scene.object_pose, float) @ np.r_[(lo + hi) / 2, 1.0]
-    return (np.linalg.inv(np.asarray(scene.camera_pose, float)) @ centre_w)[:3]
+    centre = (np.linalg.inv(np.asarray(scene.camera_pose, float)) @ centre_w)[:3]
+    r = render(scene)
+    seen = r.points[r.point_labels == OBJECT_LABEL]
+    if not len(seen):
+        return centre
+    return np.asarray(seen[np.argmin(np.linalg.norm(seen - centre, axis=1))], float)
 
 
 def _synthetic(name: str) -> LoadedCloud:

@@ -308,3 +308,38 @@ def test_result_without_the_new_fields_has_no_obstacles(results):
     assert old.obstacles.shape == (0, 3) and old.obstacle_ids.shape == (0,)
     d = old.to_dict()
     assert d["objects"] == [] and d["obstacle_points"] == 0
+
+
+def test_target_point_names_a_large_target_by_a_point_on_it():
+    """The benchmarks and ``jaxgrasp demo --clutter`` name the target by a point of it the camera
+    sees (a user's click), not by its bounding-box centre, which lies more than the 5 cm target
+    radius inside a large box (10.7 x 11.8 x 15.3 cm, ``heldout_16``): with the centre every view
+    of its tables was refused as naming no object."""
+    from jaxgrasp.benchmarks import clutter as cl
+    from jaxgrasp.benchmarks import quality as q
+    from jaxgrasp.config import load_config
+    from jaxgrasp.objects.heldout import heldout_names
+    from jaxgrasp.objects.scene import make_clutter_scene, object_bounds
+    from jaxgrasp.perception import cloud_from_scene
+    from jaxgrasp.perception.camera import OBJECT_LABEL, render
+    from jaxgrasp.perception.preprocess import TARGET_RADIUS
+    from jaxgrasp.sources import target_point
+
+    cfg = load_config()
+    names, seed = cl.arrangements(20, 0, heldout_names())[3]
+    assert names[0] == "heldout_16"
+    intr, view, noise = q.view_config(cfg, q.make_views(names[0], 2, 4000, cfg.camera)[0])
+    scene = make_clutter_scene(names, seed, view=view, intrinsics=intr)
+    lo, hi = object_bounds(scene.obj)
+    centre = (np.linalg.inv(scene.camera_pose) @ scene.object_pose @ np.r_[(lo + hi) / 2, 1.0])[:3]
+    seen = render(scene).points
+    seen = seen[render(scene).point_labels == OBJECT_LABEL]
+    assert cKDTree(seen).query(centre)[0] > TARGET_RADIUS  # the centre alone names nothing
+    p = target_point(scene)
+    assert cKDTree(seen).query(p)[0] < 1e-9  # a seen point of the target
+    with pytest.raises(InputError, match="names no object"):
+        cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=centre)
+    res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=p)
+    truth = render(scene, noise)
+    lab = truth.point_labels[cKDTree(truth.points).query(res.points)[1]]
+    assert np.mean(lab == OBJECT_LABEL) > 0.95  # the target's points, not a neighbour's

@@ -69,3 +69,22 @@ def test_objects_argument_of_the_quality_benchmark():
     for bad in ("heldout:0", "heldout:x", " , "):
         with pytest.raises(InputError, match="--objects"):
             object_names_arg(bad)
+
+
+def test_clutter_tables_drawn_from_the_heldout_set(capsys):
+    from jaxgrasp.benchmarks.clutter import arrangements
+    from jaxgrasp.cli import main
+    from jaxgrasp.objects.scene import clutter_names, make_clutter_scene
+
+    pool = heldout_names()
+    tables = arrangements(3, 0, pool)
+    assert all(set(names) <= set(pool) and 3 <= len(names) <= 6 for names, _ in tables)
+    assert arrangements(3, 0, pool) == tables and arrangements(3, 0) != tables
+    names, seed = tables[0]
+    scene = make_clutter_scene(names, seed)
+    assert scene.obj.name == names[0] and [o.name for o, _ in scene.others] == names[1:]
+    with pytest.raises(InputError, match="pool: unknown object.*'nope'"):
+        clutter_names(3, 0, ["heldout_1", "nope", "book"])
+    # too small a pool for a table of 6 fails before any work
+    assert main(["bench", "--quality", "--clutter", "--objects", "heldout:4"]) == 2
+    assert "pool: needs at least count=6 distinct names, got 4" in capsys.readouterr().err

@@ -55,8 +55,9 @@ def add_arguments(p) -> None:
                    help="--clutter: also run every case with the obstacles left out of the kernel, for comparison")
 
 
-def arrangements(count: int, seed: int) -> list[tuple[list[str], int]]:
-    """``count`` seeded ``(names, scene_seed)`` pairs: 3-6 objects each (the first the target)."""
+def arrangements(count: int, seed: int, pool=None) -> list[tuple[list[str], int]]:
+    """``count`` seeded ``(names, scene_seed)`` pairs: 3-6 objects each (the first the target),
+    drawn from ``pool`` (object names; None: the development set)."""
     from ..objects.scene import clutter_names
 
     rng = np.random.default_rng([int(seed), 7])
@@ -64,7 +65,7 @@ def arrangements(count: int, seed: int) -> list[tuple[list[str], int]]:
     for s in range(count):
         n = int(rng.integers(COUNT[0], COUNT[1] + 1))
         scene_seed = int(rng.integers(0, 2**31 - 1))
-        out.append((list(clutter_names(n, scene_seed)), scene_seed))
+        out.append((list(clutter_names(n, scene_seed, pool)), scene_seed))
     return out
 
 
@@ -120,10 +121,11 @@ def totals(cases: list[dict]) -> dict:
 
 
 def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: int = 0, backend=None,
-            obstacles: bool = True, pad=(256, 256), on_scene=None) -> dict:
+            obstacles: bool = True, pad=(256, 256), on_scene=None, pool=None) -> dict:
     """Run the benchmark; returns the JSON-ready result (``cases``, ``totals``, ``timings``).
     ``obstacles=False``: the kernel blind to the neighbours. ``on_scene(index, names, cases)`` is
-    called after each arrangement."""
+    called after each arrangement. ``pool``: the object names the tables are drawn from (None:
+    the development set; e.g. :func:`jaxgrasp.objects.heldout.heldout_names`)."""
     from ..objects.scene import make_clutter_scene
     from ..sources import target_point
 
@@ -133,7 +135,7 @@ def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: i
               "episodes_simulated": 0, "steps_simulated": 0, "fallbacks": [], "physics_wall_s": 0.0}
     cases: list[dict] = []
     t_start = time.perf_counter()
-    for s, (names, scene_seed) in enumerate(arrangements(scenes, seed)):
+    for s, (names, scene_seed) in enumerate(arrangements(scenes, seed, pool)):
         rng = np.random.default_rng([int(seed), zlib.crc32(names[0].encode()), s, 2])
         mine = []
         for j, view in enumerate(q.make_views(names[0], views, seed + 1000 * (s + 1), cfg.camera)):
@@ -263,8 +265,14 @@ def run(args) -> int:
     seed = int(getattr(args, "seed", 0) or 0)
     pad = q.QUICK_PAD if quick else (256, 256)
     ep = cfg.verify.episode()
+    pool = q.object_names_arg(args.objects) if getattr(args, "objects", None) else None
+    if pool is not None:
+        from ..objects.scene import clutter_names
+
+        clutter_names(COUNT[1], 0, pool)  # unknown names or too few of them fail before any work
     print(f"clutter benchmark: {scenes} arrangements of {COUNT[0]}-{COUNT[1]} objects x {views} views = "
-          f"{scenes * views} cases; grasp points per case: {normals or 'every point'}; seed {seed}")
+          f"{scenes * views} cases; grasp points per case: {normals or 'every point'}; seed {seed}; objects from "
+          + ("the development set" if pool is None else f"{len(pool)} given ({pool[0]} ... {pool[-1]})"))
     print(f"device: {q._device(backend, cfg.verify.threads or None)}; physics backend {backend}; success = target "
           f"lifted and held and no other object moved > {ep.knock_distance * 100:g} cm or tilted > "
           f"{ep.knock_tilt_deg:g} deg")
@@ -274,7 +282,7 @@ def run(args) -> int:
     for title, use in modes:
         print(f"-- {title}")
         r = measure(cfg, scenes, views, normals, seed, backend, use, pad,
-                    on_scene=lambda s, names, cases: print(_row(s, names, cases), flush=True))
+                    on_scene=lambda s, names, cases: print(_row(s, names, cases), flush=True), pool=pool)
         _print_totals(r, f"totals ({title})")
         tm = r["timings"]
         print(f"time [s]: perception {tm['perception_s']:.1f}; kernel: {tm['kernel_compiles']} compile(s) "
@@ -291,7 +299,7 @@ def run(args) -> int:
     result["speed"] = sp
     result.update({"benchmark": "quality-clutter", "device": q._device(backend, cfg.verify.threads or None),
                    "config_sources": [str(s) for s in cfg.sources], "scenes": scenes, "views": views,
-                   "normals": normals, "seed": seed, "git_commit": q._commit(),
+                   "normals": normals, "seed": seed, "git_commit": q._commit(), "pool": pool,
                    "thresholds": {"knock_distance_m": ep.knock_distance, "knock_tilt_deg": ep.knock_tilt_deg}})
     out = getattr(args, "json", None)
     if out:
