@@ -194,25 +194,26 @@ def clutter_scene(seed, cfg=None):
     return make_clutter_scene(clutter_names(CLUTTER_OBJECTS, int(text)), int(text), view=view, intrinsics=intr)
 
 
-def target_point(scene) -> np.ndarray:
+def target_point(scene, noise=None) -> np.ndarray:
     """``(3,)`` [m], camera frame: the point a user would click to name ``scene``'s own target
-    object (``scene.obj``): of its surface points that the scene's camera sees (a noise-free
-    render, every object of the scene present), the one nearest its bounding-box centre; the
-    bounding-box centre itself where the camera sees none of it (a target hidden behind its
-    neighbours, which perception then refuses to name). ``target=`` this point plans on that
-    object (the object nearest it). (The centre alone lies more than
+    object (``scene.obj``) in the image the camera takes (``noise``: its
+    :class:`~jaxgrasp.perception.camera.CameraNoise`, None for none; every object of the scene
+    present): of the target's pixels, the one whose point is nearest the mean of their points,
+    the middle of what is seen of it, away from its edges (which the pipeline's filters may
+    drop); the target's bounding-box centre where the camera sees none of it (hidden behind its
+    neighbours: perception then refuses to name it). ``target=`` this point plans on that object
+    (the object nearest it). (The box centre alone lies more than
     :data:`jaxgrasp.perception.preprocess.TARGET_RADIUS` inside objects over 10 cm across.)"""
     from .objects.scene import object_bounds
     from .perception.camera import OBJECT_LABEL, render
 
+    r = render(scene, noise)
+    seen = r.points[r.point_labels == OBJECT_LABEL]
+    if len(seen):
+        return np.asarray(seen[np.argmin(np.linalg.norm(seen - seen.mean(axis=0), axis=1))], float)
     lo, hi = object_bounds(scene.obj)
     centre_w = np.asarray(scene.object_pose, float) @ np.r_[(lo + hi) / 2, 1.0]
-    centre = (np.linalg.inv(np.asarray(scene.camera_pose, float)) @ centre_w)[:3]
-    r = render(scene)
-    seen = r.points[r.point_labels == OBJECT_LABEL]
-    if not len(seen):
-        return centre
-    return np.asarray(seen[np.argmin(np.linalg.norm(seen - centre, axis=1))], float)
+    return (np.linalg.inv(np.asarray(scene.camera_pose, float)) @ centre_w)[:3]
 
 
 def _synthetic(name: str) -> LoadedCloud:

@@ -312,9 +312,10 @@ def test_result_without_the_new_fields_has_no_obstacles(results):
 
 def test_target_point_names_a_large_target_by_a_point_on_it():
     """The benchmarks and ``jaxgrasp demo --clutter`` name the target by a point of it the camera
-    sees (a user's click), not by its bounding-box centre, which lies more than the 5 cm target
-    radius inside a large box (10.7 x 11.8 x 15.3 cm, ``heldout_16``): with the centre every view
-    of its tables was refused as naming no object."""
+    sees (a user's click in the middle of what is seen of it), not by its bounding-box centre,
+    which lies more than the 5 cm target radius inside a large box (10.7 x 11.8 x 15.3 cm,
+    ``heldout_16``): with the centre every view of its tables was refused as naming no object,
+    and with the seen point nearest the centre (on a face seen at a grazing angle) some were."""
     from jaxgrasp.benchmarks import clutter as cl
     from jaxgrasp.benchmarks import quality as q
     from jaxgrasp.config import load_config
@@ -335,11 +336,11 @@ def test_target_point_names_a_large_target_by_a_point_on_it():
     seen = render(scene).points
     seen = seen[render(scene).point_labels == OBJECT_LABEL]
     assert cKDTree(seen).query(centre)[0] > TARGET_RADIUS  # the centre alone names nothing
-    p = target_point(scene)
-    assert cKDTree(seen).query(p)[0] < 1e-9  # a seen point of the target
+    p = target_point(scene, noise)
+    truth = render(scene, noise)
+    assert cKDTree(truth.points[truth.point_labels == OBJECT_LABEL]).query(p)[0] < 1e-9  # a seen point of the target
     with pytest.raises(InputError, match="names no object"):
         cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=centre)
     res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=p)
-    truth = render(scene, noise)
     lab = truth.point_labels[cKDTree(truth.points).query(res.points)[1]]
     assert np.mean(lab == OBJECT_LABEL) > 0.95  # the target's points, not a neighbour's

@@ -141,7 +141,7 @@ def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: i
         for j, view in enumerate(q.make_views(names[0], views, seed + 1000 * (s + 1), cfg.camera)):
             intr, v, noise = q.view_config(cfg, view)
             scene = make_clutter_scene(names, scene_seed, view=v, intrinsics=intr)
-            case = q.plan_scene(scene, view, noise, cfg, normals, rng, timing, pad, target=target_point(scene),
+            case = q.plan_scene(scene, view, noise, cfg, normals, rng, timing, pad, target=target_point(scene, noise),
                                 obstacles=obstacles)
             case.update(view_index=j, scene_index=s, scene_seed=scene_seed, names=list(names), objects=len(names))
             mine.append(case)

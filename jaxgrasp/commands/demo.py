@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
             raise InputError("--clutter: not with --synthetic (the clutter table is rendered)")
         if args.clutter < 0:
             raise InputError(f"--clutter: the seed must be >= 0, got {args.clutter}")
-        r = planner.plan(f"clutter:{args.clutter}", target=target_point(clutter_scene(args.clutter, cfg)))
+        r = planner.plan(f"clutter:{args.clutter}",
+                         target=target_point(clutter_scene(args.clutter, cfg), cfg.camera.native()[2]))
     else:
         r = planner.plan(None if args.synthetic else f"object:{args.object}")  # counts() include unreachable
     cloud, res, scene, cands, chosen, grasp = r.cloud, r.perception, r.scene, r.candidates, r.grasps, r.grasp
