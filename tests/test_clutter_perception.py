@@ -258,13 +258,32 @@ def test_preprocessed_carries_the_other_objects(raw):
         assert np.all(_in_box(pre.other_points[pre.other_ids == i], BOXES[i]))
 
 
-def test_min_object_points_drops_small_clusters(raw):
+def test_a_cluster_too_small_for_an_object_stays_an_obstacle(raw):
+    """A cluster under ``min_object_points`` is no object (no id, no cloud, not a target), but
+    its points are still above the table: every object's obstacles hold them as loose points
+    (id ``len(objects)``), seen points only. Points within 2 cluster_eps of an object are its
+    fringe and are not."""
     counts = [o.count for o in preprocess(raw.points, PRE, raw.camera_pose).objects]
     cfg = PreprocessConfig(min_object_points=counts[2] + 1)
     res = perceive(raw, cfg, UNSEEN)
-    assert len(res.objects) == 2 and set(res.obstacle_ids.tolist()) == {1}
+    assert len(res.objects) == 2 and set(res.obstacle_ids.tolist()) == {1, 2}
+    assert len(res.loose) == counts[2] and np.all(_in_box(res.loose, BOXES[2]))
+    assert np.array_equal(res.obstacles[res.obstacle_ids == 2], res.loose)
+    for i in (0, 1):
+        pts, ids = res.obstacles_for(i)
+        assert _contains(pts[ids == 2], res.loose) and (ids == 2).sum() == len(res.loose)
+    assert set(res.object_clouds()) == {0, 1} and res.to_dict()["loose_points"] == counts[2]
     with pytest.raises(InputError, match=r"target: id 2 out of range: the scene has 2 objects \(ids 0-1\)"):
         preprocess(raw.points, cfg, raw.camera_pose, target=2)
+    # with the default sizes there is nothing loose: every point is in an object
+    assert len(perceive(raw, PRE, UNSEEN).loose) == 0
+    # stray points (5, too few for a cluster) next to A's top are its fringe, not obstacles;
+    # farther ones are loose (the statistical outlier filter off: it would drop both groups)
+    patch = np.stack(np.meshgrid([0.0, 0.003], [0.0, 0.003, 0.006], indexing="ij"), -1).reshape(-1, 2)[:5]
+    near = _to_camera(np.c_[patch, np.full(5, 0.14 + 0.008)])
+    far = _to_camera(np.c_[patch, np.full(5, 0.14 + 0.045)])
+    pre = preprocess(np.concatenate([raw.points, near, far]), PreprocessConfig(outlier_neighbors=0), raw.camera_pose)
+    assert len(pre.loose_points) == 5 and _contains(far, pre.loose_points)
 
 
 # ---------------------------------------------------------------------------- refusals

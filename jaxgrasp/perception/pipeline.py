@@ -66,8 +66,14 @@ class PerceptionResult:
       target_id: the id of the target (the object of ``cloud``, ``points``, ``unseen``).
       obstacles: ``(No, 3)`` float64 points [m], camera frame, of every other object: its seen
         points (preprocessed as the target's) and its unseen part (:func:`unseen_points` as for
-        the target), by ascending id, each object's seen points first; empty for a lone object.
-      obstacle_ids: ``(No,)`` int the object id of each obstacle point.
+        the target), by ascending id, each object's seen points first; then the :attr:`loose`
+        points; empty for a lone object.
+      obstacle_ids: ``(No,)`` int the object id of each obstacle point (the loose points:
+        ``len(objects)``, an id of no object).
+      loose: ``(l, 3)`` float64 points [m], camera frame, above the table in no object (too few
+        to be one: a neighbour seen in fragments, a part left above the table band; see
+        :attr:`~jaxgrasp.perception.preprocess.Preprocessed.loose_points`): obstacles of every
+        object, their seen points only (too few for an unseen part).
       others: per other object, by ascending id, ``(id, points (n, 3), normals (n, 3), unseen
         (u, 3))`` [m], camera frame (its part of :attr:`obstacles`, split); see
         :meth:`object_clouds`.
@@ -92,6 +98,7 @@ class PerceptionResult:
     obstacles: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
     obstacle_ids: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     others: tuple = ()
+    loose: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
 
     def object_clouds(self, min_points: int = 3) -> dict:
         """``{id: ObjectCloud}`` of every object of the scene (the target's is :attr:`cloud`; each
@@ -106,8 +113,9 @@ class PerceptionResult:
     def obstacles_for(self, object_id: int) -> tuple[np.ndarray, np.ndarray]:
         """``(points (No, 3) [m] camera frame, ids (No,) int)``: the obstacles of object
         ``object_id`` when it is the one grasped: every OTHER object's seen points and unseen
-        part (the target's included when ``object_id`` is not the target), by ascending id. For
-        the target this is :attr:`obstacles` / :attr:`obstacle_ids`; empty for a lone object.
+        part (the target's included when ``object_id`` is not the target), by ascending id, then
+        the :attr:`loose` points (id ``len(objects)``). For the target this is :attr:`obstacles`
+        / :attr:`obstacle_ids`; empty for a lone object with no loose points.
 
         Raises:
           InputError: ``object_id`` is not an object of the scene."""
@@ -119,6 +127,10 @@ class PerceptionResult:
         if isinstance(object_id, bool) or not isinstance(object_id, (int, np.integer)) or int(object_id) not in parts:
             raise InputError(f"object_id: must be one of the scene's object ids {sorted(parts)}, got {object_id!r}")
         rest = [j for j in sorted(parts) if j != int(object_id)]
+        loose = np.asarray(self.loose, np.float64).reshape(-1, 3)
+        if len(loose):
+            parts[len(self.objects)] = loose
+            rest.append(len(self.objects))
         if not rest:
             return np.zeros((0, 3)), np.zeros(0, int)
         return (np.concatenate([parts[j] for j in rest]).astype(np.float64),
@@ -164,13 +176,15 @@ class PerceptionResult:
             "objects": [o.to_dict() for o in self.objects],
             "target_id": self.target_id,
             "obstacle_points": int(len(self.obstacles)),
+            "loose_points": int(len(self.loose)),
         }
 
 
 def _obstacles(pre, unseen: UnseenConfig, voxel: float, source: str) -> tuple[np.ndarray, np.ndarray, tuple]:
     """``(obstacles (No, 3) [m] camera frame, obstacle_ids (No,) int, others)``: each other
-    object's seen points (``pre.other_points``) and its unseen part, by ascending id, and the same
-    split per object (:attr:`PerceptionResult.others`). An object whose boundary is too small for
+    object's seen points (``pre.other_points``) and its unseen part, by ascending id, then the
+    loose points (``pre.loose_points``, id ``len(pre.objects)``), and the same split per object
+    (:attr:`PerceptionResult.others`, the loose points in none). An object whose boundary is too small for
     :func:`unseen_points` (a :class:`PerceptionError` for the target) keeps its seen points only: a
     neighbour never makes the target's perception fail."""
     pts, ids, others = [np.zeros((0, 3))], [np.zeros(0, int)], []
@@ -185,6 +199,10 @@ def _obstacles(pre, unseen: UnseenConfig, voxel: float, source: str) -> tuple[np
         pts += [seen, hidden]
         ids.append(np.full(len(seen) + len(hidden), int(i), int))
         others.append((int(i), seen, pre.other_normals[sel], hidden))
+    loose = np.asarray(getattr(pre, "loose_points", np.zeros((0, 3))), np.float64).reshape(-1, 3)
+    if len(loose):  # solid to the hand, in no object: seen points only, an id of no object
+        pts.append(loose)
+        ids.append(np.full(len(loose), len(pre.objects), int))
     return np.concatenate(pts), np.concatenate(ids), tuple(others)
 
 
@@ -215,7 +233,8 @@ def perceive(raw: RawCloud, config: PreprocessConfig = PreprocessConfig(),
                             raw.camera_pose, raw.source, seconds, table_frame=frame,
                             depth_noise=pre.depth_noise, plane_band=pre.plane_band,
                             objects=pre.objects, target_id=pre.target_id,
-                            obstacles=obstacles, obstacle_ids=obstacle_ids, others=others)
+                            obstacles=obstacles, obstacle_ids=obstacle_ids, others=others,
+                            loose=np.asarray(pre.loose_points, np.float64).reshape(-1, 3))
 
 
 def cloud_from_file(path, config: PreprocessConfig = PreprocessConfig(), unseen: UnseenConfig = UnseenConfig(),

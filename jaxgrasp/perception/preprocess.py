@@ -260,6 +260,11 @@ class Preprocessed:
       other_ids: ``(k,)`` int the object id (:attr:`SceneObject.id`) of each of them.
       objects: every :class:`SceneObject` of the scene, the target included, by id.
       target_id: the target's id (an index of ``objects``).
+      loose_points: ``(l, 3)`` float64 points [m], camera frame, above the table in no object
+        (DBSCAN noise, clusters under ``min_object_points``: fragments of a neighbour seen in
+        pieces, a thin part in the table band) and farther than :data:`LOOSE_MARGIN` x
+        ``cluster_eps`` from every object's points (nearer ones are that object's fringe): solid
+        to the hand like any neighbour (:class:`~jaxgrasp.perception.PerceptionResult.loose`).
     """
 
     points: np.ndarray
@@ -274,6 +279,7 @@ class Preprocessed:
     other_ids: np.ndarray = dataclasses.field(default_factory=_empty_ids)
     objects: tuple = ()
     target_id: int = 0
+    loose_points: np.ndarray = dataclasses.field(default_factory=_empty_points)
 
 
 def _pcd(points: np.ndarray) -> "o3d.geometry.PointCloud":
@@ -560,6 +566,23 @@ def _scene_objects(pts: np.ndarray, labels: np.ndarray, min_object_points: int):
     return ranked, tuple(objects), oid
 
 
+#: loose points (:attr:`Preprocessed.loose_points`) nearer than this many ``cluster_eps`` to an
+#: object's points are that object's fringe, not an obstacle of their own
+LOOSE_MARGIN = 2.0
+
+
+def _loose(pts: np.ndarray, oid: np.ndarray, margin: float) -> np.ndarray:
+    """``(l, 3)`` the points of ``pts`` in no object (``oid < 0``) farther than ``margin`` [m]
+    from every object point."""
+    loose = pts[oid < 0]
+    if not len(loose) or not np.any(oid >= 0):
+        return np.asarray(loose, np.float64).reshape(-1, 3)
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(pts[oid >= 0]).query(loose, distance_upper_bound=margin)
+    return np.asarray(loose[~np.isfinite(d)], np.float64)
+
+
 def _select_target(target, objects: tuple, pts: np.ndarray, oid: np.ndarray):
     """The id of the object ``target`` (parsed by :func:`_parse_target`, not ``"largest"``) names
     among ``objects`` (none: None); :class:`InputError` naming ``target`` for an id out of range or
@@ -819,6 +842,7 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     labels = np.asarray(_pcd(pts).cluster_dbscan(c.cluster_eps, c.cluster_min_points), int)
     ranked, objects, oid = _scene_objects(pts, labels, c.min_object_points)
     clustered = pts
+    loose = _loose(clustered, oid, LOOSE_MARGIN * c.cluster_eps)
     if isinstance(target, str) and target == "largest":  # today's step, unchanged
         tid = 0
         pts = pts[labels == ranked[0]] if ranked else pts[:0]
@@ -864,7 +888,8 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         other_n.append(qn)
         other_i.append(np.full(len(q), o.id, int))
     return Preprocessed(pts, nrm, plane, tuple(steps), stages if keep_stages else None, noise, band,
-                        np.concatenate(other_p), np.concatenate(other_n), np.concatenate(other_i), objects, tid)
+                        np.concatenate(other_p), np.concatenate(other_n), np.concatenate(other_i), objects, tid,
+                        loose)
 
 
 def table_frame(plane, points) -> np.ndarray:
