@@ -260,11 +260,13 @@ class Preprocessed:
       other_ids: ``(k,)`` int the object id (:attr:`SceneObject.id`) of each of them.
       objects: every :class:`SceneObject` of the scene, the target included, by id.
       target_id: the target's id (an index of ``objects``).
-      loose_points: ``(l, 3)`` float64 points [m], camera frame, above the table in no object
-        (DBSCAN noise, clusters under ``min_object_points``: fragments of a neighbour seen in
-        pieces, a thin part in the table band) and farther than :data:`LOOSE_MARGIN` x
-        ``cluster_eps`` from every object's points (nearer ones are that object's fringe): solid
-        to the hand like any neighbour (:class:`~jaxgrasp.perception.PerceptionResult.loose`).
+      loose_points: ``(l, 3)`` float64 points [m], camera frame, above the table in a cluster too
+        small for an object (at least ``cluster_min_points``, under ``min_object_points``:
+        fragments of a neighbour seen in pieces, a thin part in the table band) farther than
+        :data:`LOOSE_MARGIN` x ``cluster_eps`` from every object's points (nearer ones are that
+        object's fringe): solid to the hand like any neighbour
+        (:class:`~jaxgrasp.perception.PerceptionResult.loose`). Scattered points in no cluster
+        (DBSCAN noise: flying pixels, table noise above the band) are dropped.
     """
 
     points: np.ndarray
@@ -571,10 +573,11 @@ def _scene_objects(pts: np.ndarray, labels: np.ndarray, min_object_points: int):
 LOOSE_MARGIN = 2.0
 
 
-def _loose(pts: np.ndarray, oid: np.ndarray, margin: float) -> np.ndarray:
-    """``(l, 3)`` the points of ``pts`` in no object (``oid < 0``) farther than ``margin`` [m]
-    from every object point."""
-    loose = pts[oid < 0]
+def _loose(pts: np.ndarray, oid: np.ndarray, labels: np.ndarray, margin: float) -> np.ndarray:
+    """``(l, 3)`` the points of ``pts`` in a DBSCAN cluster (``labels >= 0``: at least
+    ``cluster_min_points`` dense points; scattered noise is dropped) but in no object (``oid < 0``),
+    farther than ``margin`` [m] from every object point."""
+    loose = pts[(oid < 0) & (labels >= 0)]
     if not len(loose) or not np.any(oid >= 0):
         return np.asarray(loose, np.float64).reshape(-1, 3)
     from scipy.spatial import cKDTree
@@ -842,7 +845,7 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     labels = np.asarray(_pcd(pts).cluster_dbscan(c.cluster_eps, c.cluster_min_points), int)
     ranked, objects, oid = _scene_objects(pts, labels, c.min_object_points)
     clustered = pts
-    loose = _loose(clustered, oid, LOOSE_MARGIN * c.cluster_eps)
+    loose = _loose(clustered, oid, labels, LOOSE_MARGIN * c.cluster_eps)
     if isinstance(target, str) and target == "largest":  # today's step, unchanged
         tid = 0
         pts = pts[labels == ranked[0]] if ranked else pts[:0]
