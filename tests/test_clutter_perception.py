@@ -261,8 +261,8 @@ def test_preprocessed_carries_the_other_objects(raw):
 def test_a_cluster_too_small_for_an_object_stays_an_obstacle(raw):
     """A cluster under ``min_object_points`` is no object (no id, no cloud, not a target), but
     its points are still above the table: every object's obstacles hold them as loose points
-    (id ``len(objects)``), seen points only. Points within 2 cluster_eps of an object are its
-    fringe and are not."""
+    (id ``len(objects)``), seen points only. Clusters within 2 cluster_eps of an object are its
+    fringe, and scattered points in no cluster are noise: neither is."""
     counts = [o.count for o in preprocess(raw.points, PRE, raw.camera_pose).objects]
     cfg = PreprocessConfig(min_object_points=counts[2] + 1)
     res = perceive(raw, cfg, UNSEEN)
@@ -277,13 +277,17 @@ def test_a_cluster_too_small_for_an_object_stays_an_obstacle(raw):
         preprocess(raw.points, cfg, raw.camera_pose, target=2)
     # with the default sizes there is nothing loose: every point is in an object
     assert len(perceive(raw, PRE, UNSEEN).loose) == 0
-    # stray points (5, too few for a cluster) next to A's top are its fringe, not obstacles;
-    # farther ones are loose (the statistical outlier filter off: it would drop both groups)
-    patch = np.stack(np.meshgrid([0.0, 0.003], [0.0, 0.003, 0.006], indexing="ij"), -1).reshape(-1, 2)[:5]
-    near = _to_camera(np.c_[patch, np.full(5, 0.14 + 0.008)])
-    far = _to_camera(np.c_[patch, np.full(5, 0.14 + 0.045)])
-    pre = preprocess(np.concatenate([raw.points, near, far]), PreprocessConfig(outlier_neighbors=0), raw.camera_pose)
-    assert len(pre.loose_points) == 5 and _contains(far, pre.loose_points)
+    # a small cluster (12 points on a 3 mm grid, under min_object_points) next to A's top is its
+    # fringe, not an obstacle; one farther away is loose; scattered points in no cluster (3 mm
+    # apart along a 4 cm line, too few within cluster_eps of each other) are dropped as noise
+    # (the statistical outlier filter off: it would drop them all)
+    grid = np.stack(np.meshgrid(np.arange(3) * 0.003, np.arange(4) * 0.003, indexing="ij"), -1).reshape(-1, 2)
+    near = _to_camera(np.c_[grid, np.full(12, 0.14 + 0.008)])
+    far = _to_camera(np.c_[grid, np.full(12, 0.14 + 0.045)])
+    stray = _to_camera(np.array([[0.0, 0.08, 0.10], [0.0, 0.11, 0.10]]))
+    pre = preprocess(np.concatenate([raw.points, near, far, stray]), PreprocessConfig(outlier_neighbors=0),
+                     raw.camera_pose)
+    assert len(pre.loose_points) == 12 and _contains(far, pre.loose_points)
 
 
 # ---------------------------------------------------------------------------- refusals
