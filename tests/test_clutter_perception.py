@@ -277,17 +277,24 @@ def test_a_cluster_too_small_for_an_object_stays_an_obstacle(raw):
         preprocess(raw.points, cfg, raw.camera_pose, target=2)
     # with the default sizes there is nothing loose: every point is in an object
     assert len(perceive(raw, PRE, UNSEEN).loose) == 0
-    # a small cluster (12 points on a 3 mm grid, under min_object_points) next to A's top is its
-    # fringe, not an obstacle; one farther away is loose; scattered points in no cluster (3 mm
-    # apart along a 4 cm line, too few within cluster_eps of each other) are dropped as noise
-    # (the statistical outlier filter off: it would drop them all)
+    # a small cluster (12 points on a 3 mm grid, under min_object_points) 4.5 cm above A's top is
+    # loose; scattered points in no cluster (3 cm apart) are dropped as noise (the statistical
+    # outlier filter off: it would drop them all)
     grid = np.stack(np.meshgrid(np.arange(3) * 0.003, np.arange(4) * 0.003, indexing="ij"), -1).reshape(-1, 2)
-    near = _to_camera(np.c_[grid, np.full(12, 0.14 + 0.008)])
     far = _to_camera(np.c_[grid, np.full(12, 0.14 + 0.045)])
     stray = _to_camera(np.array([[0.0, 0.08, 0.10], [0.0, 0.11, 0.10]]))
-    pre = preprocess(np.concatenate([raw.points, near, far, stray]), PreprocessConfig(outlier_neighbors=0),
-                     raw.camera_pose)
-    assert len(pre.loose_points) == 12 and _contains(far, pre.loose_points)
+    cfg = PreprocessConfig(outlier_neighbors=0)
+    pre = preprocess(np.concatenate([raw.points, far, stray]), cfg, raw.camera_pose)
+    assert len(pre.objects) == 3 and len(pre.loose_points) == 12 and _contains(far, pre.loose_points)
+    # a fringe cluster is dropped whole: a 2 x 2 x 7 column (28 points, 3 mm apart) from 1.2 to
+    # 3.0 cm above A's top, its upper points farther than 2 cluster_eps from A
+    col = np.stack(np.meshgrid([0.0, 0.003], [0.0, 0.003], 0.14 + 0.012 + 0.003 * np.arange(7), indexing="ij"),
+                   -1).reshape(-1, 3)
+    tall = preprocess(np.concatenate([raw.points, _to_camera(col)]), cfg, raw.camera_pose)
+    assert len(tall.objects) == 3 and len(tall.loose_points) == 0
+    # (the same column 4.5 cm above A's top: loose, all 28)
+    col[:, 2] += 0.033
+    assert len(preprocess(np.concatenate([raw.points, _to_camera(col)]), cfg, raw.camera_pose).loose_points) == 28
 
 
 # ---------------------------------------------------------------------------- refusals

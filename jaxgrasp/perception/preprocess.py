@@ -262,9 +262,9 @@ class Preprocessed:
       target_id: the target's id (an index of ``objects``).
       loose_points: ``(l, 3)`` float64 points [m], camera frame, above the table in a cluster too
         small for an object (at least ``cluster_min_points``, under ``min_object_points``:
-        fragments of a neighbour seen in pieces, a thin part in the table band) farther than
-        :data:`LOOSE_MARGIN` x ``cluster_eps`` from every object's points (nearer ones are that
-        object's fringe): solid to the hand like any neighbour
+        fragments of a neighbour seen in pieces, a thin part in the table band) that lies wholly
+        farther than :data:`LOOSE_MARGIN` x ``cluster_eps`` from every object's points (a
+        cluster nearer is that object's fringe, a piece of it seen apart): solid to the hand like any neighbour
         (:class:`~jaxgrasp.perception.PerceptionResult.loose`). Scattered points in no cluster
         (DBSCAN noise: flying pixels, table noise above the band) are dropped.
     """
@@ -568,22 +568,26 @@ def _scene_objects(pts: np.ndarray, labels: np.ndarray, min_object_points: int):
     return ranked, tuple(objects), oid
 
 
-#: loose points (:attr:`Preprocessed.loose_points`) nearer than this many ``cluster_eps`` to an
-#: object's points are that object's fringe, not an obstacle of their own
+#: a small cluster with a point nearer than this many ``cluster_eps`` to an object's points is
+#: that object's fringe, not loose obstacle points of its own (:attr:`Preprocessed.loose_points`)
 LOOSE_MARGIN = 2.0
 
 
 def _loose(pts: np.ndarray, oid: np.ndarray, labels: np.ndarray, margin: float) -> np.ndarray:
-    """``(l, 3)`` the points of ``pts`` in a DBSCAN cluster (``labels >= 0``: at least
-    ``cluster_min_points`` dense points; scattered noise is dropped) but in no object (``oid < 0``),
-    farther than ``margin`` [m] from every object point."""
-    loose = pts[(oid < 0) & (labels >= 0)]
-    if not len(loose) or not np.any(oid >= 0):
-        return np.asarray(loose, np.float64).reshape(-1, 3)
-    from scipy.spatial import cKDTree
+    """``(l, 3)`` the points of ``pts`` in DBSCAN clusters (``labels >= 0``: at least
+    ``cluster_min_points`` dense points; scattered noise is dropped) that are no object
+    (``oid < 0``) and lie wholly farther than ``margin`` [m] from every object point (a cluster
+    with a point nearer is that object's fringe, a piece of it seen apart)."""
+    small = (oid < 0) & (labels >= 0)
+    if not small.any():
+        return np.zeros((0, 3))
+    if np.any(oid >= 0):
+        from scipy.spatial import cKDTree
 
-    d, _ = cKDTree(pts[oid >= 0]).query(loose, distance_upper_bound=margin)
-    return np.asarray(loose[~np.isfinite(d)], np.float64)
+        d, _ = cKDTree(pts[oid >= 0]).query(pts[small], distance_upper_bound=margin)
+        fringe = np.unique(labels[small][np.isfinite(d)])
+        small &= ~np.isin(labels, fringe)
+    return np.asarray(pts[small], np.float64).reshape(-1, 3)
 
 
 def _select_target(target, objects: tuple, pts: np.ndarray, oid: np.ndarray):
