@@ -38,6 +38,7 @@ import numpy as np
 
 from ..errors import InputError
 from .base import ObjectModel, Primitive
+from .household import _lying_prism  # a cylinder lying along x on a face of its prism (stable, not on an edge)
 from .mesh import convex_prism, object_mesh, quat_axis_angle
 
 __all__ = ["FAMILIES", "HELDOUT_COUNT", "HELDOUT_SEED", "heldout_object", "heldout_names", "is_heldout_name",
@@ -48,7 +49,6 @@ HELDOUT_COUNT = 24  #: objects of ``--objects heldout`` (three of each family)
 HELDOUT_SEED = 20261224  #: the generator's seed (fixed: the set must not move)
 MAX_INDEX = 9999  #: largest index of ``heldout_<i>``
 _NAME = re.compile(r"^heldout_(\d{1,4})$")
-_Y90 = quat_axis_angle((0, 1, 0), math.pi / 2)  # part z axis -> object x axis
 
 
 def is_heldout_name(name: str) -> bool:
@@ -87,13 +87,6 @@ def _volume(part: Primitive) -> float:
     return _prism_volume(part)
 
 
-def _lying_prism(radius: float, length: float, sides: int = 16) -> Primitive:
-    """A cylinder lying along x on a face of its prism (a stable pose, not on an edge)."""
-    part = convex_prism(radius, radius, -length / 2, length / 2, sides=sides, phase=math.pi / sides)
-    return Primitive("mesh", pos=(0.0, 0.0, radius * math.cos(math.pi / sides)), quat=_Y90,
-                     vertices=part.vertices, faces=part.faces)
-
-
 def _parts(family: str, rng: np.random.Generator) -> tuple[tuple, float]:
     """``(parts, volume factor)`` of one object of ``family``."""
     u = rng.uniform
@@ -104,7 +97,7 @@ def _parts(family: str, rng: np.random.Generator) -> tuple[tuple, float]:
         r, h = u(0.025, 0.05), u(0.04, 0.20)
         return (convex_prism(r, r, 0.0, h, sides=20),), 1.0
     if family == "rod":
-        return (_lying_prism(u(0.01, 0.04), u(0.08, 0.22)),), 1.0
+        return (_lying_prism(u(0.01, 0.04), u(0.08, 0.22), sides=16),), 1.0
     if family == "blob":
         n, size, height = int(rng.integers(2, 6)), u(0.05, 0.11), u(0.03, 0.09)
         parts = []
@@ -131,7 +124,7 @@ def _parts(family: str, rng: np.random.Generator) -> tuple[tuple, float]:
         hx, hy = u(0.01, 0.03), u(0.02, 0.06)
         hz = r * u(1.0, 1.6)  # the head at least as tall as the handle: both rest on the table
         head = Primitive("box", (hx, hy, hz), pos=(length / 2 + hx * 0.8, 0.0, hz))
-        return (_lying_prism(r, length), head), 1.0
+        return (_lying_prism(r, length, sides=16), head), 1.0
     if family == "pebble":
         a, b = u(0.02, 0.05), u(0.02, 0.05)
         c = min(a, b) * u(0.4, 0.95)  # the shortest semi-axis vertical: it rests on its flattest side
