@@ -15,7 +15,7 @@ Families (object ``heldout_<i>`` is of family ``i mod 8``; sizes are full extent
 ``can``     a standing cylinder (a 20-sided prism), radius 2.5-5 cm, 4-20 cm tall
 ``rod``     a cylinder lying on a face of its 16-sided prism, radius 1-4 cm, 8-22 cm long
 ``blob``    2-5 overlapping ellipsoids over a 5-11 cm footprint, 3-9 cm tall
-``bottle``  an elliptic body 5-9 cm across, a shoulder, a neck and a cap, 12-28 cm tall
+``bottle``  an elliptic body 5-9 cm across, a shoulder, a neck and a cap, 11-29 cm tall
 ``tool``    a lying handle (radius 0.9-1.8 cm, 8-16 cm long) with a box head at one end
 ``pebble``  an ellipsoid on its shortest axis, 4-10 cm across
 ``step``    a box with a smaller box on top, off-centre (an L-shaped block)
