@@ -7,9 +7,10 @@ from ``--views`` seeded views (:func:`jaxgrasp.benchmarks.quality.make_views` of
 benchmark's sensor model). For every view the whole path a user runs:
 
 1. **render** the scene (every object) with the virtual depth camera;
-2. **perception** keeps every cluster as an object; the target is the object nearest the true
-   target's bounding-box centre (``target=`` a point, as ``jaxgrasp plan --target X,Y,Z``); the
-   others, with their unseen parts, are obstacles;
+2. **perception** keeps every cluster as an object; the target is the object nearest the point
+   a user would click on the true target (:func:`jaxgrasp.sources.target_point`: the middle of
+   its pixels in the image taken; ``target=`` a point, as ``jaxgrasp plan --target X,Y,Z``); the
+   others, with their unseen parts, and the loose points above the table are obstacles;
 3. **kernel** with the obstacles (``hits_neighbour``, ALGORITHM.md 6d), ranking and reachability;
 4. **physics with every object present** (:func:`jaxgrasp.sim.verify_many` on the clutter
    scene): the top-1, top-5 and random feasible candidates (as ``--quality``).
