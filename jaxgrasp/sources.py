@@ -194,7 +194,7 @@ def clutter_scene(seed, cfg=None):
     return make_clutter_scene(clutter_names(CLUTTER_OBJECTS, int(text)), int(text), view=view, intrinsics=intr)
 
 
-def target_point(scene, noise=None) -> np.ndarray:
+def target_point(scene, noise=None, rendering=None) -> np.ndarray:
     """``(3,)`` [m], camera frame: the point a user would click to name ``scene``'s own target
     object (``scene.obj``) in the image the camera takes (``noise``: its
     :class:`~jaxgrasp.perception.camera.CameraNoise`, None for none; every object of the scene
@@ -203,11 +203,13 @@ def target_point(scene, noise=None) -> np.ndarray:
     drop); the target's bounding-box centre where the camera sees none of it (hidden behind its
     neighbours: perception then refuses to name it). ``target=`` this point plans on that object
     (the object nearest it). (The box centre alone lies more than
-    :data:`jaxgrasp.perception.preprocess.TARGET_RADIUS` inside objects over 10 cm across.)"""
+    :data:`jaxgrasp.perception.preprocess.TARGET_RADIUS` inside objects over 10 cm across.)
+    ``rendering``: that image already taken (``render(scene, noise)``, which perception can then
+    reuse: :func:`~jaxgrasp.perception.cloud_from_scene`'s ``rendering``), None: taken here."""
     from .objects.scene import object_bounds
     from .perception.camera import OBJECT_LABEL, render
 
-    r = render(scene, noise)
+    r = render(scene, noise) if rendering is None else rendering
     seen = r.points[r.point_labels == OBJECT_LABEL]
     if len(seen):
         return np.asarray(seen[np.argmin(np.linalg.norm(seen - seen.mean(axis=0), axis=1))], float)

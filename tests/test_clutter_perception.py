@@ -372,5 +372,9 @@ def test_target_point_names_a_large_target_by_a_point_on_it():
     with pytest.raises(InputError, match="names no object"):
         cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=centre)
     res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=p)
+    # the image taken once serves both (the benchmark renders each view once)
+    assert np.array_equal(target_point(scene, rendering=truth), p)
+    again = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=p, rendering=truth)
+    assert again.rendering is truth and np.array_equal(again.points, res.points)
     lab = truth.point_labels[cKDTree(truth.points).query(res.points)[1]]
     assert np.mean(lab == OBJECT_LABEL) > 0.95  # the target's points, not a neighbour's

@@ -128,6 +128,7 @@ def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: i
     called after each arrangement. ``pool``: the object names the tables are drawn from (None:
     the development set; e.g. :func:`jaxgrasp.objects.heldout.heldout_names`)."""
     from ..objects.scene import make_clutter_scene
+    from ..perception.camera import render
     from ..sources import target_point
 
     backend = backend or cfg.verify.backend
@@ -142,8 +143,9 @@ def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: i
         for j, view in enumerate(q.make_views(names[0], views, seed + 1000 * (s + 1), cfg.camera)):
             intr, v, noise = q.view_config(cfg, view)
             scene = make_clutter_scene(names, scene_seed, view=v, intrinsics=intr)
-            case = q.plan_scene(scene, view, noise, cfg, normals, rng, timing, pad, target=target_point(scene, noise),
-                                obstacles=obstacles)
+            image = render(scene, noise)  # once: the target is named in it, and perception reads it
+            case = q.plan_scene(scene, view, noise, cfg, normals, rng, timing, pad,
+                                target=target_point(scene, rendering=image), obstacles=obstacles, rendering=image)
             case.update(view_index=j, scene_index=s, scene_seed=scene_seed, names=list(names), objects=len(names))
             mine.append(case)
         t0 = time.perf_counter()

@@ -190,14 +190,15 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
 
 
 def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, pad=(256, 256), target="largest",
-               obstacles: bool = True, proxy_k: int = 0, true_surface: bool = False) -> dict:
+               obstacles: bool = True, proxy_k: int = 0, true_surface: bool = False, rendering=None) -> dict:
     """Render ``scene`` with ``noise``, perceive (``target``: which object, see
     :func:`jaxgrasp.perception.preprocess.preprocess`), evaluate (with the other objects as
     obstacles unless ``obstacles`` is False: the hand blind to them) and select; returns the case
     record (without outcomes) with, under ``_poses`` and ``_scene``, the world poses to simulate
     (flat candidate index -> pose) and the scene (working fields, dropped by
     :func:`_finish_case`). ``proxy_k`` > 0: the proxy check of :func:`measure` (the picks
-    ``proxy_ranked`` and ``proxy_pick``, the record's ``proxy_outcomes``)."""
+    ``proxy_ranked`` and ``proxy_pick``, the record's ``proxy_outcomes``). ``rendering``: the
+    scene's image with ``noise`` already taken (perception reuses it), None: rendered here."""
     import jax
 
     from ..errors import JaxgraspError
@@ -219,7 +220,7 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
 
             res = SimpleNamespace(cloud=true_cloud(scene, TRUE_VOXEL), obstacles=np.zeros((0, 3)), objects=())
         else:
-            res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=target)
+            res = cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=target, rendering=rendering)
     except (JaxgraspError, ValueError, RuntimeError) as exc:
         timing["perception_s"] += time.perf_counter() - t0
         case.update(status=PERCEPTION_FAILED, stage="perception", error=f"{type(exc).__name__}: {exc}")

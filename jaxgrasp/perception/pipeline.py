@@ -257,11 +257,13 @@ def cloud_from_file(path, config: PreprocessConfig = PreprocessConfig(), unseen:
 
 def cloud_from_scene(scene: TableScene, noise: Optional[CameraNoise] = NO_NOISE,
                      config: PreprocessConfig = PreprocessConfig(), unseen: UnseenConfig = UnseenConfig(),
-                     *, target="largest") -> PerceptionResult:
+                     *, target="largest", rendering: Optional[Rendering] = None) -> PerceptionResult:
     """Render ``scene`` with the virtual camera and run the pipeline on the returns (``target``: as
-    for :func:`cloud_from_file`)."""
+    for :func:`cloud_from_file`). ``rendering``: the :class:`Rendering` of ``scene`` with
+    ``noise`` already taken (e.g. to name the target in it, :func:`jaxgrasp.sources.target_point`),
+    used instead of rendering again; None: render."""
     t0 = time.perf_counter()
-    rendering = render(scene, noise)
+    rendering = render(scene, noise) if rendering is None else rendering
     raw = RawCloud(rendering.points, np.asarray(scene.camera_pose, float), f"scene:{scene.obj.name}",
                    scene.intrinsics)
     res = perceive(raw, config, unseen, read_seconds=time.perf_counter() - t0, target=target)
