@@ -143,7 +143,9 @@ def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: i
         for j, view in enumerate(q.make_views(names[0], views, seed + 1000 * (s + 1), cfg.camera)):
             intr, v, noise = q.view_config(cfg, view)
             scene = make_clutter_scene(names, scene_seed, view=v, intrinsics=intr)
+            t0 = time.perf_counter()
             image = render(scene, noise)  # once: the target is named in it, and perception reads it
+            timing["perception_s"] += time.perf_counter() - t0  # (render + pipeline, as before)
             case = q.plan_scene(scene, view, noise, cfg, normals, rng, timing, pad,
                                 target=target_point(scene, rendering=image), obstacles=obstacles, rendering=image)
             case.update(view_index=j, scene_index=s, scene_seed=scene_seed, names=list(names), objects=len(names))
