@@ -235,6 +235,43 @@ def test_depth_cap_mask_keeps_the_seen_width_behind_the_front():
     assert depth_cap_mask(seen[:0], unseen, (0.0, 0.0, 0.5), (0.0, 0.0, 1.0)).all()
 
 
+def test_mirrored_depth_is_exact_on_outlines_symmetric_about_their_centre():
+    """mirrored_depth: the seen front of an elliptic cylinder 9 cm wide and 6 cm deep gives its
+    6 cm depth (the seen width, 9 cm, would take it as deep as wide); the two seen faces of a
+    6 x 10 cm box turned 30 deg give the depth of its far corner; a box seen face-on whose top is
+    seen gives at least its depth; with the margin, depth_cap_mask keeps the unseen points up to
+    the mirrored depth behind the front and no further."""
+    from jaxgrasp.perception.unseen import MIRROR_BAND, depth_cap_mask, mirrored_depth
+
+    cam, up = (0.0, 0.0, 0.5), (0.0, 0.0, 1.0)  # camera above the x axis: v is +x
+    a = np.linspace(np.pi / 2, 3 * np.pi / 2, 181)
+    ell = np.c_[0.5 + 0.03 * np.cos(a), 0.045 * np.sin(a), np.full(a.size, 0.1)]
+    assert abs(mirrored_depth(ell, cam, up) - 0.06) < 1e-3
+    assert abs(np.ptp(ell[:, 1]) - 0.09) < 1e-9
+    unseen = np.c_[np.linspace(0.47, 0.6, 27), np.zeros(27), np.full(27, 0.1)]
+    keep = depth_cap_mask(ell, unseen, cam, up, mirror_margin=0.005)
+    assert np.array_equal(keep, unseen[:, 0] <= 0.47 + mirrored_depth(ell, cam, up) + 0.005 + 1e-12)
+    assert unseen[keep, 0].max() < 0.54 and depth_cap_mask(ell, unseen, cam, up)[unseen[:, 0] <= 0.56].all()
+    # a 6 x 10 cm box at yaw 30 deg: the camera sees the two faces meeting at the nearest corner
+    t = np.radians(30.0)
+    R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    corners = (np.array([[-0.03, -0.05], [0.03, -0.05], [0.03, 0.05], [-0.03, 0.05]]) @ R.T) + [0.5, 0.0]
+    near = int(np.argmin(corners[:, 0]))
+    faces = [np.linspace(corners[near], corners[(near + k) % 4], 60) for k in (1, 3)]
+    box = np.c_[np.concatenate(faces), np.full(120, 0.1)]
+    v = box.mean(0) - cam
+    v = v[:2] / np.linalg.norm(v[:2])  # the horizontal viewing direction (the faces are unequal)
+    assert abs(mirrored_depth(box, cam, up) - np.ptp(corners @ v)) < 1e-3
+    # face-on, its top seen: the top's side edges run back along the view to the back face
+    xs, ys = np.meshgrid(np.linspace(0.47, 0.53, 31), np.linspace(-0.05, 0.05, 51))
+    top = np.c_[xs.ravel(), ys.ravel(), np.full(xs.size, 0.1)]
+    front = np.c_[np.full(51, 0.47), np.linspace(-0.05, 0.05, 51), np.full(51, 0.05)]
+    assert mirrored_depth(np.concatenate([top, front]), cam, up) >= 0.06 - 1e-9
+    assert MIRROR_BAND > 0 and mirrored_depth(ell[:0], cam, up) == 0.0
+    above = (float(ell[:, 0].mean()), float(ell[:, 1].mean()), 1.0)
+    assert mirrored_depth(ell, above, up) == 0.0  # looking straight down the normal
+
+
 def test_unseen_depth_cap(result):
     """depth_cap: the unseen curtain of the spray bottle ends about the seen width behind its
     front (along the viewing direction on the table); without a plane it keeps its depth L."""
@@ -251,6 +288,13 @@ def test_unseen_depth_cap(result):
     assert 0 < len(cap.points) < len(full.points)
     assert depth(cap.points).max() <= width + UnseenConfig().voxel_size
     assert depth(full.points).max() > width + 0.02
+    assert UnseenConfig().depth_mirror  # the default: no deeper than the mirrored depth either
+    from jaxgrasp.perception.unseen import mirrored_depth
+
+    mirrored = mirrored_depth(result.points, np.zeros(3), m) + UnseenConfig().mirror_margin
+    assert depth(cap.points).max() <= min(width, mirrored) + UnseenConfig().voxel_size
+    wide = unseen_points(result.points, result.normals, result.plane, UnseenConfig(depth_mirror=False))
+    assert len(cap.points) <= len(wide.points) and depth(wide.points).max() <= width + UnseenConfig().voxel_size
     bare = unseen_points(result.points, result.normals, None, UnseenConfig())
     assert np.array_equal(bare.points, unseen_points(result.points, result.normals, None, UnseenConfig(depth_cap=False)).points)
 

@@ -6,7 +6,8 @@ point whose neighbours, projected on its tangent plane, leave an angular gap abo
 ``d = b / |b|`` (camera at the origin) the samples ``b + t d``, ``t = dt, 2 dt, ..., L``, are
 kept while they stay on the camera's side of the support plane (nothing hides under the table)
 and, with ``depth_cap``, while they lie within the seen width behind the object's front
-(:func:`depth_cap_mask`). Their union, voxel-down-sampled, is ``U``. open3d is imported by the functions that use it.
+(:func:`depth_cap_mask`), and with ``depth_mirror`` also within the mirrored depth
+(:func:`mirrored_depth`: the object as deep behind its silhouette as in front of it). Their union, voxel-down-sampled, is ``U``. open3d is imported by the functions that use it.
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ from ..errors import PerceptionError
 from ..settings import check, setting
 from .preprocess import voxel_down_sample
 
-__all__ = ["UnseenConfig", "Unseen", "boundary_points", "depth_cap_mask", "top_edges", "unseen_points",
-           "LIMB_MARGIN_DEG"]
+__all__ = ["UnseenConfig", "Unseen", "boundary_points", "depth_cap_mask", "mirrored_depth", "top_edges",
+           "unseen_points", "LIMB_MARGIN_DEG", "MIRROR_BAND"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,6 +47,10 @@ class UnseenConfig:
       depth_cap: keep only the samples within the seen width behind the object's front, along the
         viewing direction on the support plane (:func:`depth_cap_mask`: an object about as deep as
         it is wide); needs the support plane (without one the rays keep their depth ``L``).
+      depth_mirror: with ``depth_cap``, also no deeper than the mirrored depth plus
+        ``mirror_margin`` (:func:`mirrored_depth`: the object's silhouette taken as the middle
+        of its depth, as on any outline symmetric about its centre).
+      mirror_margin: added to the mirrored depth [m], in [0, 0.05].
       top_edges_deg: boundary points whose normal lies within this angle of the support plane's
         normal [deg], in [0, 90) (0: none), and clearly closer to it than their viewing ray is
         steep (:func:`top_edges`), cast no ray: they are the edges of a face looking up (a box's
@@ -68,6 +73,9 @@ class UnseenConfig:
     clip_to_plane: bool = setting(True, kind=bool, help="stop the unseen rays at the table")
     depth_cap: bool = setting(True, kind=bool,
                               help="keep unseen points only within the seen width behind the object's front")
+    depth_mirror: bool = setting(True, kind=bool,
+                                 help="with depth_cap: no deeper than the object mirrored about its centre")
+    mirror_margin: float = setting(0.005, "m", 0.0, 0.05, help="added to the mirrored depth")
     top_edges_deg: float = setting(22.0, "deg", 0.0, 90.0, hi_open=True,
                                    help="boundary points with a normal this close to up cast no unseen ray (0: off)")
     min_boundary_points: int = setting(3, lo=1, kind=int, help="fewer boundary points is an error")
@@ -106,31 +114,75 @@ def boundary_points(points, normals, radius: float, max_nn: int = 30, angle_deg:
     return mask.numpy().astype(bool).reshape(-1)
 
 
-def depth_cap_mask(seen, unseen, origin, up) -> np.ndarray:
-    """``(u,)`` bool: which of ``(u, 3)`` unseen points lie at most ``W`` behind the nearest of the
+def depth_cap_mask(seen, unseen, origin, up, mirror_margin: float | None = None) -> np.ndarray:
+    """``(u,)`` bool: which of ``(u, 3)`` unseen points lie at most ``D`` behind the nearest of the
     ``(n, 3)`` seen points along the horizontal viewing direction ``v`` (from the camera centre
     ``origin`` ``(3,)`` to the seen points' mean, its component along the unit support-plane normal
-    ``up`` ``(3,)`` removed), ``W`` the seen points' extent across ``v`` on the plane: the object
-    taken about as deep as it is wide. Any frame, metres. All True when ``v`` vanishes (a camera
-    looking straight down the normal) or a set is empty."""
+    ``up`` ``(3,)`` removed). ``D = W``, the seen points' extent across ``v`` on the plane (the
+    object taken about as deep as it is wide); with ``mirror_margin`` [m] (None: off),
+    ``D = min(W, D_m + mirror_margin)``, ``D_m`` the mirrored depth (:func:`mirrored_depth`:
+    an object as deep behind its silhouette as in front of it). Any frame, metres. All True when
+    ``v`` vanishes (a camera looking straight down the normal) or a set is empty."""
     seen = np.asarray(seen, float).reshape(-1, 3)
     unseen = np.asarray(unseen, float).reshape(-1, 3)
     keep = np.ones(len(unseen), bool)
     if not len(seen) or not len(unseen):
         return keep
     o = np.asarray(origin, float).reshape(3)
+    v, across = _view_axes(seen, o, up)
+    if v is None:
+        return keep
+    front = float(((seen - o) @ v).min())
+    depth = float(np.ptp(seen @ across))
+    if mirror_margin is not None:
+        depth = min(depth, mirrored_depth(seen, o, up) + float(mirror_margin))
+    return (unseen - o) @ v <= front + depth
+
+
+MIRROR_BAND = 0.005
+"""[m] the seen points within this distance (across the view, on the plane) of the leftmost and
+of the rightmost seen point make the two silhouette bands of :func:`mirrored_depth`: about the
+voxel size and the sensor's noise, so that each band holds the silhouette's own points."""
+
+
+def _view_axes(seen, origin, up):
+    """``(v, across)``: the unit horizontal viewing direction to the mean of ``seen`` ``(n, 3)``
+    from ``origin`` ``(3,)`` (its component along the unit plane normal ``up`` removed) and
+    ``up x v``; ``(None, None)`` when ``v`` vanishes."""
     m = np.asarray(up, float).reshape(3)
     m = m / np.linalg.norm(m)
-    v = seen.mean(axis=0) - o
+    v = np.asarray(seen, float).mean(axis=0) - origin
     v = v - (v @ m) * m
     n = float(np.linalg.norm(v))
     if n < 1e-9:
-        return keep
-    v /= n
-    across = np.cross(m, v)
-    front = float(((seen - o) @ v).min())
-    width = float(np.ptp(seen @ across))
-    return (unseen - o) @ v <= front + width
+        return None, None
+    v = v / n
+    return v, np.cross(m, v)
+
+
+def mirrored_depth(seen, origin, up) -> float:
+    """The depth [m] of an object behind its front along the horizontal viewing direction ``v``
+    (as in :func:`depth_cap_mask`), taken as point-symmetric about its centre: with ``f`` the
+    front (the smallest ``(p - origin) . v`` over the ``(n, 3)`` seen points) and ``d_L``, ``d_R``
+    the largest ``(p - origin) . v`` over the seen points within :data:`MIRROR_BAND` of the
+    leftmost and of the rightmost seen point across ``v``, the centre lies at ``(d_L + d_R) / 2``
+    and the back at ``d_L + d_R - f``: ``D_m = d_L + d_R - 2 f``. Exact for any convex outline
+    symmetric about its centre (an ellipse, a rectangle at any yaw: its left and right extremes
+    are each other's mirror images through the centre). A silhouette that runs back along the
+    view (a box face-on whose top is seen, a rod lying along the ray) puts its far end in the
+    band and makes ``D_m`` larger, not smaller. 0 when ``v`` vanishes or ``seen`` is empty."""
+    seen = np.asarray(seen, float).reshape(-1, 3)
+    if not len(seen):
+        return 0.0
+    o = np.asarray(origin, float).reshape(3)
+    v, across = _view_axes(seen, o, up)
+    if v is None:
+        return 0.0
+    depth = (seen - o) @ v
+    a = seen @ across
+    d_left = float(depth[a <= a.min() + MIRROR_BAND].max())
+    d_right = float(depth[a >= a.max() - MIRROR_BAND].max())
+    return d_left + d_right - 2.0 * float(depth.min())
 
 
 LIMB_MARGIN_DEG = 10.0
@@ -194,6 +246,6 @@ def unseen_points(points, normals, plane: Optional[np.ndarray], config: UnseenCo
         keep = samples @ plane[:3] + plane[3] > 0
     s = samples[keep]
     if plane is not None and c.depth_cap:
-        s = s[depth_cap_mask(pts, s, np.zeros(3), plane[:3])]
+        s = s[depth_cap_mask(pts, s, np.zeros(3), plane[:3], c.mirror_margin if c.depth_mirror else None)]
     u = voxel_down_sample(s, vox) if len(s) else np.zeros((0, 3))
     return Unseen(b, u, float(dt), float(L), int(len(s)))
