@@ -1,4 +1,5 @@
-"""The held-out objects: seeded, valid, resting on the table, apart from the development set."""
+"""The held-out objects (and the generated development set of the same families): seeded, valid,
+resting on the table, apart from the development set and from each other."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ import pytest
 from jaxgrasp.benchmarks.quality import object_names_arg
 from jaxgrasp.errors import InputError
 from jaxgrasp.objects import development_names, get_object
-from jaxgrasp.objects.heldout import (FAMILIES, HELDOUT_COUNT, MAX_INDEX, family_of, heldout_names, heldout_object,
-                                      is_heldout_name)
+from jaxgrasp.objects.heldout import (FAMILIES, GENERATED_COUNT, GENERATED_SEED, HELDOUT_COUNT, HELDOUT_SEED, MAX_INDEX,
+                                      family_of, generated_names, generated_object, heldout_names, heldout_object,
+                                      is_generated_name, is_heldout_name, is_random_name)
 from jaxgrasp.objects.mesh import object_mesh
 
 
@@ -35,9 +37,36 @@ def test_deterministic_and_distinct():
     assert not np.allclose(s[0], s[1]) and not np.allclose(s[1], s[2])
 
 
+def test_the_generated_development_set_is_another_draw_of_the_same_families():
+    """generated_<i>: the held-out generator with its own seed: the same family per index, other
+    sizes, masses and friction, never a held-out object's mesh; names resolve and are told apart."""
+    assert GENERATED_SEED != HELDOUT_SEED
+    names = generated_names()
+    assert len(names) == GENERATED_COUNT == 3 * len(FAMILIES) and not set(names) & set(heldout_names(MAX_INDEX + 1))
+    assert all(is_generated_name(n) and is_random_name(n) and not is_heldout_name(n) for n in names)
+    assert is_random_name("heldout_3") and not is_generated_name("heldout_3") and not is_random_name("generated_x")
+    for i in range(len(FAMILIES)):
+        g, h = generated_object(i), heldout_object(i)
+        assert g.name == f"generated_{i}" and get_object(f"generated_{i}").mass == g.mass
+        assert {p.kind for p in g.parts} == {p.kind for p in h.parts}  # the family's kinds of parts
+        assert not np.allclose(np.ptp(object_mesh(g)[0], axis=0), np.ptp(object_mesh(h)[0], axis=0))
+        assert g.mass != h.mass and g.friction != h.friction
+    a, b = object_mesh(generated_object(9)), object_mesh(get_object("Generated_9"))
+    assert np.array_equal(a[0], b[0])
+    assert object_names_arg("generated:2,heldout:1") == ["generated_0", "generated_1", "heldout_0"]
+    assert object_names_arg("generated") == names
+    with pytest.raises(InputError, match=r"--objects: 'generated:0'"):
+        object_names_arg("generated:0")
+    with pytest.raises(InputError, match=r"generated_0 \.\.\. generated_9999"):
+        get_object("generated_10000")
+    with pytest.raises(InputError, match=r"index: a generated object's index .*\[0, 9999\]"):
+        generated_object(-1)
+
+
 @pytest.mark.parametrize("index", range(HELDOUT_COUNT))
-def test_object_is_valid_and_rests_on_the_table(index):
-    obj = heldout_object(index)
+@pytest.mark.parametrize("make", [heldout_object, generated_object], ids=["heldout", "generated"])
+def test_object_is_valid_and_rests_on_the_table(index, make):
+    obj = make(index)
     v, _ = object_mesh(obj)
     lo, hi = v.min(0), v.max(0)
     assert abs(lo[2]) < 1e-9, f"lowest point at z = {lo[2]:.3g} m, not on the table"

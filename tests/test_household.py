@@ -93,9 +93,9 @@ def _settles_by(obj, nudge: float = 0.2, seconds: float = 1.5) -> float:
 
 @pytest.mark.slow
 def test_every_object_rests_where_it_is_placed():
-    """Every development object, and every held-out one (:mod:`jaxgrasp.objects.heldout`), is
-    placed in a resting pose: nudged, it does not tip lower (within 0.1 mm; measured 0.0 mm for
-    all 42, at most 0.03 mm for the 24 held-out ones). A prism lying on an edge, as the lying can,
+    """Every development object, every held-out one (:mod:`jaxgrasp.objects.heldout`) and every
+    generated development one is placed in a resting pose: nudged, it does not tip lower (within
+    0.1 mm; measured 0.0 mm for all 42, at most 0.03 mm for the 24 held-out and the 24 generated ones). A prism lying on an edge, as the lying can,
     the rolling pin and the marker were, tips onto a face (0.3-0.4 mm lower), and a cluttered
     table's judge then counts it as a neighbour disturbed by a grasp that never touched it;
     the same prism on a face rests (both checked here, so the check can fail)."""
@@ -103,10 +103,11 @@ def test_every_object_rests_where_it_is_placed():
     from jaxgrasp.objects.household import _Y90
     from jaxgrasp.objects.mesh import convex_prism
 
-    from jaxgrasp.objects.heldout import heldout_names, heldout_object
+    from jaxgrasp.objects.heldout import generated_names, generated_object, heldout_names, heldout_object
 
     tipped = {name: _settles_by(make()) for name, make in development_set().items()}
     tipped.update({name: _settles_by(heldout_object(i)) for i, name in enumerate(heldout_names())})
+    tipped.update({name: _settles_by(generated_object(i)) for i, name in enumerate(generated_names())})
     bad = {n: f"{1e3 * v:.2f} mm" for n, v in tipped.items() if v > 1e-4}
     assert not bad, f"objects that tip lower when nudged: {bad}"
     edge = convex_prism(0.009, 0.009, -0.0675, 0.0675, sides=12)  # a vertex straight down

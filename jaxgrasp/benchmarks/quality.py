@@ -112,7 +112,8 @@ def add_arguments(p) -> None:
     p.add_argument("--objects", metavar="NAMES",
                    help="comma-separated object names (default: the development set); 'heldout' for the held-out "
                         "set of seeded random objects the planner was never tuned on (jaxgrasp.objects.heldout), "
-                        "'heldout:N' for its first N; with --clutter, the objects the tables are drawn from")
+                        "'heldout:N' for its first N; 'generated' / 'generated:N' for the development set drawn from the same "
+                        "families with another seed; with --clutter, the objects the tables are drawn from")
     p.add_argument("--views", type=int, default=None, metavar="N", help="camera views per object (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the views and random picks (default 0)")
     p.add_argument("--add-view", dest="add_views", action="append", default=[], metavar="NAME@D,EL,AZ",
@@ -775,21 +776,24 @@ def _noise_overrides(presets) -> list[str]:
 def object_names_arg(text: str) -> list[str]:
     """The object names of ``--objects``: comma-separated names, where ``heldout`` stands for the
     held-out set (:func:`jaxgrasp.objects.heldout.heldout_names`, :data:`~jaxgrasp.objects.heldout.HELDOUT_COUNT`
-    objects) and ``heldout:N`` for its first ``N``; duplicates dropped, order kept."""
+    objects) and ``heldout:N`` for its first ``N``, ``generated`` and ``generated:N`` likewise for
+    the generated development set (:func:`~jaxgrasp.objects.heldout.generated_names`);
+    duplicates dropped, order kept."""
     from ..errors import InputError
-    from ..objects.heldout import HELDOUT_COUNT, MAX_INDEX, heldout_names
+    from ..objects.heldout import GENERATED_COUNT, HELDOUT_COUNT, MAX_INDEX, generated_names, heldout_names
 
+    sets = {"heldout": (heldout_names, HELDOUT_COUNT), "generated": (generated_names, GENERATED_COUNT)}
     out = []
     for token in (t.strip() for t in str(text).split(",")):
         if not token:
             continue
-        if token == "heldout":
-            out += heldout_names(HELDOUT_COUNT)
-        elif token.startswith("heldout:"):
-            count = token.split(":", 1)[1]
+        head, sep, count = token.partition(":")
+        if head in sets and not sep:
+            out += sets[head][0](sets[head][1])
+        elif head in sets:
             if not count.isdigit() or not 1 <= int(count) <= MAX_INDEX + 1:
-                raise InputError(f"--objects: {token!r}: N of heldout:N must be an integer in [1, {MAX_INDEX + 1}]")
-            out += heldout_names(int(count))
+                raise InputError(f"--objects: {token!r}: N of {head}:N must be an integer in [1, {MAX_INDEX + 1}]")
+            out += sets[head][0](int(count))
         else:
             out.append(token)
     if not out:

@@ -33,7 +33,8 @@ def register(subparsers) -> None:
     p.add_argument("--object", default="spray_bottle", metavar="NAME",
                    help="object: the paper's five (spray_bottle, electric_drill, table_tennis_racket, toy_gun, "
                         "water_bottle), a household development object (jaxgrasp.objects.household) or a held-out "
-                        "one, heldout_0 ... heldout_9999 (jaxgrasp.objects.heldout)")
+                        "one, heldout_0 ... heldout_9999 (jaxgrasp.objects.heldout), or a generated development one, "
+                        "generated_0 ... generated_9999")
     p.add_argument("--synthetic", action="store_true",
                    help="use the numpy-only synthetic bottle (no open3d, no physics scene)")
     p.add_argument("--clutter", type=int, nargs="?", const=0, default=None, metavar="SEED",

@@ -21,6 +21,12 @@ Families (object ``heldout_<i>`` is of family ``i mod 8``; sizes are full extent
 ``step``    a box with a smaller box on top, off-centre (an L-shaped block)
 ==========  =========================================================================
 
+**A generated development set** of the same families: ``generated_<i>`` (:func:`generated_object`,
+:data:`GENERATED_SEED`, ``jaxgrasp bench --quality --objects generated``) draws its objects with
+another seed. It belongs to the development side: rules may be chosen on it (and then checked
+once on the held-out set), so that the development set covers these families too, not only the
+42 named objects; a held-out figure stays a figure on instances no rule was fitted to.
+
 Mass: a density of 300-900 kg/m^3 times the parts' volume (overlaps counted twice; the blob's
 parts at 0.6 of their sum), clipped to 20 g - 1.2 kg; sliding friction 0.4-0.7. Every object
 rests on ``z = 0`` in a stable pose (boxes on a face, prisms on a face, ellipsoids on their
@@ -42,13 +48,17 @@ from .household import _lying_prism  # a cylinder lying along x on a face of its
 from .mesh import convex_prism, object_mesh, quat_axis_angle
 
 __all__ = ["FAMILIES", "HELDOUT_COUNT", "HELDOUT_SEED", "heldout_object", "heldout_names", "is_heldout_name",
-           "family_of"]
+           "family_of", "GENERATED_COUNT", "GENERATED_SEED", "generated_object", "generated_names",
+           "is_generated_name", "is_random_name"]
 
 FAMILIES = ("box", "can", "rod", "blob", "bottle", "tool", "pebble", "step")
 HELDOUT_COUNT = 24  #: objects of ``--objects heldout`` (three of each family)
 HELDOUT_SEED = 20261224  #: the generator's seed (fixed: the set must not move)
 MAX_INDEX = 9999  #: largest index of ``heldout_<i>``
+GENERATED_COUNT = 24  #: objects of ``--objects generated`` (three of each family)
+GENERATED_SEED = 20261225  #: the generated development set's seed (another draw of the same families)
 _NAME = re.compile(r"^heldout_(\d{1,4})$")
+_GENERATED = re.compile(r"^generated_(\d{1,4})$")
 
 
 def is_heldout_name(name: str) -> bool:
@@ -56,11 +66,30 @@ def is_heldout_name(name: str) -> bool:
     return bool(_NAME.match(str(name)))
 
 
-def heldout_names(count: int = HELDOUT_COUNT) -> list[str]:
-    """``["heldout_0", ..., "heldout_<count-1>"]``; ``count`` in [1, MAX_INDEX + 1]."""
+def is_generated_name(name: str) -> bool:
+    """Whether ``name`` is of the form ``generated_<i>``, ``i`` an integer in [0, :data:`MAX_INDEX`]."""
+    return bool(_GENERATED.match(str(name)))
+
+
+def is_random_name(name: str) -> bool:
+    """Whether ``name`` names a seeded random object: ``heldout_<i>`` or ``generated_<i>``."""
+    return is_heldout_name(name) or is_generated_name(name)
+
+
+def _names(prefix: str, count: int) -> list[str]:
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= MAX_INDEX + 1:
         raise InputError(f"count: must be an integer in [1, {MAX_INDEX + 1}], got {count!r}")
-    return [f"heldout_{i}" for i in range(int(count))]
+    return [f"{prefix}_{i}" for i in range(int(count))]
+
+
+def heldout_names(count: int = HELDOUT_COUNT) -> list[str]:
+    """``["heldout_0", ..., "heldout_<count-1>"]``; ``count`` in [1, MAX_INDEX + 1]."""
+    return _names("heldout", count)
+
+
+def generated_names(count: int = GENERATED_COUNT) -> list[str]:
+    """``["generated_0", ..., "generated_<count-1>"]``; ``count`` in [1, MAX_INDEX + 1]."""
+    return _names("generated", count)
 
 
 def family_of(index: int) -> str:
@@ -150,25 +179,39 @@ def _recentred(parts: tuple) -> tuple:
     return tuple(out)
 
 
-def heldout_object(index: int) -> ObjectModel:
-    """The held-out object ``heldout_<index>`` (``index`` in [0, :data:`MAX_INDEX`]), of family
-    :func:`family_of` ``(index)``; object frame z up, resting on ``z = 0``, metres and kilograms."""
+def _random_object(prefix: str, seed: int, index: int) -> ObjectModel:
     if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index <= MAX_INDEX:
-        raise InputError(f"index: a held-out object's index must be an integer in [0, {MAX_INDEX}], got {index!r}")
+        raise InputError(f"index: a {prefix} object's index must be an integer in [0, {MAX_INDEX}], got {index!r}")
     index = int(index)
-    rng = np.random.default_rng([HELDOUT_SEED, index])
+    rng = np.random.default_rng([seed, index])
     family = family_of(index)
     parts, factor = _parts(family, rng)
     parts = _recentred(parts)
     density = rng.uniform(300.0, 900.0)
     mass = float(np.clip(density * factor * sum(_volume(p) for p in parts), 0.02, 1.2))
     friction = float(rng.uniform(0.4, 0.7))
-    return ObjectModel(f"heldout_{index}", parts, mass, friction)
+    return ObjectModel(f"{prefix}_{index}", parts, mass, friction)
+
+
+def heldout_object(index: int) -> ObjectModel:
+    """The held-out object ``heldout_<index>`` (``index`` in [0, :data:`MAX_INDEX`]), of family
+    :func:`family_of` ``(index)``; object frame z up, resting on ``z = 0``, metres and kilograms."""
+    return _random_object("heldout", HELDOUT_SEED, index)
+
+
+def generated_object(index: int) -> ObjectModel:
+    """The generated development object ``generated_<index>`` (``index`` in [0, :data:`MAX_INDEX`]):
+    :func:`heldout_object`'s families, sizes, masses and friction drawn with
+    :data:`GENERATED_SEED`; object frame z up, resting on ``z = 0``, metres and kilograms."""
+    return _random_object("generated", GENERATED_SEED, index)
 
 
 def from_name(name: str) -> ObjectModel:
-    """:func:`heldout_object` of a ``heldout_<i>`` name; :class:`InputError` naming the valid form."""
-    m = _NAME.match(str(name))
-    if not m or int(m.group(1)) > MAX_INDEX:
-        raise InputError(f"object name: {name!r} is not a held-out object; valid: heldout_0 ... heldout_{MAX_INDEX}")
-    return heldout_object(int(m.group(1)))
+    """:func:`heldout_object` of a ``heldout_<i>`` name, :func:`generated_object` of a
+    ``generated_<i>`` one; :class:`InputError` naming the valid forms."""
+    for pattern, make in ((_NAME, heldout_object), (_GENERATED, generated_object)):
+        m = pattern.match(str(name))
+        if m and int(m.group(1)) <= MAX_INDEX:
+            return make(int(m.group(1)))
+    raise InputError(f"object name: {name!r} is not a seeded random object; valid: heldout_0 ... heldout_{MAX_INDEX}, "
+                     f"generated_0 ... generated_{MAX_INDEX}")

@@ -118,16 +118,18 @@ def object_names() -> list[str]:
 def get_object(name: str) -> ObjectModel:
     """The object ``name``, a fresh :class:`ObjectModel`: one of the paper's five (:data:`OBJECTS`),
     of the household development set (:data:`jaxgrasp.objects.household.HOUSEHOLD`), or a
-    held-out one, ``heldout_<i>`` (:func:`jaxgrasp.objects.heldout.heldout_object`)."""
+    held-out one, ``heldout_<i>`` (:func:`jaxgrasp.objects.heldout.heldout_object`), or a generated
+    development one, ``generated_<i>`` (:func:`jaxgrasp.objects.heldout.generated_object`)."""
     from . import heldout
 
     key = str(name).strip().lower().replace("-", "_").replace(" ", "_")
-    if heldout.is_heldout_name(key):
+    if heldout.is_random_name(key):
         return heldout.from_name(key)
     known = development_set()
     if key not in known:
-        raise InputError(f"object name: unknown object {name!r}; valid: {', '.join(known)}, or heldout_0 ... "
-                         f"heldout_{heldout.MAX_INDEX} (the held-out set, jaxgrasp.objects.heldout)")
+        raise InputError(f"object name: unknown object {name!r}; valid: {', '.join(known)}, heldout_0 ... "
+                         f"heldout_{heldout.MAX_INDEX} (the held-out set, jaxgrasp.objects.heldout), or generated_0 ... "
+                         f"generated_{heldout.MAX_INDEX} (its families drawn with another seed)")
     return known[key]()
 
 

@@ -296,7 +296,7 @@ def clutter_names(count: int, seed: int = 0, pool=None) -> list[str]:
       seed: seed of the draw (same seed, same names, same order), an integer >= 0.
       pool: the names to draw from (default: the development set,
         :func:`jaxgrasp.objects.development_names`); each must be a known object (held-out ones,
-        ``heldout_<i>``, included).
+        ``heldout_<i>``, and generated ones, ``generated_<i>``, included).
 
     Returns ``count`` names; the first is the target of :func:`make_clutter_scene`.
     """
@@ -307,15 +307,15 @@ def clutter_names(count: int, seed: int = 0, pool=None) -> list[str]:
         raise InputError(f"count: must be an integer in [{lo}, {hi}], got {count!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: must be an integer >= 0, got {seed!r}")
-    from .heldout import MAX_INDEX, is_heldout_name
+    from .heldout import MAX_INDEX, is_random_name
 
     known = development_set()
     names = development_names() if pool is None else [str(n).strip().lower().replace("-", "_").replace(" ", "_")
                                                       for n in ([pool] if isinstance(pool, str) else pool)]
-    bad = [n for n in names if n not in known and not is_heldout_name(n)]
+    bad = [n for n in names if n not in known and not is_random_name(n)]
     if bad:
         raise InputError(f"pool: unknown object(s) {', '.join(map(repr, bad))}; valid: {', '.join(known)}, "
-                         f"heldout_0 ... heldout_{MAX_INDEX}")
+                         f"heldout_0 ... heldout_{MAX_INDEX}, generated_0 ... generated_{MAX_INDEX}")
     names = list(dict.fromkeys(names))
     if len(names) < count:
         raise InputError(f"pool: needs at least count={count} distinct names, got {len(names)}")
