@@ -95,8 +95,9 @@ def _settles_by(obj, nudge: float = 0.2, seconds: float = 1.5) -> float:
 def test_every_object_rests_where_it_is_placed():
     """Every development object, every held-out one (:mod:`jaxgrasp.objects.heldout`) and every
     generated development one is placed in a resting pose: nudged, it does not tip lower (within
-    0.1 mm; measured 0.0 mm for all 42, at most 0.03 mm for the 24 held-out and the 24 generated ones). A prism lying on an edge, as the lying can,
-    the rolling pin and the marker were, tips onto a face (0.3-0.4 mm lower), and a cluttered
+    0.1 mm; measured 0.0 mm for all 42, at most 0.03 mm for the 24 held-out and the 24
+    generated ones). A prism lying on an edge, as the lying can, the rolling pin and the marker
+    were, tips onto a face (0.3-0.4 mm lower), and a cluttered
     table's judge then counts it as a neighbour disturbed by a grasp that never touched it;
     the same prism on a face rests (both checked here, so the check can fail)."""
     from jaxgrasp.objects.base import ObjectModel, Primitive
