@@ -28,7 +28,7 @@ search:
   max_sigma_deg: 80.0           # [deg] largest sigma_s of a feasible grasp (above: unbalanced, a corner), in [0, 180] (180: no bound)
   reach_contacts: true          # grasped set: only points the closing fingers can reach
   rank: centred                 # centred (near-best sigma, nearest the object centre) or paper (smallest sigma)
-  rank_sigma_tol_deg: 15.0      # [deg] sigma tolerance of the centred ranking's first tier
+  rank_sigma_tol_deg: 5.0       # [deg] sigma tolerance of the centred ranking's first tier
   rank_min_grasped: 0.25        # first tier: at least this share of the largest grasped count
   rank_oblique_deg: [15.0, 65.0] # [deg] approach elevations strictly between these go last
   rank_width_tol: 0.01          # [m] first tier: grasped width within this of the narrowest at the grasp point (1: off)

@@ -326,7 +326,7 @@ class Search:
     reach_contacts: bool = setting(True, kind=bool, help="grasped set: only points the closing fingers can reach")
     rank: str = setting("centred", kind=str, choices=("centred", "paper"), compare=False,
                         help="ranking of feasible grasps: centred (near-best sigma, nearest the object centre) or paper")
-    rank_sigma_tol_deg: float = setting(15.0, "deg", 0.0, 180.0, compare=False,
+    rank_sigma_tol_deg: float = setting(5.0, "deg", 0.0, 180.0, compare=False,
                                         help="sigma_s tolerance of the centred ranking")
     rank_min_grasped: float = setting(0.25, "", 0.0, 1.0, compare=False,
                                       help="centred ranking: fraction of the largest grasped count a first-tier grasp needs")
