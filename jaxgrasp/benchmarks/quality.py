@@ -112,8 +112,9 @@ def add_arguments(p) -> None:
     p.add_argument("--objects", metavar="NAMES",
                    help="comma-separated object names (default: the development set); 'heldout' for the held-out "
                         "set of seeded random objects the planner was never tuned on (jaxgrasp.objects.heldout), "
-                        "'heldout:N' for its first N; 'generated' / 'generated:N' for the development set drawn from the same "
-                        "families with another seed; with --clutter, the objects the tables are drawn from")
+                        "'heldout:N' for its first N; 'generated' / 'generated:N' for the development set drawn "
+                        "from the same families with another seed; with --clutter, the objects the tables are drawn "
+                        "from")
     p.add_argument("--views", type=int, default=None, metavar="N", help="camera views per object (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the views and random picks (default 0)")
     p.add_argument("--add-view", dest="add_views", action="append", default=[], metavar="NAME@D,EL,AZ",

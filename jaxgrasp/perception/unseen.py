@@ -7,7 +7,8 @@ point whose neighbours, projected on its tangent plane, leave an angular gap abo
 kept while they stay on the camera's side of the support plane (nothing hides under the table)
 and, with ``depth_cap``, while they lie within the seen width behind the object's front
 (:func:`depth_cap_mask`), and with ``depth_mirror`` also within the mirrored depth
-(:func:`mirrored_depth`: the object as deep behind its silhouette as in front of it). Their union, voxel-down-sampled, is ``U``. open3d is imported by the functions that use it.
+(:func:`mirrored_depth`: the object as deep behind its silhouette as in front of it). Their
+union, voxel-down-sampled, is ``U``. open3d is imported by the functions that use it.
 """
 
 from __future__ import annotations
