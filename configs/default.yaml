@@ -103,7 +103,8 @@ unseen:                         # ALGORITHM.md section 2 (jaxgrasp.perception.Un
   clip_to_plane: true           # stop unseen rays at the table
   depth_cap: true               # keep unseen points only within the seen width behind the object's front
   depth_mirror: true            # with depth_cap: and no deeper than the object mirrored about its centre
-  mirror_margin: 0.005          # [m] added to the mirrored depth, in [0, 0.05]
+  mirror_margin: 0.015          # [m] added to the mirrored depth and profile, in [0, 0.05]
+  mirror_profile: true          # with depth_mirror: no deeper than the mirrored front at each place across the view
   top_edges_deg: 22.0           # [deg] edges of faces looking up (normal this close to up) cast no unseen ray (0: off)
   min_boundary_points: 3        # fewer boundary points is an error
 

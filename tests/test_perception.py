@@ -272,6 +272,99 @@ def test_mirrored_depth_is_exact_on_outlines_symmetric_about_their_centre():
     assert mirrored_depth(ell, above, up) == 0.0  # looking straight down the normal
 
 
+def _seen_box(yaw_deg=30.0, half=(0.03, 0.05), height=0.1, centre=(0.5, 0.0), cam=(0.0, 0.0, 0.5), step=0.0025):
+    """The faces of an upright box (footprint half sizes ``half`` [m], turned ``yaw_deg`` about z,
+    standing on z = 0 at ``centre``) that the camera at ``cam`` sees, sampled every ``step``, with
+    the box's corners ``(4, 2)`` and rotation ``(2, 2)``."""
+    t = np.radians(yaw_deg)
+    R = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+    hx, hy = half
+    corners = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]]) @ R.T + centre
+    cam = np.asarray(cam, float)
+    faces = []
+    for i in range(4):
+        p, q = corners[i], corners[(i + 1) % 4]
+        n = np.array([q[1] - p[1], p[0] - q[0]])  # outward (counter-clockwise corners)
+        mid = np.r_[(p + q) / 2, height / 2]
+        if n @ (cam[:2] - mid[:2]) <= 0:
+            continue
+        s = np.linspace(0.0, 1.0, int(np.linalg.norm(q - p) / step) + 1)
+        z = np.arange(0.0, height + 1e-9, step)
+        S, Z = np.meshgrid(s, z)
+        xy = p + S.reshape(-1, 1) * (q - p)
+        faces.append(np.c_[xy, Z.reshape(-1)])
+    u = np.arange(-hx, hx + 1e-9, step)
+    w = np.arange(-hy, hy + 1e-9, step)
+    U, W = np.meshgrid(u, w)
+    faces.append(np.c_[np.c_[U.reshape(-1), W.reshape(-1)] @ R.T + centre, np.full(U.size, height)])
+    return np.concatenate(faces), corners, R
+
+
+def _in_box(xy, corners, R, tol):
+    """``(n,)`` bool: the points ``(n, 2)`` within ``tol`` [m] of the footprint of :func:`_seen_box`."""
+    centre = corners.mean(0)
+    half = np.abs((corners[2] - centre) @ R)  # the corners' half sizes in the box frame
+    return (np.abs((np.asarray(xy) - centre) @ R) <= half + tol).all(axis=1)
+
+
+def test_mirror_profile_keeps_the_symmetric_object_and_drops_the_rays_past_its_sides():
+    """mirror_profile_mask: on a box turned 30 deg and on an upright cylinder (outlines symmetric
+    about their centre), every point inside the object is kept (the rule never carves the
+    object itself), and the rays past the left and right silhouette extremes are dropped beyond
+    the margin and a band's slope: the global mirrored depth kept the ray past the box's side
+    corner 8 cm deep, 5 cm outside the box. centre_line finds the box's centre line, which the
+    silhouette bands over the whole cloud put 4-6 mm too deep (its seen top runs back from the
+    corners)."""
+    from jaxgrasp.perception.unseen import MIRROR_BAND, _silhouette, centre_line, depth_cap_mask, mirror_profile_mask
+
+    cam, up = np.array([0.0, 0.0, 0.5]), np.array([0.0, 0.0, 1.0])
+    seen, corners, R = _seen_box(cam=cam)
+    v, across, a_c, d_c = centre_line(seen, cam, up)
+    true_c = np.r_[corners.mean(0), 0.0]
+    assert abs(d_c - (true_c - cam) @ v) < 5e-4 and abs(a_c - true_c @ across) < 5e-4
+    sil = _silhouette(seen, cam, up)
+    assert 0.004 < 0.5 * (sil[4] + sil[5]) - (true_c - cam) @ v < 0.007
+    assert centre_line(seen[:0], cam, up) is None
+    rng = np.random.default_rng(0)
+    inside = np.c_[rng.uniform(-0.03, 0.03, 4000), rng.uniform(-0.05, 0.05, 4000)] @ R.T + corners.mean(0)
+    inside = np.c_[inside, rng.uniform(0.0, 0.1, 4000)]
+    assert mirror_profile_mask(seen, inside, cam, up, 0.0).all()
+    # the rays past the box's two side corners (its left and right extremes across the view)
+    v = seen.mean(0) - cam
+    v = v - (v @ up) * up
+    v /= np.linalg.norm(v)
+    across = np.cross(up, v)
+    a = corners @ across[:2]
+    rays = []
+    for k in (int(np.argmin(a)), int(np.argmax(a))):
+        b = np.r_[corners[k], 0.05]
+        d = (b - cam) / np.linalg.norm(b - cam)
+        rays.append(b + np.arange(1, 41)[:, None] * 0.0025 * d[None, :])
+    rays = np.concatenate(rays)
+    global_keep = depth_cap_mask(seen, rays, cam, up, mirror_margin=0.005)
+    keep = mirror_profile_mask(seen, rays, cam, up, 0.005)
+    outside = ~_in_box(rays[:, :2], corners, R, 0.02)
+    assert (global_keep & outside).sum() > 10  # the global cap keeps rays well outside the box
+    assert not (keep & outside).any()
+    # an upright cylinder of radius 3 cm: its visible half and the rays past its limbs
+    ang = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    z = np.arange(0.0, 0.1, 0.0025)
+    A, Z = np.meshgrid(ang, z)
+    side = np.c_[0.5 + 0.03 * np.cos(A.ravel()), 0.03 * np.sin(A.ravel()), Z.ravel()]
+    side = side[(side[:, :2] - [0.5, 0.0]) @ np.array([-1.0, 0.0]) > 0]  # the half facing the camera
+    r = np.sqrt(rng.uniform(0, 0.03 ** 2, 3000))
+    t = rng.uniform(0, 2 * np.pi, 3000)
+    solid = np.c_[0.5 + r * np.cos(t), r * np.sin(t), rng.uniform(0, 0.1, 3000)]
+    assert mirror_profile_mask(side, solid, cam, up, 0.001).all()  # 1 mm: the limb sampled 0.26 mm short
+    limb = np.array([[0.5, 0.03, 0.05], [0.5, -0.03, 0.05]])
+    past = np.concatenate([b + np.arange(1, 30)[:, None] * 0.0025 * ((b - cam) / np.linalg.norm(b - cam))
+                           for b in limb])
+    far = np.hypot(past[:, 0] - 0.5, past[:, 1]) > 0.03 + 0.005 + 2 * MIRROR_BAND
+    assert far.sum() > 20 and not mirror_profile_mask(side, past, cam, up, 0.005)[far].any()
+    assert mirror_profile_mask(side[:0], past, cam, up, 0.005).all()
+    assert mirror_profile_mask(side, past[:0], cam, up, 0.005).shape == (0,)
+
+
 def test_unseen_depth_cap(result):
     """depth_cap: the unseen curtain of the spray bottle ends about the seen width behind its
     front (along the viewing direction on the table); without a plane it keeps its depth L."""
@@ -297,6 +390,19 @@ def test_unseen_depth_cap(result):
     assert len(cap.points) <= len(wide.points) and depth(wide.points).max() <= width + UnseenConfig().voxel_size
     bare = unseen_points(result.points, result.normals, None, UnseenConfig())
     assert np.array_equal(bare.points, unseen_points(result.points, result.normals, None, UnseenConfig(depth_cap=False)).points)
+    # the mirrored profile: fewer points, each within the mirrored back at its place (voxel tolerance)
+    from jaxgrasp.perception.unseen import mirror_profile_mask
+
+    on = dataclasses.replace(UnseenConfig(), mirror_profile=True, depth_mirror=True)
+    prof = unseen_points(result.points, result.normals, result.plane, on)
+    off = unseen_points(result.points, result.normals, result.plane, dataclasses.replace(on, mirror_profile=False))
+    assert 0 < len(prof.points) < len(off.points)
+    assert mirror_profile_mask(result.points, prof.points, np.zeros(3), m, on.mirror_margin + on.voxel_size).all()
+    assert not mirror_profile_mask(result.points, off.points, np.zeros(3), m, on.mirror_margin + on.voxel_size).all()
+    no_mirror = dataclasses.replace(on, depth_mirror=False)  # the profile refines the mirrored depth only
+    assert np.array_equal(unseen_points(result.points, result.normals, result.plane, no_mirror).points,
+                          unseen_points(result.points, result.normals, result.plane,
+                                        dataclasses.replace(no_mirror, mirror_profile=False)).points)
 
 
 def _unseen_in_object_frame(name, unseen_config, elevation=40.0, azimuth=-90.0):
@@ -315,10 +421,13 @@ def _unseen_in_object_frame(name, unseen_config, elevation=40.0, azimuth=-90.0):
 def test_top_edges_cast_no_unseen_ray():
     """``unseen.top_edges_deg``: a flat box's unseen part stops at its far face (the top's far
     edge casts no ray; off, the shadow reaches more than 5 mm beyond it), while a standing can's
-    curved sides keep their rays (unseen points behind its axis, most of them kept)."""
+    curved sides keep their rays (unseen points behind its axis, most of them kept). The rule
+    alone, without the mirrored profile (which, on by default, also ends the box's shadow near
+    its far face)."""
     hx, hy = 0.085 / 2, 0.073 / 2  # the gelatin box lying flat, 2.8 cm tall
-    cfg, off = UnseenConfig(), UnseenConfig(top_edges_deg=0.0)
-    assert cfg.top_edges_deg > 0  # the default
+    assert UnseenConfig().top_edges_deg > 0 and UnseenConfig().mirror_profile  # the defaults
+    cfg = dataclasses.replace(UnseenConfig(), mirror_profile=False)
+    off = dataclasses.replace(cfg, top_edges_deg=0.0)
     U, v, _ = _unseen_in_object_frame("gelatin_box", cfg)
     U0, _, _ = _unseen_in_object_frame("gelatin_box", off)
     far = hx * abs(v[0]) + hy * abs(v[1])  # the box's extent along v
@@ -328,6 +437,8 @@ def test_top_edges_cast_no_unseen_ray():
     C0, _, _ = _unseen_in_object_frame("soup_can", off)
     back = lambda X: int(np.sum((X @ vc > 0.01) & (X[:, 2] > 0.02) & (X[:, 2] < 0.08)))  # noqa: E731
     assert back(C) > 0.5 * back(C0) > 0
+    D, vd, _ = _unseen_in_object_frame("gelatin_box", UnseenConfig())  # the defaults: both rules
+    assert len(D) and (D @ vd).max() <= far + UnseenConfig().voxel_size
     with pytest.raises(InputError, match="top_edges_deg"):
         UnseenConfig(top_edges_deg=90.0)
 

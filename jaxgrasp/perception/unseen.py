@@ -23,7 +23,8 @@ from ..errors import PerceptionError
 from ..settings import check, setting
 from .preprocess import voxel_down_sample
 
-__all__ = ["UnseenConfig", "Unseen", "boundary_points", "depth_cap_mask", "mirrored_depth", "top_edges",
+__all__ = ["UnseenConfig", "Unseen", "boundary_points", "depth_cap_mask", "mirrored_depth", "mirror_profile_mask",
+           "centre_line", "top_edges",
            "unseen_points", "LIMB_MARGIN_DEG", "MIRROR_BAND"]
 
 
@@ -51,7 +52,12 @@ class UnseenConfig:
       depth_mirror: with ``depth_cap``, also no deeper than the mirrored depth plus
         ``mirror_margin`` (:func:`mirrored_depth`: the object's silhouette taken as the middle
         of its depth, as on any outline symmetric about its centre).
-      mirror_margin: added to the mirrored depth [m], in [0, 0.05].
+      mirror_margin: added to the mirrored depth and to the mirrored profile [m], in [0, 0.05].
+      mirror_profile: with ``depth_mirror``, also each unseen point no deeper than the object's
+        back at its place across the view, the mirror image of the seen front at the mirrored
+        place about the object's vertical centre line (:func:`mirror_profile_mask`,
+        :func:`centre_line`), plus ``mirror_margin``: nothing is kept far behind the
+        silhouette's left and right extremes.
       top_edges_deg: boundary points whose normal lies within this angle of the support plane's
         normal [deg], in [0, 90) (0: none), and clearly closer to it than their viewing ray is
         steep (:func:`top_edges`), cast no ray: they are the edges of a face looking up (a box's
@@ -76,7 +82,10 @@ class UnseenConfig:
                               help="keep unseen points only within the seen width behind the object's front")
     depth_mirror: bool = setting(True, kind=bool,
                                  help="with depth_cap: no deeper than the object mirrored about its centre")
-    mirror_margin: float = setting(0.005, "m", 0.0, 0.05, help="added to the mirrored depth")
+    mirror_margin: float = setting(0.015, "m", 0.0, 0.05, help="added to the mirrored depth and profile")
+    mirror_profile: bool = setting(True, kind=bool,
+                                   help="with depth_mirror: each unseen point no deeper than the mirror of the front "
+                                        "at the mirrored position across the view")
     top_edges_deg: float = setting(22.0, "deg", 0.0, 90.0, hi_open=True,
                                    help="boundary points with a normal this close to up cast no unseen ray (0: off)")
     min_boundary_points: int = setting(3, lo=1, kind=int, help="fewer boundary points is an error")
@@ -161,6 +170,25 @@ def _view_axes(seen, origin, up):
     return v, np.cross(m, v)
 
 
+def _silhouette(seen, origin, up):
+    """``(v, across, depth, a, d_left, d_right)`` of the ``(n, 3)`` seen points: the view axes of
+    :func:`_view_axes`, each point's ``depth = (p - origin) . v`` and ``a = p . across``, and the
+    largest depth in the left and in the right silhouette band (:data:`MIRROR_BAND`); None when
+    ``seen`` is empty or ``v`` vanishes."""
+    seen = np.asarray(seen, float).reshape(-1, 3)
+    if not len(seen):
+        return None
+    o = np.asarray(origin, float).reshape(3)
+    v, across = _view_axes(seen, o, up)
+    if v is None:
+        return None
+    depth = (seen - o) @ v
+    a = seen @ across
+    d_left = float(depth[a <= a.min() + MIRROR_BAND].max())
+    d_right = float(depth[a >= a.max() - MIRROR_BAND].max())
+    return v, across, depth, a, d_left, d_right
+
+
 def mirrored_depth(seen, origin, up) -> float:
     """The depth [m] of an object behind its front along the horizontal viewing direction ``v``
     (as in :func:`depth_cap_mask`), taken as point-symmetric about its centre: with ``f`` the
@@ -172,18 +200,80 @@ def mirrored_depth(seen, origin, up) -> float:
     are each other's mirror images through the centre). A silhouette that runs back along the
     view (a box face-on whose top is seen, a rod lying along the ray) puts its far end in the
     band and makes ``D_m`` larger, not smaller. 0 when ``v`` vanishes or ``seen`` is empty."""
-    seen = np.asarray(seen, float).reshape(-1, 3)
-    if not len(seen):
+    sil = _silhouette(seen, origin, up)
+    if sil is None:
         return 0.0
-    o = np.asarray(origin, float).reshape(3)
-    v, across = _view_axes(seen, o, up)
-    if v is None:
-        return 0.0
-    depth = (seen - o) @ v
-    a = seen @ across
-    d_left = float(depth[a <= a.min() + MIRROR_BAND].max())
-    d_right = float(depth[a >= a.max() - MIRROR_BAND].max())
+    _, _, depth, _, d_left, d_right = sil
     return d_left + d_right - 2.0 * float(depth.min())
+
+
+CENTRE_SLICE = 0.01
+"""[m] height of the horizontal slices whose silhouettes locate the object's vertical centre line
+(:func:`centre_line`)."""
+
+
+def centre_line(seen, origin, up):
+    """``(v, across, a_c, d_c)``: the view axes of :func:`_view_axes` and the object's vertical
+    centre line, at ``a_c`` across the view and depth ``d_c`` along it (``a = p . across``,
+    ``d = (p - origin) . v``), taken as point-symmetric about it. The ``(n, 3)`` seen points are cut
+    into slices of :data:`CENTRE_SLICE` along the unit plane normal ``up``; in each slice of at
+    least 10 points the silhouette's left and right extremes give ``a_c = (min a + max a) / 2``
+    and ``d_c = (d_L + d_R) / 2`` (``d_L``, ``d_R`` the deepest points within
+    :data:`MIRROR_BAND` of each extreme, as in :func:`mirrored_depth`), and the line is their
+    median over the slices: a seen top face runs back along the view from the silhouette's
+    corners and puts deeper points in the band of its own slice only (a box 10 cm tall at 30 deg
+    yaw had ``d_c`` 5.6 mm too deep over the whole cloud). Without such a slice, the whole cloud
+    is one. None when ``v`` vanishes or ``seen`` is empty."""
+    sil = _silhouette(seen, origin, up)
+    if sil is None:
+        return None
+    v, across, depth, a, d_left, d_right = sil
+    seen = np.asarray(seen, float).reshape(-1, 3)
+    m = np.asarray(up, float).reshape(3)
+    h = seen @ (m / np.linalg.norm(m))
+    k = np.floor((h - h.min()) / CENTRE_SLICE).astype(np.int64)
+    ac, dc = [], []
+    for j in np.unique(k):
+        sel = k == j
+        if sel.sum() < 10:
+            continue
+        aj, dj = a[sel], depth[sel]
+        ac.append(0.5 * (aj.min() + aj.max()))
+        dc.append(0.5 * (dj[aj <= aj.min() + MIRROR_BAND].max() + dj[aj >= aj.max() - MIRROR_BAND].max()))
+    if not ac:
+        return v, across, 0.5 * (float(a.min()) + float(a.max())), 0.5 * (d_left + d_right)
+    return v, across, float(np.median(ac)), float(np.median(dc))
+
+
+def mirror_profile_mask(seen, unseen, origin, up, margin: float) -> np.ndarray:
+    """``(u,)`` bool: which of the ``(u, 3)`` unseen points lie no deeper than the object's back at
+    their place across the view, the object taken as point-symmetric about its vertical centre
+    line (``a_c``, ``d_c`` of :func:`centre_line`; ALGORITHM.md 2). With ``depth = (p - origin)
+    . v`` and ``a = p . across`` of the ``(n, 3)`` seen points, the seen front at ``a'`` is
+    ``f(a') = min depth`` over the seen points in the :data:`MIRROR_BAND` bin (from ``min a``) of
+    ``a'`` and its two neighbours; its mirror image is the back at ``2 a_c - a'``, at depth
+    ``2 d_c - f(a')``. A point ``q`` is kept when ``(q - origin) . v <= 2 d_c - f(a'') + margin``
+    with ``a'' = clip(2 a_c - q . across, min a, max a)``, or when those bins hold no seen point
+    (a gap across the outline: the rule does not apply there). On a convex outline symmetric
+    about its centre nothing is hidden behind its left and right extremes, and the rays past
+    them are dropped within ``margin`` [m] (and a bin's slope) of them: the mirrored depth of
+    :func:`depth_cap_mask` kept every ray past a box's side corner at 30 deg yaw to the far
+    corner's depth. Any frame, metres; all True when ``v`` vanishes or ``seen`` is empty."""
+    unseen = np.asarray(unseen, float).reshape(-1, 3)
+    sil = _silhouette(seen, origin, up)
+    if sil is None or not len(unseen):
+        return np.ones(len(unseen), bool)
+    v, across, depth, a, _, _ = sil
+    lo, hi = float(a.min()), float(a.max())
+    _, _, a_c, d_c = centre_line(seen, origin, up)
+    nb = int(math.floor((hi - lo) / MIRROR_BAND)) + 1
+    front = np.full(nb + 2, np.inf)  # padded by one empty bin at each end
+    np.minimum.at(front, np.clip(np.floor((a - lo) / MIRROR_BAND).astype(np.int64), 0, nb - 1) + 1, depth)
+    near = np.minimum(np.minimum(front[:-2], front[1:-1]), front[2:])  # (nb,): bin and its neighbours
+    am = np.clip(2.0 * a_c - unseen @ across, lo, hi)
+    f = near[np.clip(np.floor((am - lo) / MIRROR_BAND).astype(np.int64), 0, nb - 1)]
+    dq = (unseen - np.asarray(origin, float).reshape(3)) @ v
+    return ~np.isfinite(f) | (dq <= 2.0 * d_c - f + float(margin))
 
 
 LIMB_MARGIN_DEG = 10.0
@@ -248,5 +338,7 @@ def unseen_points(points, normals, plane: Optional[np.ndarray], config: UnseenCo
     s = samples[keep]
     if plane is not None and c.depth_cap:
         s = s[depth_cap_mask(pts, s, np.zeros(3), plane[:3], c.mirror_margin if c.depth_mirror else None)]
+        if c.depth_mirror and c.mirror_profile:
+            s = s[mirror_profile_mask(pts, s, np.zeros(3), plane[:3], c.mirror_margin)]
     u = voxel_down_sample(s, vox) if len(s) else np.zeros((0, 3))
     return Unseen(b, u, float(dt), float(L), int(len(s)))
