@@ -6,9 +6,11 @@ point whose neighbours, projected on its tangent plane, leave an angular gap abo
 ``d = b / |b|`` (camera at the origin) the samples ``b + t d``, ``t = dt, 2 dt, ..., L``, are
 kept while they stay on the camera's side of the support plane (nothing hides under the table)
 and, with ``depth_cap``, while they lie within the seen width behind the object's front
-(:func:`depth_cap_mask`), and with ``depth_mirror`` also within the mirrored depth
-(:func:`mirrored_depth`: the object as deep behind its silhouette as in front of it). Their
-union, voxel-down-sampled, is ``U``. open3d is imported by the functions that use it.
+(:func:`depth_cap_mask`), with ``depth_mirror`` also within the mirrored depth
+(:func:`mirrored_depth`: the object as deep behind its silhouette as in front of it), and with
+``mirror_profile`` within the mirror image of the front at their place across the view
+(:func:`mirror_profile_mask`, about :func:`centre_line`). Their union, voxel-down-sampled, is
+``U``. open3d is imported by the functions that use it.
 """
 
 from __future__ import annotations
