@@ -172,6 +172,12 @@ def _view_axes(seen, origin, up):
     return v, np.cross(m, v)
 
 
+def _bands(depth, a) -> tuple[float, float]:
+    """``(d_L, d_R)``: the largest ``depth`` ``(n,)`` among the points within :data:`MIRROR_BAND`
+    of the smallest and of the largest ``a`` ``(n,)`` (the silhouette's left and right bands)."""
+    return float(depth[a <= a.min() + MIRROR_BAND].max()), float(depth[a >= a.max() - MIRROR_BAND].max())
+
+
 def _silhouette(seen, origin, up):
     """``(v, across, depth, a, d_left, d_right)`` of the ``(n, 3)`` seen points: the view axes of
     :func:`_view_axes`, each point's ``depth = (p - origin) . v`` and ``a = p . across``, and the
@@ -186,9 +192,7 @@ def _silhouette(seen, origin, up):
         return None
     depth = (seen - o) @ v
     a = seen @ across
-    d_left = float(depth[a <= a.min() + MIRROR_BAND].max())
-    d_right = float(depth[a >= a.max() - MIRROR_BAND].max())
-    return v, across, depth, a, d_left, d_right
+    return (v, across, depth, a) + _bands(depth, a)
 
 
 def mirrored_depth(seen, origin, up) -> float:
@@ -227,8 +231,11 @@ def centre_line(seen, origin, up):
     yaw had ``d_c`` 5.6 mm too deep over the whole cloud). Without such a slice, the whole cloud
     is one. None when ``v`` vanishes or ``seen`` is empty."""
     sil = _silhouette(seen, origin, up)
-    if sil is None:
-        return None
+    return None if sil is None else _centre_line(seen, up, sil)
+
+
+def _centre_line(seen, up, sil):
+    """:func:`centre_line` from the seen points' :func:`_silhouette` ``sil``."""
     v, across, depth, a, d_left, d_right = sil
     seen = np.asarray(seen, float).reshape(-1, 3)
     m = np.asarray(up, float).reshape(3)
@@ -239,9 +246,9 @@ def centre_line(seen, origin, up):
         sel = k == j
         if sel.sum() < 10:
             continue
-        aj, dj = a[sel], depth[sel]
+        aj = a[sel]
         ac.append(0.5 * (aj.min() + aj.max()))
-        dc.append(0.5 * (dj[aj <= aj.min() + MIRROR_BAND].max() + dj[aj >= aj.max() - MIRROR_BAND].max()))
+        dc.append(0.5 * sum(_bands(depth[sel], aj)))
     if not ac:
         return v, across, 0.5 * (float(a.min()) + float(a.max())), 0.5 * (d_left + d_right)
     return v, across, float(np.median(ac)), float(np.median(dc))
@@ -267,7 +274,7 @@ def mirror_profile_mask(seen, unseen, origin, up, margin: float) -> np.ndarray:
         return np.ones(len(unseen), bool)
     v, across, depth, a, _, _ = sil
     lo, hi = float(a.min()), float(a.max())
-    _, _, a_c, d_c = centre_line(seen, origin, up)
+    _, _, a_c, d_c = _centre_line(seen, up, sil)
     nb = int(math.floor((hi - lo) / MIRROR_BAND)) + 1
     front = np.full(nb + 2, np.inf)  # padded by one empty bin at each end
     np.minimum.at(front, np.clip(np.floor((a - lo) / MIRROR_BAND).astype(np.int64), 0, nb - 1) + 1, depth)
