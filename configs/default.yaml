@@ -75,6 +75,7 @@ preprocess:                     # ALGORITHM.md section 1 (jaxgrasp.perception.Pr
   plane_ransac_n: 3
   plane_iterations: 200
   plane_max_tilt_deg: 30.0      # [deg] plane normal vs world up, when the camera pose is known
+  background: true              # recognise the background (a wall behind the table): not table noise, passed over for the object
   cluster_eps: 0.01             # [m] Euclidean clustering distance
   cluster_min_points: 10
   min_object_points: 30         # fewest points of a cluster kept as an object (smaller ones are dropped)

@@ -186,12 +186,17 @@ def _obstacles(pre, unseen: UnseenConfig, voxel: float, source: str) -> tuple[np
     loose points (``pre.loose_points``, id ``len(pre.objects)``), and the same split per object
     (:attr:`PerceptionResult.others`, the loose points in none). An object whose boundary is too small for
     :func:`unseen_points` (a :class:`PerceptionError` for the target) keeps its seen points only: a
-    neighbour never makes the target's perception fail."""
+    neighbour never makes the target's perception fail; so does the background (an object with
+    :attr:`~jaxgrasp.perception.preprocess.SceneObject.background`: a wall hides no solid behind it
+    that the hand could reach)."""
     pts, ids, others = [np.zeros((0, 3))], [np.zeros(0, int)], []
+    background = {o.id for o in pre.objects if getattr(o, "background", "")}
     for i in np.unique(pre.other_ids):
         sel = pre.other_ids == i
         seen = pre.other_points[sel]
         try:
+            if int(i) in background:
+                raise PerceptionError("background")
             hidden = unseen_points(seen, pre.other_normals[sel], pre.plane, unseen, voxel,
                                    f"{source} (object {int(i)})").points
         except PerceptionError:

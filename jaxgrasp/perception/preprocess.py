@@ -111,7 +111,15 @@ class PreprocessConfig:
       plane_ransac_n: points per RANSAC hypothesis, in [3, 10].
       plane_iterations: RANSAC iterations, in [1, 1e6].
       plane_max_tilt_deg: when the camera pose is known, the largest angle between the plane's
-        normal and world z accepted as a table [deg], in (0, 90].
+        normal and world z accepted as a table [deg], in (0, 90]; RANSAC scores only planes
+        within it (a wall with more points than the table is not taken for it).
+      background: recognise the background (bool): points of surfaces that cross the table plane
+        (:func:`crossing_columns`) or of footprints larger than ``max_object_size`` or cut by
+        the image border (:func:`background_footprints`) are neither table noise nor the
+        object's foot, and the default targets (``"largest"``, ``"nearest"``) pass over clusters
+        :func:`check_cluster` refuses for the next one (:attr:`SceneObject.background`). Off:
+        every point below the plane within the noise window is table noise and the largest
+        cluster is the target, whatever it is.
       cluster_eps: DBSCAN neighbourhood radius [m], in (0, 0.2]: points closer than this join a
         cluster.
       cluster_min_points: DBSCAN core-point neighbour count, >= 1.
@@ -149,6 +157,8 @@ class PreprocessConfig:
                                   help="smooth only when the depth noise estimated from the table exceeds this")
     border_px: int = setting(2, "px", 0, 100, kind=int, help="image-border margin of the cluster check (0: off)")
     max_border_fraction: float = setting(0.01, "", 0.0, 1.0, help="largest share of the cluster at the image border")
+    background: bool = setting(True, kind=bool, help="recognise the background (a wall behind the table): not "
+                                                      "table noise, passed over for the object on the table")
     plane_ransac_n: int = setting(3, "", 3, 10, kind=int, help="points per RANSAC hypothesis")
     plane_iterations: int = setting(200, "", 1, 1_000_000, kind=int, help="RANSAC iterations")
     plane_max_tilt_deg: float = setting(30.0, "deg", 0.0, 90.0, lo_open=True,
@@ -195,6 +205,10 @@ class SceneObject:
       centroid: ``(3,)`` float64 mean of those points [m], camera frame.
       bbox_min: ``(3,)`` float64 lower corner of their axis-aligned box [m], camera frame.
       bbox_max: ``(3,)`` float64 upper corner [m], camera frame.
+      background: empty for an object on the table; else why the cluster is not one
+        (:func:`check_cluster`'s refusal: larger than ``max_object_size``, at the image border,
+        the table), when the default target (``"largest"``, ``"nearest"``) passed over it for the
+        next cluster: a wall behind the table, a cabinet. It stays an obstacle (seen points only).
 
     The arrays are read-only; two objects are equal when all fields are.
     """
@@ -204,6 +218,7 @@ class SceneObject:
     centroid: np.ndarray
     bbox_min: np.ndarray
     bbox_max: np.ndarray
+    background: str = ""
 
     def __post_init__(self):
         for name in ("centroid", "bbox_min", "bbox_max"):
@@ -216,7 +231,7 @@ class SceneObject:
     def __eq__(self, other):
         if not isinstance(other, SceneObject):
             return NotImplemented
-        return (self.id, self.count) == (other.id, other.count) and all(
+        return (self.id, self.count, self.background) == (other.id, other.count, other.background) and all(
             np.array_equal(getattr(self, k), getattr(other, k)) for k in ("centroid", "bbox_min", "bbox_max"))
 
     __hash__ = None
@@ -227,9 +242,13 @@ class SceneObject:
         return float(np.linalg.norm(self.centroid))
 
     def to_dict(self) -> dict:
-        """JSON-ready: id, count, centroid, bbox_min, bbox_max (camera frame, metres)."""
-        return {"id": self.id, "count": self.count, "centroid": self.centroid.tolist(),
-                "bbox_min": self.bbox_min.tolist(), "bbox_max": self.bbox_max.tolist()}
+        """JSON-ready: id, count, centroid, bbox_min, bbox_max (camera frame, metres), and
+        ``background`` when set."""
+        out = {"id": self.id, "count": self.count, "centroid": self.centroid.tolist(),
+               "bbox_min": self.bbox_min.tolist(), "bbox_max": self.bbox_max.tolist()}
+        if self.background:
+            out["background"] = self.background
+        return out
 
 
 def _empty_points() -> np.ndarray:
@@ -341,7 +360,7 @@ RANSAC_CONFIDENCE = 0.999999
 
 
 def ransac_plane(points, distance: float, ransac_n: int = 3, iterations: int = 200,
-                 seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+                 seed: int = 0, up=None, max_tilt_deg: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
     """RANSAC plane fit of ``(n, 3)`` points [m], deterministic for a given ``seed`` (numpy;
     open3d's multi-threaded ``segment_plane`` returns a different plane now and then under CPU
     load, even seeded). Each of ``iterations`` hypotheses is the least-squares plane through
@@ -351,7 +370,10 @@ def ransac_plane(points, distance: float, ransac_n: int = 3, iterations: int = 2
     ``iterations``). Returns ``(plane (4,), inlier indices (k,))``: the best hypothesis refit by
     least squares on its inliers (unit normal, ``plane . (x, y, z, 1) = 0``) and those inliers.
     Degenerate hypotheses (collinear points) are skipped; with none left the plane is all zero
-    and there are no inliers."""
+    and there are no inliers. With ``up`` ``(3,)`` (the world's up direction in the points'
+    frame, e.g. from a known camera pose) and ``max_tilt_deg``, hypotheses whose normal is tilted
+    more than that from ``up`` are skipped too: a wall or a box face with more points than the
+    table is not taken for it."""
     P = np.asarray(points, np.float64).reshape(-1, 3)
     n = len(P)
     best = np.zeros(4)
@@ -364,12 +386,18 @@ def ransac_plane(points, distance: float, ransac_n: int = 3, iterations: int = 2
     origin = P.mean(0)  # float32 distances about the cloud's mean: precise to about 0.1 um at 1 m
     Q = (P - origin).astype(np.float32)
     key = (-1, 0.0)
+    level = None
+    if up is not None and max_tilt_deg is not None:
+        u = np.asarray(up, np.float64).reshape(3)
+        level = (u / np.linalg.norm(u), math.cos(math.radians(float(max_tilt_deg))))
     for a in range(0, len(idx), RANSAC_CHUNK):
         S = P[idx[a:a + RANSAC_CHUNK]] - origin  # (h, ransac_n, 3)
         c = S.mean(1)
         _, sv, vt = np.linalg.svd(S - c[:, None], full_matrices=False)
         normal = vt[:, 2]
         ok = sv[:, 1] > 1e-9  # two directions span the sample: not collinear
+        if level is not None:
+            ok &= np.abs(normal @ level[0]) >= level[1]
         d = -np.einsum("hd,hd->h", normal, c)
         dist = np.abs(normal.astype(np.float32) @ Q.T + d.astype(np.float32)[:, None])  # (h, n)
         inl = dist <= distance
@@ -407,8 +435,91 @@ def _refine_plane(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
     return np.concatenate([n, [-(n @ c)]])
 
 
+#: [m] side of the square columns of the table plane :func:`crossing_columns` looks in
+CROSSING_CELL = 0.02
+
+
+def _plane_axes(plane) -> np.ndarray:
+    """``(2, 3)`` two orthonormal directions along ``plane``."""
+    n = np.asarray(plane[:3], np.float64)
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(n, e1)])
+
+
+def _cells(points, plane, cell: float = CROSSING_CELL) -> np.ndarray:
+    """``(n, 2)`` int64: the ``cell``-sized square along ``plane`` each point's foot lies in."""
+    return np.floor(np.asarray(points, np.float64).reshape(-1, 3) @ _plane_axes(plane).T / cell).astype(np.int64)
+
+
+def _in_cells(points, plane, cells: np.ndarray, cell: float = CROSSING_CELL) -> np.ndarray:
+    """``(n,)`` bool: the points whose square (:func:`_cells`) is one of ``cells`` ``(k, 2)`` or
+    one of their 8 neighbours."""
+    key = _cells(points, plane, cell)
+    if len(cells) == 0 or len(key) == 0:
+        return np.zeros(len(key), bool)
+    near = np.unique((np.asarray(cells, np.int64)[:, None, :]
+                      + np.array([[i, j] for i in (-1, 0, 1) for j in (-1, 0, 1)])[None]).reshape(-1, 2), axis=0)
+    lo = np.minimum(key.min(0), near.min(0))
+    span = np.maximum(key.max(0), near.max(0)) - lo + 1
+    code = lambda k: (k[:, 0] - lo[0]) * span[1] + (k[:, 1] - lo[1])  # noqa: E731
+    return np.isin(code(key), code(near))
+
+
+def crossing_columns(points: np.ndarray, plane: np.ndarray, depth: float, cell: float = CROSSING_CELL) -> np.ndarray:
+    """``(n,)`` bool: the points of ``(n, 3)`` [m] that stand in a column of the ``plane`` (a
+    square of side ``cell`` [m] along it, or one of its 8 neighbours) in which some point of
+    ``points`` lies more than ``depth`` [m] below it (on the side away from the camera).
+
+    Nothing on a table continues below its top, so such a column holds a surface that crosses
+    the plane: a wall behind the table, the floor beyond its edge, the table's own edge. Its
+    points just below the plane are not table noise (:func:`table_noise`), and its points above
+    the plane are not on the table (the foot of what stands on it)."""
+    P = np.asarray(points, np.float64).reshape(-1, 3)
+    deep = P @ np.asarray(plane[:3], np.float64) + float(plane[3]) < -depth
+    if not deep.any():
+        return np.zeros(len(P), bool)
+    return _in_cells(P, plane, np.unique(_cells(P[deep], plane, cell), axis=0), cell)
+
+
+def background_footprints(points: np.ndarray, plane: np.ndarray, size: float, border=None,
+                          max_border_fraction: float = 1.0, cell: float = CROSSING_CELL) -> np.ndarray:
+    """``(n,)`` bool: the points of ``(n, 3)`` [m] that belong to the background: the
+    ``cell``-sized squares along ``plane`` occupied by the points (each point's foot), joined
+    when they touch (8-connected), make footprints; a footprint is background when its points
+    span more than ``size`` [m] (``max_object_size``: their 1-99 % bounding-box diagonal) or
+    more than ``max_border_fraction`` of them are at the image border (``border`` ``(n,)`` bool,
+    :func:`_at_border`; None: no border test). A wall behind the table, a cabinet, the back of a
+    chair: not what stands on the table; its points near the plane are not table noise either."""
+    from scipy import ndimage
+
+    P = np.asarray(points, np.float64).reshape(-1, 3)
+    if len(P) == 0:
+        return np.zeros(0, bool)
+    key = _cells(P, plane, cell)
+    k = key - key.min(0)
+    shape = tuple(int(v) + 1 for v in k.max(0))
+    if shape[0] * shape[1] > 4_000_000:  # a cloud kilometres wide: no footprint test
+        return np.zeros(len(P), bool)
+    grid = np.zeros(shape, bool)
+    grid[k[:, 0], k[:, 1]] = True
+    labels, count = ndimage.label(grid, structure=np.ones((3, 3), bool))
+    lab = labels[k[:, 0], k[:, 1]]
+    big = np.zeros(count + 1, bool)
+    order = np.argsort(lab, kind="stable")
+    starts = np.searchsorted(lab[order], np.arange(1, count + 2))
+    for i in range(1, count + 1):
+        member = order[starts[i - 1]:starts[i]]
+        lo, hi = np.percentile(P[member], [1.0, 99.0], axis=0)
+        wide = float(np.linalg.norm(hi - lo)) > size
+        cut = border is not None and float(np.mean(np.asarray(border)[member])) > max_border_fraction
+        big[i] = wide or cut
+    return big[lab]
+
+
 def table_noise(points: np.ndarray, plane: np.ndarray, window: float,
-                around: Optional[np.ndarray] = None) -> tuple[Optional[float], Optional[float]]:
+                around: Optional[np.ndarray] = None,
+                exclude: Optional[np.ndarray] = None) -> tuple[Optional[float], Optional[float]]:
     """Depth-noise std from the table: ``(sigma_normal, sigma_ray)`` [m], or ``(None, None)``
     with fewer than 20 points below the plane.
 
@@ -419,10 +530,14 @@ def table_noise(points: np.ndarray, plane: np.ndarray, window: float,
     a point ``cos i`` as far along the normal, so ``sigma_ray`` is the same median over the
     distances divided by ``cos i``. Noise grows with the range, so with ``around`` ``(3,)`` [m]
     (a point on the table under the object) only the table points within
-    :data:`NOISE_RADIUS` of it along the table are used when at least 20 are (else all). The
-    table band uses ``sigma_normal``; the noise check and the reports use ``sigma_ray``."""
+    :data:`NOISE_RADIUS` of it along the table are used when at least 20 are (else all);
+    ``exclude`` ``(n,)`` bool: points left out (:func:`crossing_columns`: surfaces that continue
+    below the table). The table band uses ``sigma_normal``; the noise check and the reports use
+    ``sigma_ray``."""
     signed = points @ plane[:3] + plane[3]
     sel = (signed < 0) & (signed > -window)
+    if exclude is not None:
+        sel &= ~np.asarray(exclude, bool)
     if around is not None:
         flat = points - np.outer(signed, plane[:3])
         local = sel & (np.linalg.norm(flat - np.asarray(around, float), axis=1) <= NOISE_RADIUS)
@@ -590,6 +705,29 @@ def _loose(pts: np.ndarray, oid: np.ndarray, labels: np.ndarray, margin: float) 
     return np.asarray(pts[small], np.float64).reshape(-1, 3)
 
 
+def _first_object(objects: tuple, target: str, pts: np.ndarray, oid: np.ndarray, plane, band, noise,
+                  config: "PreprocessConfig", intrinsics, source: str) -> tuple[tuple, int]:
+    """``(objects, id)``: for ``target`` ``"largest"`` (by id) or ``"nearest"`` (by centroid
+    distance), the first of ``objects`` whose points (``pts[oid == id]``) :func:`check_cluster`
+    accepts, and ``objects`` with those before it marked :attr:`SceneObject.background` (the
+    refusal's text). None accepted: the first one's refusal is raised (as when it alone was
+    checked). No objects: ``(objects, 0)``."""
+    if not objects:
+        return objects, 0
+    order = sorted(objects, key=lambda o: (o.id,) if target == "largest" else (o.distance, o.id))
+    refused: dict = {}
+    for o in order:
+        try:
+            check_cluster(pts[oid == o.id], plane, band, noise, config, intrinsics, source)
+        except PerceptionError as exc:
+            refused[o.id] = exc
+            continue
+        marked = tuple(dataclasses.replace(b, background=str(refused[b.id]).split(": ", 1)[-1]) if b.id in refused
+                       else b for b in objects)
+        return marked, o.id
+    raise refused[order[0].id]
+
+
 def _select_target(target, objects: tuple, pts: np.ndarray, oid: np.ndarray):
     """The id of the object ``target`` (parsed by :func:`_parse_target`, not ``"largest"``) names
     among ``objects`` (none: None); :class:`InputError` naming ``target`` for an id out of range or
@@ -598,8 +736,9 @@ def _select_target(target, objects: tuple, pts: np.ndarray, oid: np.ndarray):
     n = len(objects)
     if n == 0:
         return None
-    if isinstance(target, str):  # "nearest": centroid nearest the camera centre
-        return int(np.argmin([o.distance for o in objects]))
+    if isinstance(target, str):  # "nearest": centroid nearest the camera centre, not the background
+        fore = [o for o in objects if not o.background] or list(objects)
+        return min(fore, key=lambda o: (o.distance, o.id)).id
     if isinstance(target, int):
         if not 0 <= target < n:
             raise InputError(f"target: id {target} out of range: the scene has {_ids_text(n)}")
@@ -633,6 +772,26 @@ def _with_normals(pts: np.ndarray, config: "PreprocessConfig") -> tuple[np.ndarr
     flip = np.einsum("ij,ij->i", nrm, -pts) < 0
     nrm[flip] *= -1
     return pts, nrm
+
+
+def _border_edges(pts: np.ndarray, intrinsics, border_px: int) -> dict:
+    """``{"left", "right", "top", "bottom": (n,) bool}``: the points of ``(n, 3)`` [m] (camera
+    frame) that project within ``border_px`` pixels of that image edge."""
+    z = np.where(pts[:, 2] > 1e-9, pts[:, 2], np.nan)
+    u = intrinsics.fx * pts[:, 0] / z + intrinsics.cx
+    v = intrinsics.fy * pts[:, 1] / z + intrinsics.cy
+    b = border_px
+    return {"left": u < b - 0.5, "right": u > intrinsics.width - 0.5 - b,
+            "top": v < b - 0.5, "bottom": v > intrinsics.height - 0.5 - b}
+
+
+def _at_border(pts: np.ndarray, intrinsics, border_px: int) -> Optional[np.ndarray]:
+    """``(n,)`` bool: the points within ``border_px`` of any image edge (None without
+    intrinsics or with ``border_px`` 0)."""
+    if intrinsics is None or border_px <= 0:
+        return None
+    e = _border_edges(np.asarray(pts, np.float64).reshape(-1, 3), intrinsics, border_px)
+    return e["left"] | e["right"] | e["top"] | e["bottom"]
 
 
 def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[float], noise: Optional[float],
@@ -682,13 +841,8 @@ def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[f
             "surface, the table or several objects joined); raise max_object_size if the object is that large"
         )
     if intrinsics is not None and c.border_px > 0 and c.max_border_fraction < 1.0:
-        z = np.where(pts[:, 2] > 1e-9, pts[:, 2], np.nan)
-        u = intrinsics.fx * pts[:, 0] / z + intrinsics.cx
-        v = intrinsics.fy * pts[:, 1] / z + intrinsics.cy
+        frac = {k: float(np.mean(m)) for k, m in _border_edges(pts, intrinsics, c.border_px).items()}
         b = c.border_px
-        edges = {"left": u < b - 0.5, "right": u > intrinsics.width - 0.5 - b,
-                 "top": v < b - 0.5, "bottom": v > intrinsics.height - 0.5 - b}
-        frac = {k: float(np.mean(m)) for k, m in edges.items()}
         worst = max(frac, key=frac.get)
         if frac[worst] > c.max_border_fraction:
             raise PerceptionError(
@@ -775,10 +929,15 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     plane = None
     noise = band = None
     if c.remove_table:
-        model, inliers = ransac_plane(pts, c.plane_distance, c.plane_ransac_n, c.plane_iterations, c.seed)
+        # with the camera pose known, only planes within plane_max_tilt_deg of horizontal are
+        # candidates for the table (a wall behind it may hold more points)
+        up = None if camera_pose is None else np.asarray(camera_pose, float)[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+        model, inliers = ransac_plane(pts, c.plane_distance, c.plane_ransac_n, c.plane_iterations, c.seed,
+                                      up=up, max_tilt_deg=None if up is None else c.plane_max_tilt_deg)
         if not len(inliers):
-            raise PerceptionError(f"{source}: step 'table_plane' found no plane through {len(pts)} points "
-                                  "(parameter plane_distance, or remove_table=false)")
+            level = "" if up is None else f" within plane_max_tilt_deg={c.plane_max_tilt_deg:g} deg of horizontal"
+            raise PerceptionError(f"{source}: step 'table_plane' found no plane{level} through {len(pts)} points; "
+                                  "no table found (parameter plane_distance, or remove_table=false)")
         plane = np.asarray(model, float).ravel()
         plane = plane / np.linalg.norm(plane[:3])
         if plane[3] < 0:  # orient the normal towards the camera (origin on the positive side)
@@ -795,23 +954,43 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         inlier = np.zeros(len(pts), bool)
         inlier[np.asarray(inliers, int)] = True
         plane = _refine_plane(pts[inlier], plane)
+        window = 2.0 * c.plane_distance_max
         for _ in range(3):  # re-centre the inlier window on the refined plane (no truncation bias)
-            sigma_n, _ = table_noise(pts, plane, 2.0 * c.plane_distance_max)
+            crossing = crossing_columns(pts, plane, window) if c.background else np.zeros(len(pts), bool)
+            sigma_n, _ = table_noise(pts, plane, window, exclude=crossing)
             if sigma_n is None:
                 break
-            win = np.abs(pts @ plane[:3] + plane[3]) <= min(max(c.plane_distance, 3.0 * sigma_n),
-                                                             c.plane_distance_max)
+            win = ~crossing & (np.abs(pts @ plane[:3] + plane[3]) <= min(max(c.plane_distance, 3.0 * sigma_n),
+                                                                         c.plane_distance_max))
             if win.sum() < 3:
                 break
             plane = _refine_plane(pts[win], plane)
         if plane[3] < 0:
             plane = -plane
         signed = pts @ plane[:3] + plane[3]
-        above = signed > c.plane_distance_max  # surely not table: the object (and clutter)
+        # the table's extent: the hull of its inliers along the plane, less surfaces that cross
+        # the plane (a wall behind the table, the floor beyond it: crossing_columns)
+        # surely not table: what stands on it (the object, clutter), not a surface that crosses
+        # the plane (crossing_columns) or one larger than any object (background_footprints: a
+        # wall behind the table whose foot the table hides)
+        above = signed > c.plane_distance_max
+        if c.background:
+            above &= ~crossing_columns(pts, plane, window)
+        off = np.zeros(len(raw), bool)
+        if above.any() and c.background:
+            border = _at_border(pts[above], intrinsics, c.border_px)
+            back = background_footprints(pts[above], plane, c.max_object_size, border, c.max_border_fraction)
+            if back.any():
+                off = _in_cells(raw, plane, np.unique(_cells(pts[above][back], plane), axis=0))
+                if not back.all():  # else nothing but the background: its foot, as before
+                    above[np.flatnonzero(above)[back]] = False
         foot = None
         if above.any():  # the foot of the points above the table, on the plane
             foot = np.median(pts[above] - np.outer(signed[above], plane[:3]), axis=0)
-        normal_noise, noise = table_noise(raw, plane, 2.0 * c.plane_distance_max, foot)
+        # table noise: not the points below the plane of a surface crossing it or of the background
+        if c.background:
+            off |= crossing_columns(raw, plane, window)
+        normal_noise, noise = table_noise(raw, plane, window, foot, exclude=off)
         band = c.plane_distance
         if normal_noise is not None and c.plane_sigmas > 0:
             band = float(np.clip(c.plane_sigmas * normal_noise, c.plane_distance, c.plane_distance_max))
@@ -850,10 +1029,17 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     ranked, objects, oid = _scene_objects(pts, labels, c.min_object_points)
     clustered = pts
     loose = _loose(clustered, oid, labels, LOOSE_MARGIN * c.cluster_eps)
-    if isinstance(target, str) and target == "largest":  # today's step, unchanged
+    if isinstance(target, str) and c.background:
+        # "largest" / "nearest": the first cluster in that order that is an object on the table;
+        # those passed over (a wall behind the table, a cut-off cabinet) are marked background
+        objects, tid = _first_object(objects, target, clustered, oid, plane, band, noise, c, intrinsics, source)
+    else:
         tid = 0
-        pts = pts[labels == ranked[0]] if ranked else pts[:0]
-        record("largest_cluster", pts, "cluster_eps/cluster_min_points",
+    if isinstance(target, str) and target == "largest":
+        pts = pts[labels == ranked[tid]] if ranked else pts[:0]
+        skipped = sum(bool(o.background) for o in objects)
+        record("largest_cluster", pts, "cluster_eps/cluster_min_points" + (
+            f" (passed over {skipped} larger background cluster(s): SceneObject.background)" if skipped else ""),
                f"increase cluster_eps={c.cluster_eps:g} m or decrease cluster_min_points={c.cluster_min_points}")
         if not objects:  # only when min_object_points > min_points
             raise PerceptionError(

@@ -1,0 +1,138 @@
+"""A background behind the table (a wall, a cabinet): perception finds the table and the object.
+
+A wall rising behind the table is the largest surface above the table's plane in most
+real views. It must not be taken for the table (RANSAC with the known camera pose), its points
+where it crosses the plane must not be taken for table noise (the noise estimate decides the
+table band and refuses noisy clouds), and the largest cluster (the wall) must be passed over
+for the object on the table, the wall staying an obstacle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from jaxgrasp.errors import PerceptionError
+from jaxgrasp.objects import Intrinsics, ViewConfig, get_object, make_scene
+from jaxgrasp.objects.base import ObjectModel, Primitive
+from jaxgrasp.perception import CameraNoise, PreprocessConfig, UnseenConfig, cloud_from_scene, preprocess, render
+from jaxgrasp.perception.preprocess import background_footprints, crossing_columns, ransac_plane
+
+SMALL = Intrinsics().scaled(0.5)  # 320 x 240
+NOISE = CameraNoise(sigma_a=0.0005, sigma_b=0.0028, seed=3)  # the benchmark's sensor
+PRE = PreprocessConfig()
+
+
+def _wall_scene(beyond: float, top: float, name: str = "spray_bottle"):
+    """The object at the table's centre, and a wall 2 m wide and 2 cm thick facing the camera,
+    ``beyond`` [m] behind the object (the table reaches 0.4 m), from 1 m below the table top to
+    ``top`` [m] above it."""
+    sc = make_scene(get_object(name), ViewConfig(distance=0.6, elevation_deg=40.0), SMALL)
+    cam, obj = sc.camera_pose[:3, 3], sc.object_pose[:3, 3]
+    d = (obj - cam)[:2] / np.linalg.norm((obj - cam)[:2])
+    h = (top + 1.0) / 2.0
+    wall = ObjectModel(name="wall", parts=(Primitive("box", (0.01, 1.0, h), (0, 0, 0), (1, 0, 0, 0)),), mass=10.0)
+    T = np.eye(4)
+    T[:2, :2] = [[d[0], -d[1]], [d[1], d[0]]]
+    T[:3, 3] = [obj[0] + beyond * d[0], obj[1] + beyond * d[1], top - h]
+    return sc, dataclasses.replace(sc, others=((wall, T),))
+
+
+@pytest.fixture(scope="module")
+def bare():
+    sc, _ = _wall_scene(0.6, 0.5)
+    return cloud_from_scene(sc, NOISE, PRE, UnseenConfig())
+
+
+@pytest.mark.parametrize("beyond, top", [(0.6, 0.5), (0.45, 0.3), (0.41, 0.6)],
+                         ids=["wall-beyond-the-edge", "wall-just-behind", "wall-at-the-edge"])
+def test_a_wall_behind_the_table_is_background_and_the_object_is_planned(bare, beyond, top):
+    _, sc = _wall_scene(beyond, top)
+    image = render(sc, NOISE)
+    wall_points = int(np.sum(image.point_labels == 3))
+    assert wall_points > 3 * int(np.sum(image.point_labels == 0))  # the wall is the largest thing in view
+    res = cloud_from_scene(sc, NOISE, PRE, UnseenConfig(), rendering=image)
+    # the target is the bottle: the same cloud as without the wall, to a few points
+    assert res.cloud.num_points == pytest.approx(bare.cloud.num_points, rel=0.03)
+    d = np.min(np.linalg.norm(res.points[:, None, :] - bare.points[None, ::4, :], axis=2), axis=1)
+    assert np.mean(d < 0.01) > 0.99
+    # the noise is the table's (the wall's points below the plane are not table noise), the plane the table's
+    assert res.depth_noise == pytest.approx(bare.depth_noise, rel=0.15)
+    assert res.plane_band == pytest.approx(bare.plane_band, rel=0.15)
+    up = np.linalg.inv(sc.camera_pose)[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    assert abs(res.plane[:3] @ up) > np.cos(np.radians(1.0))
+    # the wall: the largest cluster, marked background, an obstacle of seen points only
+    wall = res.objects[0]
+    assert res.target_id != wall.id and not res.objects[res.target_id].background
+    assert "spans" in wall.background and "max_object_size" in wall.background
+    assert wall.to_dict()["background"] == wall.background and "background" not in res.objects[res.target_id].to_dict()
+    step = [s for s in res.steps if s.name == "largest_cluster"][0]
+    assert "background" in step.parameter
+    own = res.obstacle_ids == wall.id
+    seen = [o for o in res.others if o[0] == wall.id][0]
+    assert own.sum() == len(seen[1]) > 1000 and len(seen[3]) == 0
+
+
+def test_the_wall_alone_is_refused_as_before():
+    _, sc = _wall_scene(0.6, 0.5)
+    sc = dataclasses.replace(sc, obj=dataclasses.replace(sc.obj, parts=(Primitive("sphere", (0.002,), (0, 0, 0.002),
+                                                                                  (1, 0, 0, 0)),)))
+    with pytest.raises(PerceptionError, match="spans .* more than preprocess.max_object_size"):
+        cloud_from_scene(sc, NOISE, PRE, UnseenConfig())
+
+
+def test_nearest_passes_over_the_background_too():
+    _, sc = _wall_scene(0.45, 0.3)
+    image = render(sc, NOISE)
+    res = cloud_from_scene(sc, NOISE, PRE, UnseenConfig(), rendering=image, target="nearest")
+    bottle = image.points[image.point_labels == 0]
+    assert np.mean(np.min(np.linalg.norm(res.points[::5, None] - bottle[None, ::5], axis=2), axis=1) < 0.01) > 0.99
+
+
+def test_ransac_with_the_up_direction_finds_the_table_under_a_larger_wall():
+    rng = np.random.default_rng(0)
+    table = np.c_[rng.uniform(-0.4, 0.4, (3000, 2)), rng.normal(0, 0.001, 3000)]
+    wall = np.c_[rng.uniform(-1, 1, 6000), np.full(6000, 0.5) + rng.normal(0, 0.001, 6000), rng.uniform(-0.3, 0.8, 6000)]
+    pts = np.concatenate([table, wall])
+    free, _ = ransac_plane(pts, 0.005, 3, 200, seed=0)
+    assert abs(free[1]) > 0.99  # without a prior: the wall, the most points
+    plane, inl = ransac_plane(pts, 0.005, 3, 200, seed=0, up=[0, 0, 1], max_tilt_deg=30.0)
+    assert abs(plane[2]) > 0.999 and abs(plane[3]) < 0.002 and np.mean(inl < 3000) > 0.95  # (the wall crosses z = 0)
+    none, no = ransac_plane(wall, 0.005, 3, 50, seed=0, up=[0, 0, 1], max_tilt_deg=30.0)
+    assert not np.any(none) and len(no) == 0  # no level plane at all
+
+
+def test_preprocess_refuses_a_cloud_with_no_level_plane():
+    rng = np.random.default_rng(1)
+    wall = np.c_[rng.uniform(-0.3, 0.3, 4000), rng.uniform(-0.3, 0.3, 4000), np.full(4000, 0.8)]  # facing the camera
+    pose = np.eye(4)
+    pose[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]  # the camera looks along world y: the wall stands upright
+    with pytest.raises(PerceptionError, match="no plane within plane_max_tilt_deg=30 deg of horizontal"):
+        preprocess(wall, PRE, pose)
+
+
+def test_crossing_columns_and_background_footprints():
+    plane = np.array([0.0, 0.0, 1.0, 0.0])  # z = 0, up +z
+    rng = np.random.default_rng(2)
+    table = np.c_[rng.uniform(-0.4, 0.4, (2000, 2)), rng.normal(0, 0.001, 2000)]
+    can = np.c_[0.03 * np.cos(t := rng.uniform(0, 2 * np.pi, 500)), 0.03 * np.sin(t), rng.uniform(0, 0.1, 500)]
+    wall = np.c_[rng.uniform(-1, 1, 3000), np.full(3000, 0.6), rng.uniform(-0.5, 0.5, 3000)]
+    pts = np.concatenate([table, can, wall])
+    cross = crossing_columns(pts, plane, 0.04)
+    assert cross[-3000:].all() and not cross[:2500].any()
+    # the wall's part above the table alone (its foot hidden): a footprint 2 m long, the can's 6 cm
+    above = np.concatenate([can, wall[wall[:, 2] > 0.05]])
+    back = background_footprints(above, plane, 0.6)
+    assert back[len(can):].all() and not back[:len(can)].any()
+    assert not background_footprints(can, plane, 0.6).any() and background_footprints(np.zeros((0, 3)), plane, 0.6).size == 0
+
+
+@pytest.mark.parametrize("beyond, top", [(0.6, 0.5), (0.45, 0.3)])
+def test_without_background_recognition_the_wall_breaks_perception(beyond, top):
+    """``preprocess.background: false`` is the pipeline before it: the wall's points below the
+    plane are taken for table noise, or the wall for the object; both refuse the cloud."""
+    _, sc = _wall_scene(beyond, top)
+    with pytest.raises(PerceptionError, match="spans|depth noise estimated from the table"):
+        cloud_from_scene(sc, NOISE, dataclasses.replace(PRE, background=False), UnseenConfig())
