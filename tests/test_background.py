@@ -14,9 +14,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from jaxgrasp.errors import PerceptionError
+from jaxgrasp.errors import InputError, PerceptionError
 from jaxgrasp.objects import Intrinsics, ViewConfig, get_object, make_scene
-from jaxgrasp.objects.base import ObjectModel, Primitive
+from jaxgrasp.objects.base import Primitive
+from jaxgrasp.objects.scene import with_wall
 from jaxgrasp.perception import CameraNoise, PreprocessConfig, UnseenConfig, cloud_from_scene, preprocess, render
 from jaxgrasp.perception.preprocess import background_footprints, crossing_columns, ransac_plane
 
@@ -26,18 +27,11 @@ PRE = PreprocessConfig()
 
 
 def _wall_scene(beyond: float, top: float, name: str = "spray_bottle"):
-    """The object at the table's centre, and a wall 2 m wide and 2 cm thick facing the camera,
-    ``beyond`` [m] behind the object (the table reaches 0.4 m), from 1 m below the table top to
-    ``top`` [m] above it."""
+    """The object at the table's centre without and with a wall 2 m wide and 2 cm thick facing
+    the camera, ``beyond`` [m] behind the object (the table reaches 0.4 m), from 1 m below the
+    table top to ``top`` [m] above it."""
     sc = make_scene(get_object(name), ViewConfig(distance=0.6, elevation_deg=40.0), SMALL)
-    cam, obj = sc.camera_pose[:3, 3], sc.object_pose[:3, 3]
-    d = (obj - cam)[:2] / np.linalg.norm((obj - cam)[:2])
-    h = (top + 1.0) / 2.0
-    wall = ObjectModel(name="wall", parts=(Primitive("box", (0.01, 1.0, h), (0, 0, 0), (1, 0, 0, 0)),), mass=10.0)
-    T = np.eye(4)
-    T[:2, :2] = [[d[0], -d[1]], [d[1], d[0]]]
-    T[:3, 3] = [obj[0] + beyond * d[0], obj[1] + beyond * d[1], top - h]
-    return sc, dataclasses.replace(sc, others=((wall, T),))
+    return sc, with_wall(sc, beyond, top)
 
 
 @pytest.fixture(scope="module")
@@ -136,3 +130,34 @@ def test_without_background_recognition_the_wall_breaks_perception(beyond, top):
     _, sc = _wall_scene(beyond, top)
     with pytest.raises(PerceptionError, match="spans|depth noise estimated from the table"):
         cloud_from_scene(sc, NOISE, dataclasses.replace(PRE, background=False), UnseenConfig())
+
+
+def test_with_wall_checks_its_arguments():
+    sc, _ = _wall_scene(0.5, 0.5)
+    for kw in ({"beyond": 0.0, "top": 0.5}, {"beyond": 0.5, "top": -1.0}, {"beyond": 0.5, "top": 0.5, "width": 20.0}):
+        with pytest.raises(InputError, match=next(iter(k for k, v in kw.items() if v in (0.0, -1.0, 20.0)))):
+            with_wall(sc, **kw)
+
+
+def test_perception_benchmark_with_a_wall(tmp_path, capsys):
+    """``jaxgrasp bench --perception --background wall``: a wall behind the table in every view
+    (the view's own, seeded), the three pipelines on the same images; the current one perceives
+    the object, without background recognition the same image is refused or mistaken."""
+    import json
+
+    from jaxgrasp.benchmarks.perception import WALL_BEYOND, WALL_TOP, wall_of
+    from jaxgrasp.cli import main
+
+    js = tmp_path / "wall.json"
+    rc = main(["bench", "--perception", "--background", "wall", "--objects", "mustard_bottle", "--views", "2",
+               "--noise-levels", "2", "--json", str(js)])
+    out = capsys.readouterr().out
+    assert rc == 0 and "background: a wall 2 m wide behind the table" in out
+    data = json.loads(js.read_text())
+    assert data["background"] == "wall" and {r["pipeline"] for r in data["summary"]} == {"current", "before",
+                                                                                         "no_background"}
+    for r in data["runs"]:
+        assert WALL_BEYOND[0] <= r["wall_beyond_m"] <= WALL_BEYOND[1] and WALL_TOP[0] <= r["wall_top_m"] <= WALL_TOP[1]
+        assert r["current"]["status"] == "good"
+    assert all(r["no_background"]["status"] != "good" for r in data["runs"])
+    assert wall_of({"noise_seed": 5}) == wall_of({"noise_seed": 5}) != wall_of({"noise_seed": 6})

@@ -21,6 +21,12 @@ the failure this benchmark exists to catch. Target: up to 3 mm every run good; a
 good or a clear error; never silent (and above all never a silent *table cloud*: a perceived
 cloud with >= 1 % table points, counted apart).
 
+``--background wall`` puts a wall behind the table in every view (:func:`wall_of`,
+:func:`jaxgrasp.objects.scene.with_wall`): the background of most real views, larger than the
+object and crossing the table's plane beyond its edge; a third pipeline, ``no_background``, is
+the current one with ``preprocess.background`` off (the wall's points taken for table noise, the
+wall for the object).
+
 Printed: the device, the sizes, one row per level and pipeline, the time per run (render and
 perception apart). Written (``--json``, atomically): every run.
 """
@@ -33,7 +39,8 @@ import time
 
 import numpy as np
 
-__all__ = ["LEVELS", "ARTEFACTS", "BEFORE", "DISTANCE", "TABLE_TOL", "add_arguments", "measure", "run", "noise_at"]
+__all__ = ["LEVELS", "ARTEFACTS", "BEFORE", "DISTANCE", "TABLE_TOL", "WALL_BEYOND", "WALL_TOP", "add_arguments", "measure",
+           "pipelines", "run", "noise_at", "wall_of"]
 
 LEVELS = (0.0, 1.0, 2.0, 3.0, 5.0)  #: [mm] depth noise std along the rays at 0.6 m
 DISTANCE = 0.6  #: [m] camera distance of every view (where the levels are stated)
@@ -48,7 +55,7 @@ ARTEFACTS = {"direction": "ray", "dropout_start_deg": 75.0, "dropout_end_deg": 8
 #: ``preprocess`` overrides that give the pipeline as it was before the noise-aware table band,
 #: the outlier removal and the cluster checks
 BEFORE = {"plane_sigmas": 0.0, "outlier_neighbors": 0, "max_table_fraction": 1.0, "max_object_size": 10.0,
-          "border_px": 0, "max_depth_noise": 0.1, "smooth_neighbors": 0, "flying_neighbors": 0}
+          "border_px": 0, "max_depth_noise": 0.1, "smooth_neighbors": 0, "flying_neighbors": 0, "background": False}
 
 
 def add_arguments(p) -> None:
@@ -59,6 +66,21 @@ def add_arguments(p) -> None:
                         "errors, per noise level (current pipeline and the one before, same images)")
     p.add_argument("--noise-levels", metavar="MM", default=",".join(f"{v:g}" for v in LEVELS),
                    help="comma-separated depth-noise std along the rays at 0.6 m [mm] (default 0,1,2,3,5)")
+    p.add_argument("--background", choices=("none", "wall"), default="none",
+                   help="wall: a wall behind the table in every view (seeded: WALL_BEYOND behind the object, "
+                        "WALL_TOP above the table), and a third pipeline, the current one with "
+                        "preprocess.background off (default: none)")
+
+
+WALL_BEYOND = (0.42, 0.8)  #: [m] range of the wall's distance behind the object (the table reaches 0.4 m)
+WALL_TOP = (0.2, 0.8)  #: [m] range of its height above the table
+
+
+def wall_of(view: dict) -> tuple[float, float]:
+    """``(beyond, top)`` [m] of a view's wall (:func:`jaxgrasp.objects.scene.with_wall`), seeded
+    by its noise seed: uniform in :data:`WALL_BEYOND` and :data:`WALL_TOP`."""
+    rng = np.random.default_rng([int(view["noise_seed"]), 11])
+    return float(rng.uniform(*WALL_BEYOND)), float(rng.uniform(*WALL_TOP))
 
 
 def noise_at(level_mm: float, seed: int):
@@ -119,14 +141,24 @@ def _one(scene, noise, configs: dict, unseen) -> dict:
     return out
 
 
-def measure(names, views: int, seed: int, levels, cfg) -> list[dict]:
-    """Every run: dicts of ``object``, ``view``, ``level_mm`` and, per pipeline (``current``,
-    ``before``), the record of :func:`_one`."""
+def pipelines(background: str = "none") -> tuple:
+    """The pipelines compared: ``current`` and ``before`` (:data:`BEFORE`), and with a
+    ``background`` the current one without background recognition (``no_background``)."""
+    return ("current", "before") + (("no_background",) if background != "none" else ())
+
+
+def measure(names, views: int, seed: int, levels, cfg, background: str = "none") -> list[dict]:
+    """Every run: dicts of ``object``, ``view``, ``level_mm`` (and with ``background="wall"``
+    the wall's ``wall_beyond_m``, ``wall_top_m``) and, per pipeline (:func:`pipelines`), the
+    record of :func:`_one`."""
     from ..objects import get_object, make_scene
+    from ..objects.scene import with_wall
     from .quality import make_views
 
     intr, base_view, _ = cfg.camera.native()
     configs = {"current": cfg.preprocess, "before": dataclasses.replace(cfg.preprocess, **BEFORE)}
+    if background != "none":
+        configs["no_background"] = dataclasses.replace(cfg.preprocess, background=False)
     runs = []
     for name in names:
         obj = get_object(name)
@@ -134,10 +166,15 @@ def measure(names, views: int, seed: int, levels, cfg) -> list[dict]:
             v = dataclasses.replace(base_view, distance=DISTANCE, elevation_deg=view["elevation_deg"],
                                     azimuth_deg=view["azimuth_deg"], object_yaw_deg=0.0)
             scene = make_scene(obj, v, intr)
+            extra = {}
+            if background == "wall":
+                beyond, top = wall_of(view)
+                scene = with_wall(scene, beyond, top)
+                extra = {"wall_beyond_m": beyond, "wall_top_m": top}
             for lvl in levels:
                 rec = _one(scene, noise_at(lvl, view["noise_seed"]), configs, cfg.unseen)
                 runs.append({"object": name, "view": j, "elevation_deg": view["elevation_deg"],
-                             "azimuth_deg": view["azimuth_deg"], "level_mm": float(lvl), **rec})
+                             "azimuth_deg": view["azimuth_deg"], "level_mm": float(lvl), **extra, **rec})
     return runs
 
 
@@ -195,15 +232,20 @@ def run(args) -> int:
           f"{cfg.camera.width}x{cfg.camera.height} px; artefacts: flying pixels {ARTEFACTS['flying_fraction']:g} at "
           f"{ARTEFACTS['flying_edge'] * 1e3:g} mm edges, holes {ARTEFACTS['hole_fraction']:.0%}, dropout "
           f"{ARTEFACTS['dropout_start_deg']:g}-{ARTEFACTS['dropout_end_deg']:g} deg")
+    background = getattr(args, "background", "none") or "none"
+    if background == "wall":
+        print(f"background: a wall 2 m wide behind the table in every view, {WALL_BEYOND[0]:g}-{WALL_BEYOND[1]:g} m "
+              f"behind the object (the table reaches {cfg.camera.table_half_extent:g} m), {WALL_TOP[0]:g}-{WALL_TOP[1]:g} "
+              "m above the table (seeded per view)")
     t0 = time.perf_counter()
-    runs = measure(names, views, int(getattr(args, "seed", 0) or 0), levels, cfg)
+    runs = measure(names, views, int(getattr(args, "seed", 0) or 0), levels, cfg, background)
     wall = time.perf_counter() - t0
-    rows = [summary(runs, lvl, p) for lvl in levels for p in ("current", "before")]
-    print(f"{'level':>6} {'pipeline':<8} {'good':>9} {'silent':>6} {'(table)':>7} {'errors':<28} {'median':>7} "
+    rows = [summary(runs, lvl, p) for lvl in levels for p in pipelines(background)]
+    print(f"{'level':>6} {'pipeline':<13} {'good':>9} {'silent':>6} {'(table)':>7} {'errors':<28} {'median':>7} "
           f"{'p95':>6} {'worst p95':>9} {'worst <5mm':>10} {'worst table':>11}")
     for r in rows:
         err = ", ".join(f"{k} {v}" for k, v in r["errors"].items()) or "-"
-        print(f"{r['level_mm']:>4g}mm {r['pipeline']:<8} {r['good']:>4}/{r['runs']:<4} {r['silent']:>6} "
+        print(f"{r['level_mm']:>4g}mm {r['pipeline']:<13} {r['good']:>4}/{r['runs']:<4} {r['silent']:>6} "
               f"{r['table_clouds']:>7} {err:<28} "
               f"{r['median_mm']:>5.2f}mm {r['p95_mm']:>4.1f}mm {r['worst_p95_mm']:>7.1f}mm {r['worst_within']:>10.1%} "
               f"{r['worst_table']:>11.2%}")
@@ -222,6 +264,7 @@ def run(args) -> int:
           f"(current) {statistics.median(per):.3f}")
     if getattr(args, "json", None):
         path = save_json_atomic(args.json, {"benchmark": "perception", "levels_mm": levels, "distance_m": DISTANCE,
+                                            "background": background,
                                             "artefacts": ARTEFACTS, "before": BEFORE, "summary": rows, "runs": runs,
                                             "objects": names, "views_per_object": views,
                                             "targets": {"low_levels_good": low_ok, "never_silent": never_silent,

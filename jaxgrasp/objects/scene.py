@@ -19,7 +19,7 @@ from ..settings import check, setting
 from .base import Intrinsics, ObjectModel, TableScene
 from .mesh import object_mesh
 
-__all__ = ["ViewConfig", "look_at", "make_scene", "object_bounds", "make_clutter_scene", "clutter_names",
+__all__ = ["ViewConfig", "look_at", "make_scene", "object_bounds", "make_clutter_scene", "clutter_names", "with_wall",
            "footprint", "footprint_gap", "CLUTTER_COUNT", "TOUCHING_GAP"]
 
 #: ``(min, max)`` number of objects (target included) of a clutter scene.
@@ -113,6 +113,32 @@ def make_scene(obj: ObjectModel, view: ViewConfig = ViewConfig(), intrinsics: In
 
 # ---------------------------------------------------------------------------------------------
 # several objects
+
+
+def with_wall(scene: TableScene, beyond: float, top: float, width: float = 2.0, thickness: float = 0.02) -> TableScene:
+    """``scene`` with a wall behind the table: a box ``width`` [m] wide and ``thickness`` [m]
+    thick facing the camera across the object (its normal along the camera-to-object direction
+    in the table plane), its front face ``beyond - thickness / 2`` [m] behind the object's
+    origin, from 1 m below the table top up to ``top`` [m] above it (the table reaches
+    ``scene.table_half_extent``). The background of most real views: appended to
+    ``scene.others`` (rendered; physics would simulate it as a free body, so it is for
+    perception). ``beyond``, ``top`` in (0, 5], ``width`` in (0, 10], ``thickness`` in
+    (0, 1]."""
+    for name, v, hi in (("beyond", beyond, 5.0), ("top", top, 5.0), ("width", width, 10.0), ("thickness", thickness, 1.0)):
+        if not (isinstance(v, (int, float, np.floating)) and 0.0 < float(v) <= hi):
+            raise InputError(f"{name}: must be in (0, {hi:g}] m, got {v!r}")
+    from .base import Primitive
+
+    cam, obj = np.asarray(scene.camera_pose, float)[:3, 3], np.asarray(scene.object_pose, float)[:3, 3]
+    d = (obj - cam)[:2]
+    d = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-9 else np.array([1.0, 0.0])
+    h = (float(top) + 1.0) / 2.0
+    wall = ObjectModel(name="wall", parts=(Primitive("box", (thickness / 2.0, width / 2.0, h), (0, 0, 0), (1, 0, 0, 0)),),
+                       mass=100.0)
+    T = np.eye(4)
+    T[:2, :2] = [[d[0], -d[1]], [d[1], d[0]]]
+    T[:3, 3] = [obj[0] + beyond * d[0], obj[1] + beyond * d[1], scene.table_z + float(top) - h]
+    return dataclasses.replace(scene, others=tuple(scene.others) + ((wall, T),))
 
 
 def footprint(obj: ObjectModel, pose) -> np.ndarray:
