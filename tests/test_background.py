@@ -161,3 +161,24 @@ def test_perception_benchmark_with_a_wall(tmp_path, capsys):
         assert r["current"]["status"] == "good"
     assert all(r["no_background"]["status"] != "good" for r in data["runs"])
     assert wall_of({"noise_seed": 5}) == wall_of({"noise_seed": 5}) != wall_of({"noise_seed": 6})
+
+
+def test_plan_command_on_a_depth_image_with_a_wall(tmp_path, capsys):
+    """``jaxgrasp plan depth.npy`` (with its intrinsics and pose sidecar) of a view with a wall:
+    the bottle is planned, the wall listed as background, in the output and the JSON."""
+    import json
+
+    from jaxgrasp.cli import main
+    from jaxgrasp.perception.io import write_depth
+
+    _, sc = _wall_scene(0.5, 0.5)
+    image = render(sc, NOISE)
+    path = write_depth(tmp_path / "wall.npy", image.depth, image.intrinsics, camera_pose=image.camera_pose)
+    out = tmp_path / "plan"
+    assert main(["plan", str(path), "--set", "search.angle_step_deg=30", "--normals", "48", "--out", str(out),
+                 "--no-png"]) == 0
+    text = capsys.readouterr().out
+    assert "background (seen points only): the object cluster spans" in text and "<- target" in text
+    rec = json.loads(out.with_suffix(".json").read_text())
+    objs = rec["perception"]["objects"]
+    assert [o["id"] for o in objs if "background" in o] == [0] and rec["perception"]["target_id"] == 1
