@@ -178,6 +178,30 @@ def test_empty_file(tmp_path, kind):
     assert str(path) in str(exc.value)
 
 
+@pytest.mark.parametrize("kind", ["ply", "pcd", "npz", "npy"])
+def test_rows_of_nan_are_pixels_without_a_return(tmp_path, kind, cloud_points):
+    """An organized cloud (PCL, a ROS PointCloud2 that is not dense) marks a pixel without a
+    return by a point of three NaN: such rows are dropped, the rest read unchanged; a cloud of
+    nothing but them holds no points."""
+    pts = cloud_points.copy()
+    holes = np.zeros(len(pts), bool)
+    holes[::7] = True
+    pts[holes] = np.nan
+    for name, arr in (("some", pts), ("all", np.full((20, 3), np.nan))):
+        path = tmp_path / f"{name}.{kind}"
+        if kind in ("ply", "pcd"):
+            o3d.io.write_point_cloud(str(path), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(arr)))
+        elif kind == "npz":
+            np.savez(path, points=arr)
+        else:
+            np.save(path, arr)
+        if name == "some":
+            np.testing.assert_allclose(read_cloud(path, SMALL).points, cloud_points[~holes], atol=1e-6)
+        else:
+            with pytest.raises(InputError, match="holds no points .*all 20 rows are NaN"):
+                read_cloud(path, SMALL)
+
+
 @pytest.mark.parametrize("kind", ["ply", "pcd", "npz", "npy", "depth_npy"])
 def test_non_finite_values(tmp_path, kind, cloud_points):
     pts = cloud_points.copy()

@@ -85,13 +85,19 @@ def _check_points(path, pts: np.ndarray, what: str = "points") -> np.ndarray:
         raise InputError(f"{path}: {what} must have shape (n, 3), got {pts.shape}")
     if pts.shape[0] == 0:
         raise InputError(f"{path}: holds no points")
-    bad = ~np.all(np.isfinite(pts), axis=1)
+    # (NaN, NaN, NaN): a pixel without a return in an organized cloud (PCL's convention, a ROS
+    # PointCloud2 with is_dense false): no point. Anything else non-finite is a broken file.
+    missing = np.all(np.isnan(pts), axis=1)
+    bad = ~np.all(np.isfinite(pts), axis=1) & ~missing
     if bad.any():
         raise InputError(
-            f"{path}: {int(bad.sum())} of {len(pts)} {what} are non-finite (NaN or inf; first at row "
-            f"{int(np.argmax(bad))}); remove them before planning"
+            f"{path}: {int(bad.sum())} of {len(pts)} {what} are non-finite (inf, or NaN in some but not all "
+            f"coordinates; first at row {int(np.argmax(bad))}); remove them before planning (rows of three NaN, "
+            "pixels without a return, are dropped)"
         )
-    return pts.astype(np.float64)
+    if missing.all():
+        raise InputError(f"{path}: holds no points (all {len(pts)} rows are NaN: no returns)")
+    return pts[~missing].astype(np.float64)
 
 
 def _metres(path, pts: np.ndarray) -> np.ndarray:
@@ -263,7 +269,9 @@ def _check_ascii_rows(path: Path, raw: bytes) -> None:
 
 
 def read_point_file(path) -> RawCloud:
-    """Read a PLY, PCD, NPZ or ``(n, 3)`` NPY point cloud (camera frame, metres)."""
+    """Read a PLY, PCD, NPZ or ``(n, 3)`` NPY point cloud (camera frame, metres). Rows of three
+    NaN (an organized cloud's pixels without a return) are dropped; other non-finite values are
+    refused (:class:`~jaxgrasp.errors.InputError`)."""
     path = Path(path)
     _check_exists(path)
     suffix = path.suffix.lower()
