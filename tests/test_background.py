@@ -60,7 +60,7 @@ def test_a_wall_behind_the_table_is_background_and_the_object_is_planned(bare, b
     # the wall: the largest cluster, marked background, an obstacle of seen points only
     wall = res.objects[0]
     assert res.target_id != wall.id and not res.objects[res.target_id].background
-    assert "spans" in wall.background and "max_object_size" in wall.background
+    assert "footprint of the background" in wall.background and "max_object_size" in wall.background
     assert wall.to_dict()["background"] == wall.background and "background" not in res.objects[res.target_id].to_dict()
     step = [s for s in res.steps if s.name == "largest_cluster"][0]
     assert "background" in step.parameter
@@ -73,7 +73,7 @@ def test_the_wall_alone_is_refused_as_before():
     _, sc = _wall_scene(0.6, 0.5)
     sc = dataclasses.replace(sc, obj=dataclasses.replace(sc.obj, parts=(Primitive("sphere", (0.002,), (0, 0, 0.002),
                                                                                   (1, 0, 0, 0)),)))
-    with pytest.raises(PerceptionError, match="spans .* more than preprocess.max_object_size"):
+    with pytest.raises(PerceptionError, match="footprint of the background .* preprocess.max_object_size"):
         cloud_from_scene(sc, NOISE, PRE, UnseenConfig())
 
 
@@ -178,7 +178,36 @@ def test_plan_command_on_a_depth_image_with_a_wall(tmp_path, capsys):
     assert main(["plan", str(path), "--set", "search.angle_step_deg=30", "--normals", "48", "--out", str(out),
                  "--no-png"]) == 0
     text = capsys.readouterr().out
-    assert "background (seen points only): the object cluster spans" in text and "<- target" in text
+    assert "background (seen points only): the cluster stands in the footprint of the background" in text
+    assert "<- target" in text
     rec = json.loads(out.with_suffix(".json").read_text())
     objs = rec["perception"]["objects"]
     assert [o["id"] for o in objs if "background" in o] == [0] and rec["perception"]["target_id"] == 1
+
+
+@pytest.mark.parametrize("name, view, level", [("spatula", 1, 2.0), ("golf_ball", 1, 5.0), ("spray_bottle", 1, 1.0)],
+                         ids=["flat-object-low-wall", "small-object-wall-in-pieces", "tall-object-low-wall"])
+def test_benchmark_walls_that_broke_a_first_version(name, view, level):
+    """Views of ``bench --perception --background wall`` that a first version got wrong: nothing
+    but the wall higher than 2 cm over a flat spatula (its foot was taken for the object's and
+    the table's far edge for its noise: refused at 18 mm), a wall split by 5 mm noise into pieces
+    smaller than any bound beside a golf ball (a piece was planned on), the part of a low wall
+    whose foot the table hides (not background by size or border alone: refused at 46 mm)."""
+    from jaxgrasp.benchmarks import perception as bench
+    from jaxgrasp.benchmarks.quality import make_views
+    from jaxgrasp.config import load_config
+    from jaxgrasp.perception.io import RawCloud
+    from jaxgrasp.perception.pipeline import perceive
+
+    cfg = load_config()
+    intr, base, _ = cfg.camera.native()
+    v = make_views(name, 3, 0, cfg.camera)[view]
+    vc = dataclasses.replace(base, distance=bench.DISTANCE, elevation_deg=v["elevation_deg"],
+                             azimuth_deg=v["azimuth_deg"], object_yaw_deg=0.0)
+    sc = with_wall(make_scene(get_object(name), vc, intr), *bench.wall_of(v))
+    image = render(sc, bench.noise_at(level, v["noise_seed"]))
+    res = perceive(RawCloud(image.points, sc.camera_pose, "scene", intr), cfg.preprocess, cfg.unseen)
+    obj = image.points[image.point_labels == 0]
+    d = np.min(np.linalg.norm(res.points[::3, None] - obj[None], axis=2), axis=1)
+    assert np.mean(d < 0.01) > 0.95  # among the object's own (noisy) returns
+    assert res.objects[0].background and not res.objects[res.target_id].background

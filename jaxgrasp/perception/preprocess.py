@@ -483,14 +483,17 @@ def crossing_columns(points: np.ndarray, plane: np.ndarray, depth: float, cell: 
 
 
 def background_footprints(points: np.ndarray, plane: np.ndarray, size: float, border=None,
-                          max_border_fraction: float = 1.0, cell: float = CROSSING_CELL) -> np.ndarray:
-    """``(n,)`` bool: the points of ``(n, 3)`` [m] that belong to the background: the
-    ``cell``-sized squares along ``plane`` occupied by the points (each point's foot), joined
-    when they touch (8-connected), make footprints; a footprint is background when its points
-    span more than ``size`` [m] (``max_object_size``: their 1-99 % bounding-box diagonal) or
-    more than ``max_border_fraction`` of them are at the image border (``border`` ``(n,)`` bool,
-    :func:`_at_border`; None: no border test). A wall behind the table, a cabinet, the back of a
-    chair: not what stands on the table; its points near the plane are not table noise either."""
+                          max_border_fraction: float = 1.0, crossing=None, cell: float = CROSSING_CELL) -> np.ndarray:
+    """``(n,)`` bool: the points of ``(n, 3)`` [m] (those above the table) that belong to the
+    background: the ``cell``-sized squares along ``plane`` occupied by the points (each point's
+    foot), joined when they touch (8-connected), make footprints; a footprint is background when
+    its points span more than ``size`` [m] (``max_object_size``: their 1-99 % bounding-box
+    diagonal), or more than ``max_border_fraction`` of them are at the image border (``border``
+    ``(n,)`` bool, :func:`_at_border`; None: no border test), or one of them stands in a column
+    that crosses the plane (``crossing`` ``(n,)`` bool, :func:`crossing_columns`; None: no such
+    test). A wall behind the table (also where the table hides its foot: it continues to where
+    it crosses the plane), a cabinet, the back of a chair: not what stands on the table; its
+    points near the plane are not table noise either."""
     from scipy import ndimage
 
     P = np.asarray(points, np.float64).reshape(-1, 3)
@@ -513,7 +516,7 @@ def background_footprints(points: np.ndarray, plane: np.ndarray, size: float, bo
         lo, hi = np.percentile(P[member], [1.0, 99.0], axis=0)
         wide = float(np.linalg.norm(hi - lo)) > size
         cut = border is not None and float(np.mean(np.asarray(border)[member])) > max_border_fraction
-        big[i] = wide or cut
+        big[i] = wide or cut or (crossing is not None and bool(np.asarray(crossing)[member].any()))
     return big[lab]
 
 
@@ -706,19 +709,31 @@ def _loose(pts: np.ndarray, oid: np.ndarray, labels: np.ndarray, margin: float) 
 
 
 def _first_object(objects: tuple, target: str, pts: np.ndarray, oid: np.ndarray, plane, band, noise,
-                  config: "PreprocessConfig", intrinsics, source: str) -> tuple[tuple, int]:
+                  config: "PreprocessConfig", intrinsics, source: str, back_cells=None) -> tuple[tuple, int]:
     """``(objects, id)``: for ``target`` ``"largest"`` (by id) or ``"nearest"`` (by centroid
     distance), the first of ``objects`` whose points (``pts[oid == id]``) :func:`check_cluster`
-    accepts, and ``objects`` with those before it marked :attr:`SceneObject.background` (the
-    refusal's text). None accepted: the first one's refusal is raised (as when it alone was
-    checked). No objects: ``(objects, 0)``."""
+    accepts and that does not stand, with most of its points, in the background's footprint
+    (``back_cells`` ``(k, 2)``: the squares of :func:`background_footprints`, and their
+    neighbours: a piece of a wall that the noise split off it), and ``objects`` with those
+    before it marked :attr:`SceneObject.background` (the reason). None accepted: the first
+    one's refusal is raised (as when it alone was checked). No objects: ``(objects, 0)``."""
     if not objects:
         return objects, 0
     order = sorted(objects, key=lambda o: (o.id,) if target == "largest" else (o.distance, o.id))
     refused: dict = {}
+    if back_cells is not None and len(back_cells) and plane is not None:
+        for o in objects:  # every piece of the background, also those after the target
+            if np.mean(_in_cells(pts[oid == o.id], plane, back_cells)) > 0.5:
+                refused[o.id] = PerceptionError(
+                    f"{source}: the cluster stands in the footprint of the background (a surface larger than "
+                    f"preprocess.max_object_size={config.max_object_size:g} m, crossing the table plane or cut by the "
+                    "image border: a wall behind the table), a piece of it; it is not an object on the table")
     for o in order:
+        if o.id in refused:
+            continue
+        q = pts[oid == o.id]
         try:
-            check_cluster(pts[oid == o.id], plane, band, noise, config, intrinsics, source)
+            check_cluster(q, plane, band, noise, config, intrinsics, source)
         except PerceptionError as exc:
             refused[o.id] = exc
             continue
@@ -928,6 +943,7 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
 
     plane = None
     noise = band = None
+    back_cells = None  # the background's footprint on the plane (squares of background_footprints)
     if c.remove_table:
         # with the camera pose known, only planes within plane_max_tilt_deg of horizontal are
         # candidates for the table (a wall behind it may hold more points)
@@ -973,17 +989,22 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         # surely not table: what stands on it (the object, clutter), not a surface that crosses
         # the plane (crossing_columns) or one larger than any object (background_footprints: a
         # wall behind the table whose foot the table hides)
-        above = signed > c.plane_distance_max
-        if c.background:
-            above &= ~crossing_columns(pts, plane, window)
+        high = signed > c.plane_distance_max
+        above = high.copy()
         off = np.zeros(len(raw), bool)
-        if above.any() and c.background:
-            border = _at_border(pts[above], intrinsics, c.border_px)
-            back = background_footprints(pts[above], plane, c.max_object_size, border, c.max_border_fraction)
+        back_cells = np.zeros((0, 2), np.int64)
+        if c.background and high.any():
+            cross = crossing_columns(pts, plane, window)
+            above &= ~cross
+            back = background_footprints(pts[high], plane, c.max_object_size,
+                                         _at_border(pts[high], intrinsics, c.border_px), c.max_border_fraction,
+                                         cross[high])
             if back.any():
-                off = _in_cells(raw, plane, np.unique(_cells(pts[above][back], plane), axis=0))
-                if not back.all():  # else nothing but the background: its foot, as before
-                    above[np.flatnonzero(above)[back]] = False
+                back_cells = np.unique(_cells(pts[high][back], plane), axis=0)
+                off = _in_cells(raw, plane, back_cells)
+                # (nothing but the background higher than the band's widest: no foot, the whole
+                # table's noise, as without the background)
+                above[np.flatnonzero(high)[back]] = False
         foot = None
         if above.any():  # the foot of the points above the table, on the plane
             foot = np.median(pts[above] - np.outer(signed[above], plane[:3]), axis=0)
@@ -1032,7 +1053,8 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     if isinstance(target, str) and c.background:
         # "largest" / "nearest": the first cluster in that order that is an object on the table;
         # those passed over (a wall behind the table, a cut-off cabinet) are marked background
-        objects, tid = _first_object(objects, target, clustered, oid, plane, band, noise, c, intrinsics, source)
+        objects, tid = _first_object(objects, target, clustered, oid, plane, band, noise, c, intrinsics, source,
+                                     back_cells)
     else:
         tid = 0
     if isinstance(target, str) and target == "largest":
