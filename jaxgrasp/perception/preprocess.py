@@ -984,11 +984,9 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         if plane[3] < 0:
             plane = -plane
         signed = pts @ plane[:3] + plane[3]
-        # the table's extent: the hull of its inliers along the plane, less surfaces that cross
-        # the plane (a wall behind the table, the floor beyond it: crossing_columns)
         # surely not table: what stands on it (the object, clutter), not a surface that crosses
-        # the plane (crossing_columns) or one larger than any object (background_footprints: a
-        # wall behind the table whose foot the table hides)
+        # the plane (crossing_columns) nor the background (background_footprints: larger than any
+        # object, cut by the image border, or joined to a crossing column: a wall behind the table)
         high = signed > c.plane_distance_max
         above = high.copy()
         off = np.zeros(len(raw), bool)
