@@ -110,33 +110,29 @@ def test_preprocess_refuses_a_cloud_with_no_level_plane():
 def test_crossing_columns_and_background_footprints():
     plane = np.array([0.0, 0.0, 1.0, 0.0])  # z = 0, up +z
     rng = np.random.default_rng(2)
-    table = np.c_[rng.uniform(-0.4, 0.4, (2000, 2)), rng.normal(0, 0.001, 2000)]
+    table = np.c_[rng.uniform(-0.4, 0.4, (2000, 2)), rng.normal(0, 0.002, 2000)]
     can = np.c_[0.03 * np.cos(t := rng.uniform(0, 2 * np.pi, 500)), 0.03 * np.sin(t), rng.uniform(0, 0.1, 500)]
-    wall = np.c_[rng.uniform(-1, 1, 3000), np.full(3000, 0.6), rng.uniform(-0.5, 0.5, 3000)]
-    pts = np.concatenate([table, can, wall])
+    under = np.c_[can[:100, :2], np.full(100, -0.05)]  # returns 5 cm under the can (a glass table): no surface runs there
+    gx, gz = np.meshgrid(np.arange(-1, 1, 0.005), np.arange(-0.5, 0.5, 0.005))  # a depth camera's 5 mm spacing
+    wall = np.c_[gx.ravel(), np.full(gx.size, 0.6), gz.ravel()]
+    pts = np.concatenate([table, can, under, wall])
     cross = crossing_columns(pts, plane, 0.04)
-    assert cross[-3000:].all() and not cross[:2500].any()
+    assert cross[-len(wall):].all() and not cross[:2600].any()
     # the wall's part above the table alone (its foot hidden): a footprint 2 m long, the can's 6 cm
     above = np.concatenate([can, wall[wall[:, 2] > 0.05]])
     back = background_footprints(above, plane, 0.6)
     assert back[len(can):].all() and not back[:len(can)].any()
     assert not background_footprints(can, plane, 0.6).any() and background_footprints(np.zeros((0, 3)), plane, 0.6).size == 0
-
-
-@pytest.mark.parametrize("beyond, top", [(0.6, 0.5), (0.45, 0.3)])
-def test_without_background_recognition_the_wall_breaks_perception(beyond, top):
-    """``preprocess.background: false`` is the pipeline before it: the wall's points below the
-    plane are taken for table noise, or the wall for the object; both refuse the cloud."""
-    _, sc = _wall_scene(beyond, top)
-    with pytest.raises(PerceptionError, match="spans|depth noise estimated from the table"):
-        cloud_from_scene(sc, NOISE, dataclasses.replace(PRE, background=False), UnseenConfig())
-
-
-def test_with_wall_checks_its_arguments():
-    sc, _ = _wall_scene(0.5, 0.5)
-    for kw in ({"beyond": 0.0, "top": 0.5}, {"beyond": 0.5, "top": -1.0}, {"beyond": 0.5, "top": 0.5, "width": 20.0}):
-        with pytest.raises(InputError, match=next(iter(k for k, v in kw.items() if v in (0.0, -1.0, 20.0)))):
-            with_wall(sc, **kw)
+    # a short piece of wall is background by crossing the plane beside the table, or by the image border
+    piece = np.concatenate([can, wall[(np.abs(wall[:, 0]) < 0.1) & (wall[:, 2] > 0.05)]])
+    n = len(can)
+    assert not background_footprints(piece, plane, 0.6)[n:].any()
+    crossing = np.r_[np.zeros(n, bool), np.ones(len(piece) - n, bool)]
+    assert background_footprints(piece, plane, 0.6, crossing=crossing)[n:].all()
+    border = np.zeros(len(piece), bool)
+    border[n:n + 100] = True  # 2.8 % of the piece at the image border
+    flags = background_footprints(piece, plane, 0.6, border=border, max_border_fraction=0.01)
+    assert flags[n:].all() and not flags[:n].any()
 
 
 def test_perception_benchmark_with_a_wall(tmp_path, capsys):

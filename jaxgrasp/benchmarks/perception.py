@@ -214,8 +214,9 @@ def run(args) -> int:
     from ..objects import development_names, get_object
 
     cfg = load_config(*(getattr(args, "preset", None) or []), overrides=getattr(args, "overrides", None) or [])
-    names = ([n.strip() for n in args.objects.split(",") if n.strip()] if getattr(args, "objects", None)
-             else development_names())
+    from .quality import object_names_arg
+
+    names = object_names_arg(args.objects) if getattr(args, "objects", None) else development_names()
     for n in names:
         get_object(n)
     views = int(args.views if getattr(args, "views", None) is not None else 3)

@@ -466,20 +466,34 @@ def _in_cells(points, plane, cells: np.ndarray, cell: float = CROSSING_CELL) -> 
     return np.isin(code(key), code(near))
 
 
-def crossing_columns(points: np.ndarray, plane: np.ndarray, depth: float, cell: float = CROSSING_CELL) -> np.ndarray:
-    """``(n,)`` bool: the points of ``(n, 3)`` [m] that stand in a column of the ``plane`` (a
-    square of side ``cell`` [m] along it, or one of its 8 neighbours) in which some point of
-    ``points`` lies more than ``depth`` [m] below it (on the side away from the camera).
+#: slices of the depth below the table plane that :func:`crossing_columns` asks a surface to fill
+CROSSING_SLICES = 4
 
-    Nothing on a table continues below its top, so such a column holds a surface that crosses
-    the plane: a wall behind the table, the floor beyond its edge, the table's own edge. Its
-    points just below the plane are not table noise (:func:`table_noise`), and its points above
-    the plane are not on the table (the foot of what stands on it)."""
+
+def crossing_columns(points: np.ndarray, plane: np.ndarray, depth: float, cell: float = CROSSING_CELL,
+                     slices: int = CROSSING_SLICES) -> np.ndarray:
+    """``(n,)`` bool: the points of ``(n, 3)`` [m] that stand in a column of the ``plane`` (a
+    square of side ``cell`` [m] along it, or one of its 8 neighbours) through which a surface
+    runs below the plane: the column holds points in each of ``slices`` equal slices of the
+    depth from the plane down to ``depth`` [m] below it (the side away from the camera).
+
+    Nothing on a table continues below its top, and the table's noise fills only the slices
+    nearest it, so such a column holds a surface that crosses the plane: a wall behind the
+    table, the table's own edge. Its points just below the plane are not table noise
+    (:func:`table_noise`), and its points above the plane are not on the table (the foot of what
+    stands on it). Returns under an object that the table hides, or the floor far below, fill
+    no such run and do not count."""
     P = np.asarray(points, np.float64).reshape(-1, 3)
-    deep = P @ np.asarray(plane[:3], np.float64) + float(plane[3]) < -depth
-    if not deep.any():
+    h = P @ np.asarray(plane[:3], np.float64) + float(plane[3])
+    run = (h < 0) & (h >= -depth)
+    if not run.any():
         return np.zeros(len(P), bool)
-    return _in_cells(P, plane, np.unique(_cells(P[deep], plane, cell), axis=0), cell)
+    key = _cells(P[run], plane, cell)
+    level = np.minimum((-h[run] / (depth / slices)).astype(np.int64), slices - 1)
+    cols, inv = np.unique(key, axis=0, return_inverse=True)
+    filled = np.zeros((len(cols), slices), bool)
+    filled[inv.reshape(-1), level] = True
+    return _in_cells(P, plane, cols[filled.all(axis=1)], cell)
 
 
 def background_footprints(points: np.ndarray, plane: np.ndarray, size: float, border=None,
