@@ -207,3 +207,62 @@ def test_benchmark_walls_that_broke_a_first_version(name, view, level):
     d = np.min(np.linalg.norm(res.points[::3, None] - obj[None], axis=2), axis=1)
     assert np.mean(d < 0.01) > 0.95  # among the object's own (noisy) returns
     assert res.objects[0].background and not res.objects[res.target_id].background
+
+
+def test_the_wall_is_fixed_in_the_physics():
+    """``with_wall`` names the wall in ``TableScene.fixed``: the physics holds it still (a static
+    body: no joint, no other free object, its geom in the table's role), and an object thrown at it
+    (no gravity, 1 m/s along the camera's direction across the table) stops at its face, where
+    without the wall it flies on."""
+    import mujoco
+
+    from jaxgrasp.sim import build_scene
+
+    bare_scene, walled = _wall_scene(0.45, 0.3)
+    assert walled.fixed == (0,) and bare_scene.fixed == ()
+    cam, centre = walled.camera_pose[:3, 3], walled.object_pose[:3, 3]
+    u = (centre - cam)[:2] / np.linalg.norm((centre - cam)[:2])
+    travelled = []
+    for sc in (bare_scene, walled):
+        sim = build_scene(sc, (0.03, 0.045, 0.03))
+        m = sim.model
+        travelled.append(m.njnt)
+        m.opt.gravity[:] = 0.0
+        d = mujoco.MjData(m)
+        d.qpos[sim.obj_qadr + 2] += 0.02  # off the table
+        dof = m.jnt_dofadr[m.joint("object").id]
+        d.qvel[dof:dof + 2] = u
+        for _ in range(int(round(1.0 / m.opt.timestep))):
+            mujoco.mj_step(m, d)
+        travelled.append(float((d.xipos[m.body("object").id][:2] - centre[:2]) @ u))
+        assert sim.n_others == 0
+    joints_bare, free, joints_walled, stopped = travelled
+    assert joints_walled == joints_bare and free > 0.9
+    assert stopped < 0.45 - 0.01 - 0.03  # the wall's face, less the bottle's half width
+    with pytest.raises(InputError, match="TableScene.fixed"):
+        dataclasses.replace(walled, fixed=(1,))
+    with pytest.raises(InputError, match="TableScene.fixed"):
+        dataclasses.replace(walled, fixed=(0, 0))
+
+
+def test_quality_benchmark_with_a_wall(tmp_path, capsys):
+    """``jaxgrasp bench --quick --background wall``: the view's wall is rendered (perceived as
+    background: its points are obstacles, not the object) and fixed in the physics; the bottle
+    is planned and its top grasp simulated; ``--background`` refuses the modes without a view."""
+    import json
+
+    from jaxgrasp.cli import main
+    from jaxgrasp.sim import OutcomeReason
+
+    js = tmp_path / "q.json"
+    assert main(["bench", "--quick", "--background", "wall", "--objects", "water_bottle", "--json", str(js)]) == 0
+    out = capsys.readouterr().out
+    assert "background: a fixed wall 2 m wide behind the table" in out
+    r = json.loads(js.read_text())
+    assert r["background"] == "wall" and len(r["cases"]) == 1
+    c = r["cases"][0]
+    assert c["status"] == "ok" and c["background_objects"] >= 1 and c["obstacle_points"] > c["points"]
+    assert c["top1"] in set(OutcomeReason.names()) - {"hit_table"}
+    for extra in (["--clutter"], []):
+        assert main(["bench", "--background", "wall"] + extra) == 2
+        assert "--background: needs --perception, or --quality" in capsys.readouterr().err

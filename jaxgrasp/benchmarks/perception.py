@@ -68,8 +68,8 @@ def add_arguments(p) -> None:
                    help="comma-separated depth-noise std along the rays at 0.6 m [mm] (default 0,1,2,3,5)")
     p.add_argument("--background", choices=("none", "wall"), default="none",
                    help="wall: a wall behind the table in every view (seeded: WALL_BEYOND behind the object, "
-                        "WALL_TOP above the table), and a third pipeline, the current one with "
-                        "preprocess.background off (default: none)")
+                        "WALL_TOP above the table); --perception adds a third pipeline, the current one with "
+                        "preprocess.background off; --quality keeps the wall, fixed, in the physics (default: none)")
 
 
 WALL_BEYOND = (0.42, 0.8)  #: [m] range of the wall's distance behind the object (the table reaches 0.4 m)

@@ -34,6 +34,12 @@ true, complete, noise-free surface (:func:`jaxgrasp.perception.truth.true_cloud`
 the planner cannot do even with perfect perception, against what a single noisy view costs. The
 views then give the same cloud (the object stands at yaw 0) and only seed the random picks.
 
+With ``--background wall`` every view has a wall behind the table
+(:func:`jaxgrasp.objects.scene.with_wall`, placed by :func:`jaxgrasp.benchmarks.perception.wall_of`
+from the view's noise seed): rendered, so perception must tell it from the object
+(``preprocess.background``), and fixed in the physics (``TableScene.fixed``: a hand or arm that
+touches it has hit the surroundings, ``hit_table``).
+
 Views: the robot stands at ``sim.base_distance`` from the object in the direction of the
 configuration's camera azimuth (``camera.azimuth_deg``, -60 deg by default: the convention of
 ``jaxgrasp verify``); view ``j`` of ``V`` has its azimuth drawn uniformly in the ``j``-th of ``V``
@@ -181,13 +187,20 @@ def view_config(cfg, view: dict):
 
 
 def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256), proxy_k: int = 0,
-               true_surface: bool = False) -> dict:
-    """Render, perceive, evaluate and select on one view of ``obj`` alone on the table; see
-    :func:`plan_scene`."""
+               true_surface: bool = False, background: str = "none") -> dict:
+    """Render, perceive, evaluate and select on one view of ``obj`` alone on the table (with
+    ``background="wall"`` a fixed wall behind it, :func:`jaxgrasp.benchmarks.perception.wall_of`,
+    in the image and in the physics); see :func:`plan_scene`."""
     from ..objects import make_scene
 
     intr, v, noise = view_config(cfg, view)
-    return plan_scene(make_scene(obj, v, intr), view, noise, cfg, normals, rng, timing, pad, proxy_k=proxy_k,
+    scene = make_scene(obj, v, intr)
+    if background == "wall":
+        from ..objects.scene import with_wall
+        from .perception import wall_of
+
+        scene = with_wall(scene, *wall_of(view))
+    return plan_scene(scene, view, noise, cfg, normals, rng, timing, pad, proxy_k=proxy_k,
                       true_surface=true_surface)
 
 
@@ -233,6 +246,7 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
     case["padded"] = [int(cloud.points.shape[0]), int(cloud.unseen.shape[0])]
     obs_pts = np.asarray(getattr(res, "obstacles", np.zeros((0, 3))))
     case["objects_seen"] = len(getattr(res, "objects", ())) or 1
+    case["background_objects"] = sum(bool(getattr(o, "background", False)) for o in getattr(res, "objects", ()))
     case["obstacle_points"] = int(len(obs_pts))
     obs = Obstacles.create(obs_pts, getattr(res, "obstacle_ids", None)) if obstacles and len(obs_pts) else None
     gripper, search = cfg.gripper_value(), cfg.search_value()
@@ -609,7 +623,7 @@ def _device(backend: str, nthread=None) -> str:
 
 def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT_NORMALS, seed: int = 0,
             backend: str | None = None, added: dict | None = None, progress=None, on_object=None,
-            pad=(256, 256), proxy_k: int = 0, true_surface: bool = False) -> dict:
+            pad=(256, 256), proxy_k: int = 0, true_surface: bool = False, background: str = "none") -> dict:
     """Run the benchmark; returns the JSON-ready result (``cases``, ``per_object``, ``totals``,
     ``timings``, ``sizes``). ``added``: object name -> extra view dicts (:func:`make_views`
     keys); ``progress(done, total, name)`` and ``on_object(name, cases)`` are called after each
@@ -617,7 +631,8 @@ def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT
     ``proxy_k``: > 0 also picks, per case, the first of the top ``proxy_k`` that holds on a convex
     proxy of the perceived cloud (:func:`proxy_outcomes`) and verifies that pick (``proxy_top1``);
     ``true_surface``: plan on each object's true surface instead of a perceived view
-    (:func:`plan_scene`; the views then only seed the random picks' order and name the cases)."""
+    (:func:`plan_scene`; the views then only seed the random picks' order and name the cases);
+    ``background``: ``"wall"`` puts a fixed wall behind the table in every view (:func:`_plan_case`)."""
     from ..objects import get_object
 
     backend = backend or cfg.verify.backend
@@ -632,7 +647,7 @@ def measure(cfg, names: list[str], views: int = 3, normals: int | None = DEFAULT
         vlist = make_views(name, views, seed, cfg.camera) + list((added or {}).get(name, []))
         mine = []
         for j, view in enumerate(vlist):
-            case = _plan_case(obj, view, cfg, normals, rng, timing, pad, proxy_k, true_surface)
+            case = _plan_case(obj, view, cfg, normals, rng, timing, pad, proxy_k, true_surface, background)
             case["view_index"] = j
             mine.append(case)
         t0 = time.perf_counter()
@@ -829,6 +844,9 @@ def run(args) -> int:
     normals = getattr(args, "normals", None) or (QUICK_NORMALS if quick else cfg.search.num_normals)
     normals = None if normals is None else int(normals)
     true_surface = bool(getattr(args, "true_surface", False))
+    background = getattr(args, "background", None) or "none"
+    if background not in ("none", "wall"):
+        raise InputError(f"--background: must be none or wall, got {background!r}")
     added: dict = {}
     for text in getattr(args, "add_views", None) or []:
         name, view = _parse_add_view(text)
@@ -847,6 +865,12 @@ def run(args) -> int:
     if true_surface:
         print(f"clouds: each object's TRUE surface (--true-surface: complete, noise-free, {TRUE_VOXEL * 1e3:g} mm voxels, "
               "the true table plane, no unseen part); the views below only seed the random picks")
+    if background == "wall":
+        from .perception import WALL_BEYOND, WALL_TOP
+
+        print(f"background: a fixed wall 2 m wide behind the table in every view (rendered and in the physics), "
+              f"{WALL_BEYOND[0]:g}-{WALL_BEYOND[1]:g} m behind the object, {WALL_TOP[0]:g}-{WALL_TOP[1]:g} m above the "
+              "table (seeded per view)")
     print(f"camera {cfg.camera.width}x{cfg.camera.height} px, f {cfg.camera.fx:g} px; views: azimuth within "
           f"+-{AZIMUTH_SPAN:g} deg of the robot's ({cfg.camera.azimuth_deg:g} deg), elevation {ELEVATION[0]:g}-"
           f"{ELEVATION[1]:g} deg, distance {DISTANCE[0]:g}-{DISTANCE[1]:g} m; noise sigma = {nz.sigma_a * 1e3:g} mm + "
@@ -859,7 +883,8 @@ def run(args) -> int:
     print(_head(V), flush=True)
     r = measure(cfg, names, views, normals, seed, backend, added,
                 on_object=lambda name, row: print(_row(name, row, V), flush=True),
-                pad=QUICK_PAD if quick else (256, 256), proxy_k=proxy_k, true_surface=true_surface)
+                pad=QUICK_PAD if quick else (256, 256), proxy_k=proxy_k, true_surface=true_surface,
+                background=background)
     nstep = vc.episode().phases(cfg.sim.timestep).nstep
 
     def plain(section):
@@ -874,6 +899,7 @@ def run(args) -> int:
         "objects": names, "views_per_object": views, "added_views": added, "normals": normals, "seed": seed,
         "selection": {"top": TOP, "random": RANDOM, "worst": WORST, "proxy_select": proxy_k},
         "clouds": f"true surface ({TRUE_VOXEL * 1e3:g} mm voxels)" if true_surface else "perceived",
+        "background": background,
         "view_sampling": {"azimuth_span_deg": AZIMUTH_SPAN, "robot_azimuth_deg": cfg.camera.azimuth_deg,
                           "elevation_deg": list(ELEVATION), "distance_m": list(DISTANCE)},
         "camera_noise": dataclasses.asdict(nz),

@@ -142,6 +142,11 @@ class TableScene:
         single object. The camera renders them (:func:`jaxgrasp.perception.camera.render`) and
         physics simulates them as free bodies (:func:`jaxgrasp.sim.build_scene`); see
         :func:`jaxgrasp.objects.scene.make_clutter_scene` for seeded arrangements.
+      fixed: indices into ``others`` of the immovable ones (a wall behind the table,
+        :func:`jaxgrasp.objects.scene.with_wall`), a tuple of distinct ints in
+        ``[0, len(others))``, empty (the default) when every other object is free. They are
+        rendered as the others are; physics holds them still, as static geoms the hand, the arm
+        and the objects collide with (:func:`jaxgrasp.sim.build_scene`).
     """
 
     obj: ObjectModel
@@ -151,6 +156,7 @@ class TableScene:
     table_z: float = 0.0
     table_half_extent: float = 0.4
     others: tuple = ()
+    fixed: tuple = ()
 
     def __post_init__(self):
         others = []
@@ -169,6 +175,15 @@ class TableScene:
                                  f"transform [m], got shape {T.shape}")
             others.append((obj, T))
         object.__setattr__(self, "others", tuple(others))
+        try:
+            fixed = tuple(int(i) for i in (self.fixed or ()))
+            exact = all(float(i) == int(i) and not isinstance(i, bool) for i in (self.fixed or ()))
+        except (TypeError, ValueError):
+            fixed, exact = (), False
+        if not exact or len(set(fixed)) != len(fixed) or any(not 0 <= i < len(others) for i in fixed):
+            raise InputError(f"TableScene.fixed: must be distinct integer indices into others, in [0, {len(others)}), "
+                             f"got {self.fixed!r}")
+        object.__setattr__(self, "fixed", fixed)
 
     @property
     def objects(self) -> tuple:

@@ -121,9 +121,9 @@ def with_wall(scene: TableScene, beyond: float, top: float, width: float = 2.0, 
     in the table plane), its front face ``beyond - thickness / 2`` [m] behind the object's
     origin, from 1 m below the table top up to ``top`` [m] above it (the table reaches
     ``scene.table_half_extent``). The background of most real views: appended to
-    ``scene.others`` (rendered; physics would simulate it as a free body, so it is for
-    perception). ``beyond``, ``top`` in (0, 5], ``width`` in (0, 10], ``thickness`` in
-    (0, 1]."""
+    ``scene.others`` and named in ``scene.fixed`` (rendered as the others are; physics holds it
+    still, a static box the hand and the arm collide with). ``beyond``, ``top`` in (0, 5],
+    ``width`` in (0, 10], ``thickness`` in (0, 1]."""
     for name, v, hi in (("beyond", beyond, 5.0), ("top", top, 5.0), ("width", width, 10.0), ("thickness", thickness, 1.0)):
         if not (isinstance(v, (int, float, np.floating)) and 0.0 < float(v) <= hi):
             raise InputError(f"{name}: must be in (0, {hi:g}] m, got {v!r}")
@@ -138,7 +138,8 @@ def with_wall(scene: TableScene, beyond: float, top: float, width: float = 2.0, 
     T = np.eye(4)
     T[:2, :2] = [[d[0], -d[1]], [d[1], d[0]]]
     T[:3, 3] = [obj[0] + beyond * d[0], obj[1] + beyond * d[1], scene.table_z + float(top) - h]
-    return dataclasses.replace(scene, others=tuple(scene.others) + ((wall, T),))
+    return dataclasses.replace(scene, others=tuple(scene.others) + ((wall, T),),
+                               fixed=tuple(scene.fixed) + (len(scene.others),))
 
 
 def footprint(obj: ObjectModel, pose) -> np.ndarray:

@@ -18,6 +18,11 @@ the target, which the arm cannot reach before the hand, a neighbour can stand wh
 passes (forearm and wrist over a tall neighbour), and that must count. With no others the model
 is exactly the single-object one.
 
+Fixed objects (``TableScene.fixed``: a wall behind the table): static bodies ``fixed{k}`` (no joint;
+geoms ``fixed{k}_{i}``) with the table's collision bit and friction, so the hand and the arm collide
+with them as with the table (the ``table`` role: a hand or arm touching a wall is a collision with
+the surroundings, ``hit_table``), and so do the target and the other objects.
+
 Contact parameters:
 
 * hand-object: the object's (geom priority), ``SimConfig.object_friction`` (sliding) and
@@ -153,6 +158,8 @@ class SimScene:
       others_qadr: ``(K,)`` int qpos addresses of the other objects' free joints (7 values each:
         position [m], quaternion w x y z), in the order of ``others``.
       others_geoms: per other object, the ``(n_k,)`` int32 geom ids of its parts.
+      fixtures: the fixed objects (``TableScene.fixed``), ``(ObjectModel, pose)`` pairs; their
+        geoms are in ``groups["table"]``.
     """
 
     model: object
@@ -173,6 +180,7 @@ class SimScene:
     others: tuple = ()
     others_qadr: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
     others_geoms: tuple = ()
+    fixtures: tuple = ()
 
     @property
     def n_others(self) -> int:
@@ -385,6 +393,34 @@ def _object_xml(obj: ObjectModel, pose: np.ndarray, config: "SimConfig" = None, 
     return "\n".join(assets), xml, "\n".join(pairs)
 
 
+def _fixed_xml(obj: ObjectModel, pose: np.ndarray, config: "SimConfig", k: int):
+    """MJCF ``(assets, body)`` of fixed object ``k``: a static body ``fixed{k}`` (no joint) at
+    ``pose`` ``(4, 4)`` world-from-object [m], geoms ``fixed{k}_{i}`` with the table's collision
+    bit, friction and priority; with ``conaffinity`` the target's and the other objects' bits, so
+    they collide with it too (the hand and the arm do through their own ``conaffinity``)."""
+    ct = TABLE_BITS[0]
+    ca = OBJECT_BITS[0] | OTHER_BITS[0]
+    condim = 1 if config.cone == "pyramidal" else 3
+    assets, geoms = [], []
+    for i, p in enumerate(obj.parts):
+        common = (
+            f'name="fixed{k}_{i}" pos="{_fmt(p.pos)}" quat="{_fmt(p.quat)}" contype="{ct}" conaffinity="{ca}" '
+            f'condim="{condim}" priority="1" friction="{config.table_friction:.6g} 0.005 0.0001" rgba="0.8 0.8 0.78 1"'
+        )
+        if p.kind == "mesh":
+            assets.append(
+                f'<mesh name="fixed{k}_mesh{i}" vertex="{_fmt(np.asarray(p.vertices))}" '
+                f'face="{" ".join(str(int(j)) for j in np.ravel(p.faces))}"/>'
+            )
+            geoms.append(f'<geom type="mesh" mesh="fixed{k}_mesh{i}" {common}/>')
+        else:
+            geoms.append(f'<geom type="{p.kind}" size="{_fmt(p.size)}" {common}/>')
+    pos = np.asarray(pose)[:3, 3]
+    quat = _mat_to_quat(np.asarray(pose)[:3, :3])
+    xml = f'<body name="fixed{k}" pos="{_fmt(pos)}" quat="{_fmt(quat)}">\n  ' + "\n  ".join(geoms) + "\n</body>"
+    return "\n".join(assets), xml
+
+
 def default_base_pose(object_pose: np.ndarray, camera_pose: Optional[np.ndarray], table_z: float,
                       config: SimConfig) -> np.ndarray:
     """World-from-base ``(4, 4)``: base on the table, its -x axis towards the object."""
@@ -412,7 +448,7 @@ def default_base_pose(object_pose: np.ndarray, camera_pose: Optional[np.ndarray]
 
 def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig = SimConfig(), *,
                 obj: Optional[ObjectModel] = None, object_pose=None, table_z: float = 0.0,
-                camera_pose=None, approximate: bool = False, others=()) -> SimScene:
+                camera_pose=None, approximate: bool = False, others=(), fixtures=()) -> SimScene:
     """Compile the physics scene for one object (the target), its neighbours and one gripper.
 
     Args:
@@ -423,13 +459,15 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
       config: :class:`SimConfig`.
       others: without ``scene``: other objects, ``(ObjectModel, pose (4, 4) world-from-object
         [m])`` pairs, each simulated as a free body (see the module's notes).
+      fixtures: without ``scene``: immovable objects, the same pairs, static bodies (with a
+        ``scene``: its ``others`` named in ``scene.fixed``).
     """
     import mujoco
 
     if scene is not None:
-        obj, object_pose, table_z, camera_pose, others = (
-            scene.obj, scene.object_pose, scene.table_z, scene.camera_pose, scene.others,
-        )
+        obj, object_pose, table_z, camera_pose = scene.obj, scene.object_pose, scene.table_z, scene.camera_pose
+        others = tuple(o for k, o in enumerate(scene.others) if k not in scene.fixed)
+        fixtures = tuple(scene.others[k] for k in scene.fixed)
     if obj is None or object_pose is None:
         raise InputError("build_scene: give a TableScene, or obj and object_pose")
     if gripper is None:
@@ -437,8 +475,9 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
     object_pose = np.asarray(object_pose, float)
     if object_pose.shape != (4, 4):
         raise InputError(f"object_pose: expected (4, 4), got {object_pose.shape}")
-    if scene is None and others:  # validated as TableScene.others are
+    if scene is None and (others or fixtures):  # validated as TableScene.others are
         others = TableScene(obj=obj, object_pose=object_pose, camera_pose=None, others=others).others
+        fixtures = TableScene(obj=obj, object_pose=object_pose, camera_pose=None, others=fixtures).others
     hand = config.hand(gripper)
     base = default_base_pose(object_pose, camera_pose, table_z, config)
     arm_bodies, arm_acts = arm_mjcf(collide=ARM_BITS)
@@ -451,6 +490,10 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
                                     bits=OTHER_BITS, rgba="0.35 0.55 0.75 1")
         assets, obj_body, pairs = (
             "\n".join(x for x in (assets, a_k) if x), obj_body + "\n" + b_k, "\n".join(x for x in (pairs, p_k) if x))
+    fixtures = tuple(fixtures or ())
+    for k, (o, T) in enumerate(fixtures):
+        a_k, b_k = _fixed_xml(o, T, config, k)
+        assets, obj_body = "\n".join(x for x in (assets, a_k) if x), obj_body + "\n" + b_k
     bq = _mat_to_quat(base[:3, :3])
     tc, ta = TABLE_BITS
     xml = f"""<mujoco model="jaxgrasp_verify">
@@ -505,7 +548,7 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
         )
 
     groups = {
-        "table": ids(lambda n: n == "table"),
+        "table": ids(lambda n: n == "table" or n.startswith("fixed")),
         "object": ids(lambda n: n.startswith("obj")),
         "arm": ids(lambda n: n.startswith("link") and n.endswith("_col")),
         "hand": ids(lambda n: n.startswith(("palm_pad", "L1_", "L2_", "R1_", "R2_")) or n == "mount"),
@@ -537,4 +580,5 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
         others=others,
         others_qadr=np.array([jadr(f"other{k}") for k in range(len(others))], dtype=np.int64),
         others_geoms=others_geoms,
+        fixtures=fixtures,
     )
