@@ -266,3 +266,27 @@ def test_quality_benchmark_with_a_wall(tmp_path, capsys):
     for extra in (["--clutter"], []):
         assert main(["bench", "--background", "wall"] + extra) == 2
         assert "--background: needs --perception, or --quality" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name, j", [("spray_bottle", 1), ("mug", 2)])
+def test_the_wall_leaves_the_objects_outlier_statistics_alone(name, j):
+    """The statistical outlier removal judges the background's points (in its footprint) and the
+    rest each by their own mean and spread: with one statistic over both, a wall's thousands of
+    evenly spaced points moved the objects' threshold, and on these grasp-benchmark views the
+    bottle kept 2.8 % more points (3187 against 3099) and the mug's handle joined its body (1824
+    against 1321 points). Now the target's cloud is that of the view without the wall, to a few
+    points (what remains: the plane refit on other RANSAC samples, the flying pixels between the
+    object's edge and the wall)."""
+    from jaxgrasp.benchmarks import quality as Q
+    from jaxgrasp.benchmarks.perception import wall_of
+    from jaxgrasp.config import load_config
+
+    cfg = load_config(overrides=Q._noise_overrides([]))
+    view = Q.make_views(name, 3, 0, cfg.camera)[j]
+    intr, v, noise = Q.view_config(cfg, view)
+    sc = make_scene(get_object(name), v, intr)
+    plain, walled = (cloud_from_scene(s, noise, cfg.preprocess, cfg.unseen) for s in (sc, with_wall(sc, *wall_of(view))))
+    assert walled.objects[0].background and not walled.objects[walled.target_id].background
+    assert abs(walled.cloud.num_points - plain.cloud.num_points) <= 0.005 * plain.cloud.num_points
+    fore = lambda r: sorted(o.count for o in r.objects if not o.background)  # noqa: E731
+    assert len(fore(walled)) == len(fore(plain))

@@ -24,7 +24,10 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
 5. ``far_side``: points on the far side of the plane from the camera are removed.
 6. ``outliers``: statistical outlier removal (open3d ``remove_statistical_outlier``: a point
    whose mean distance to its ``outlier_neighbors`` nearest neighbours exceeds the cloud's mean
-   by ``outlier_std`` standard deviations is removed): flying pixels and speckle.
+   by ``outlier_std`` standard deviations is removed): flying pixels and speckle. The
+   background's points (in its footprint, ``preprocess.background``) and the rest are judged
+   each by their own mean and spread (a wall's many evenly spaced points would move the
+   objects' threshold).
 7. ``largest_cluster``: DBSCAN (open3d ``cluster_dbscan``) labels every cluster; each cluster of at
    least ``min_object_points`` points is an object (:class:`SceneObject`), ids ``0, 1, 2, ...`` by
    descending size (ties: nearer centroid first), the smaller ones are dropped. The ``target``
@@ -1053,8 +1056,18 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
                f"{_NO_TABLE}: {no_table}; {_NO_TABLE_FIX}" if no_table else nothing_above)
 
     if c.outlier_neighbors > 0 and len(pts) > c.outlier_neighbors:
-        _, keep_idx = _pcd(pts).remove_statistical_outlier(int(c.outlier_neighbors), float(c.outlier_std))
-        pts = pts[np.asarray(keep_idx, int)]
+        # the background's points (in its footprint) and the rest each on their own statistics: a
+        # wall's many evenly spaced points would shift the mean and std the objects' are judged by
+        back = (_in_cells(pts, plane, back_cells) if back_cells is not None and len(back_cells) and plane is not None
+                else np.zeros(len(pts), bool))
+        keep = np.zeros(len(pts), bool)
+        for part in (np.flatnonzero(~back), np.flatnonzero(back)):
+            if len(part) > c.outlier_neighbors:
+                _, keep_idx = _pcd(pts[part]).remove_statistical_outlier(int(c.outlier_neighbors), float(c.outlier_std))
+                keep[part[np.asarray(keep_idx, int)]] = True
+            else:
+                keep[part] = True
+        pts = pts[keep]
     record("outliers", pts, "outlier_neighbors/outlier_std",
            f"raise outlier_std={c.outlier_std:g} or set outlier_neighbors=0")
 
