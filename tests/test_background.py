@@ -290,3 +290,36 @@ def test_the_wall_leaves_the_objects_outlier_statistics_alone(name, j):
     assert abs(walled.cloud.num_points - plain.cloud.num_points) <= 0.005 * plain.cloud.num_points
     fore = lambda r: sorted(o.count for o in r.objects if not o.background)  # noqa: E731
     assert len(fore(walled)) == len(fore(plain))
+
+
+def _clutter_view(s: int, j: int, target="largest"):
+    """View ``j`` of table ``s`` of ``jaxgrasp bench --quality --clutter`` (the development set,
+    seed 0), perceived with ``target``."""
+    from jaxgrasp.benchmarks import clutter as C
+    from jaxgrasp.benchmarks import quality as Q
+    from jaxgrasp.config import load_config
+    from jaxgrasp.objects.scene import make_clutter_scene
+
+    cfg = load_config(overrides=Q._noise_overrides([]))
+    names, scene_seed = C.arrangements(C.SCENES, 0, None)[s]
+    view = Q.make_views(names[0], C.VIEWS, 1000 * (s + 1), cfg.camera)[j]
+    intr, v, noise = Q.view_config(cfg, view)
+    scene = make_clutter_scene(names, scene_seed, view=v, intrinsics=intr)
+    return cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=target)
+
+
+@pytest.mark.parametrize("s, j", [(8, 0), (17, 0)])
+def test_a_crowded_table_reaching_the_border_is_no_background(s, j):
+    """On a crowded table the objects' footprints join, and where one of them is cut by the image
+    border the joined footprint is "cut by the border" too. Such footprints made every cluster in
+    them a piece of the background: on table 8 the water bottle (the second largest, after the
+    target) and on table 17 the spatula lost their unseen parts as obstacles. Only footprints
+    wider than any object or crossing the plane make pieces now; a cluster cut by the border is
+    still passed over by ``largest`` (``SceneObject.cut_off``) and keeps its unseen part."""
+    res = _clutter_view(s, j)
+    assert not res.objects[res.target_id].background
+    for o in res.objects:
+        assert not o.background or o.cut_off, o.background
+    hidden = {i: len(h) for i, _, _, h in res.others}
+    cut = [o.id for o in res.objects if o.cut_off]
+    assert cut == ([] if s == 8 else [0]) and all(hidden[i] > 0 for i in cut)

@@ -188,9 +188,10 @@ def _obstacles(pre, unseen: UnseenConfig, voxel: float, source: str) -> tuple[np
     :func:`unseen_points` (a :class:`PerceptionError` for the target) keeps its seen points only: a
     neighbour never makes the target's perception fail; so does the background (an object with
     :attr:`~jaxgrasp.perception.preprocess.SceneObject.background`: a wall hides no solid behind it
-    that the hand could reach)."""
+    that the hand could reach), but not one passed over only for being cut by the image border
+    (:attr:`~jaxgrasp.perception.preprocess.SceneObject.cut_off`: an object partly out of view)."""
     pts, ids, others = [np.zeros((0, 3))], [np.zeros(0, int)], []
-    background = {o.id for o in pre.objects if getattr(o, "background", "")}
+    background = {o.id for o in pre.objects if getattr(o, "background", "") and not o.cut_off}
     for i in np.unique(pre.other_ids):
         sel = pre.other_ids == i
         seen = pre.other_points[sel]

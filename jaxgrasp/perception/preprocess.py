@@ -25,7 +25,8 @@ Steps, in order, each reported as a :class:`Step` with the number of points it k
 6. ``outliers``: statistical outlier removal (open3d ``remove_statistical_outlier``: a point
    whose mean distance to its ``outlier_neighbors`` nearest neighbours exceeds the cloud's mean
    by ``outlier_std`` standard deviations is removed): flying pixels and speckle. The
-   background's points (in its footprint, ``preprocess.background``) and the rest are judged
+   background's points (in its footprints larger than any object or crossing the plane,
+   ``preprocess.background``) and the rest are judged
    each by their own mean and spread (a wall's many evenly spaced points would move the
    objects' threshold).
 7. ``largest_cluster``: DBSCAN (open3d ``cluster_dbscan``) labels every cluster; each cluster of at
@@ -211,7 +212,9 @@ class SceneObject:
       background: empty for an object on the table; else why the cluster is not one
         (:func:`check_cluster`'s refusal: larger than ``max_object_size``, at the image border,
         the table), when the default target (``"largest"``, ``"nearest"``) passed over it for the
-        next cluster: a wall behind the table, a cabinet. It stays an obstacle (seen points only).
+        next cluster: a wall behind the table, a cabinet. It stays an obstacle: with its seen
+        points only, unless it was passed over only for being cut by the image border
+        (:attr:`cut_off`: an object partly out of view may hide solid behind it).
 
     The arrays are read-only; two objects are equal when all fields are.
     """
@@ -238,6 +241,12 @@ class SceneObject:
             np.array_equal(getattr(self, k), getattr(other, k)) for k in ("centroid", "bbox_min", "bbox_max"))
 
     __hash__ = None
+
+    @property
+    def cut_off(self) -> bool:
+        """Whether it was passed over for being cut by the image border (:attr:`background` is
+        :func:`check_cluster`'s refusal for it): an object partly out of view, or a surface."""
+        return CUT_OFF in self.background
 
     @property
     def distance(self) -> float:
@@ -730,8 +739,11 @@ def _first_object(objects: tuple, target: str, pts: np.ndarray, oid: np.ndarray,
     """``(objects, id)``: for ``target`` ``"largest"`` (by id) or ``"nearest"`` (by centroid
     distance), the first of ``objects`` whose points (``pts[oid == id]``) :func:`check_cluster`
     accepts and that does not stand, with most of its points, in the background's footprint
-    (``back_cells`` ``(k, 2)``: the squares of :func:`background_footprints`, and their
-    neighbours: a piece of a wall that the noise split off it), and ``objects`` with those
+    (``back_cells`` ``(k, 2)``: the squares of the footprints :func:`background_footprints`
+    finds larger than any object or crossing the plane, and their neighbours: a piece of a wall
+    that the noise split off it; not those only cut by the image border: on a crowded table
+    the objects' footprints join, and one cut by the border would make its neighbours
+    background), and ``objects`` with those
     before it marked :attr:`SceneObject.background` (the reason). None accepted: the first
     one's refusal is raised (as when it alone was checked). No objects: ``(objects, 0)``."""
     if not objects:
@@ -743,8 +755,8 @@ def _first_object(objects: tuple, target: str, pts: np.ndarray, oid: np.ndarray,
             if np.mean(_in_cells(pts[oid == o.id], plane, back_cells)) > 0.5:
                 refused[o.id] = PerceptionError(
                     f"{source}: the cluster stands in the footprint of the background (a surface larger than "
-                    f"preprocess.max_object_size={config.max_object_size:g} m, crossing the table plane or cut by the "
-                    "image border: a wall behind the table), a piece of it; it is not an object on the table")
+                    f"preprocess.max_object_size={config.max_object_size:g} m or crossing the table plane: a wall "
+                    "behind the table), a piece of it; it is not an object on the table")
     for o in order:
         if o.id in refused:
             continue
@@ -826,6 +838,11 @@ def _at_border(pts: np.ndarray, intrinsics, border_px: int) -> Optional[np.ndarr
     return e["left"] | e["right"] | e["top"] | e["bottom"]
 
 
+#: the words of :func:`check_cluster`'s refusal of a cluster cut by the image border
+#: (:attr:`SceneObject.cut_off`)
+CUT_OFF = "it continues out of view"
+
+
 def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[float], noise: Optional[float],
                   config: "PreprocessConfig", intrinsics=None, source: str = "cloud") -> None:
     """Refuse an object cluster ``(n, 3)`` [m] (camera frame) that is not an object on the table,
@@ -880,7 +897,7 @@ def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[f
             raise PerceptionError(
                 f"{source}: the object cluster reaches the image's {worst} edge ({frac[worst]:.1%} of its {len(pts)} "
                 f"points within {b} px of it, more than preprocess.max_border_fraction={c.max_border_fraction:g}): "
-                "it continues out of view (the table or a background surface, or an object cut off by the image); "
+                f"{CUT_OFF} (the table or a background surface, or an object cut off by the image); "
                 "frame the object fully in view"
             )
 
@@ -961,6 +978,7 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
     plane = None
     noise = band = None
     back_cells = None  # the background's footprint on the plane (squares of background_footprints)
+    solid_cells = None  # those of its footprints larger than any object or crossing the plane
     if c.remove_table:
         # with the camera pose known, only planes within plane_max_tilt_deg of horizontal are
         # candidates for the table (a wall behind it may hold more points)
@@ -1007,7 +1025,7 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         high = signed > c.plane_distance_max
         above = high.copy()
         off = np.zeros(len(raw), bool)
-        back_cells = np.zeros((0, 2), np.int64)
+        back_cells = solid_cells = np.zeros((0, 2), np.int64)
         if c.background and high.any():
             cross = crossing_columns(pts, plane, window)
             above &= ~cross
@@ -1017,6 +1035,8 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
             if back.any():
                 back_cells = np.unique(_cells(pts[high][back], plane), axis=0)
                 off = _in_cells(raw, plane, back_cells)
+                solid = background_footprints(pts[high], plane, c.max_object_size, crossing=cross[high])
+                solid_cells = np.unique(_cells(pts[high][solid], plane), axis=0)
                 # (nothing but the background higher than the band's widest: no foot, the whole
                 # table's noise, as without the background)
                 above[np.flatnonzero(high)[back]] = False
@@ -1056,9 +1076,10 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
                f"{_NO_TABLE}: {no_table}; {_NO_TABLE_FIX}" if no_table else nothing_above)
 
     if c.outlier_neighbors > 0 and len(pts) > c.outlier_neighbors:
-        # the background's points (in its footprint) and the rest each on their own statistics: a
-        # wall's many evenly spaced points would shift the mean and std the objects' are judged by
-        back = (_in_cells(pts, plane, back_cells) if back_cells is not None and len(back_cells) and plane is not None
+        # the background's points (in its footprints larger than any object or crossing the plane)
+        # and the rest each on their own statistics: a wall's many evenly spaced points would
+        # shift the mean and std the objects' are judged by
+        back = (_in_cells(pts, plane, solid_cells) if solid_cells is not None and len(solid_cells) and plane is not None
                 else np.zeros(len(pts), bool))
         keep = np.zeros(len(pts), bool)
         for part in (np.flatnonzero(~back), np.flatnonzero(back)):
@@ -1079,7 +1100,7 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         # "largest" / "nearest": the first cluster in that order that is an object on the table;
         # those passed over (a wall behind the table, a cut-off cabinet) are marked background
         objects, tid = _first_object(objects, target, clustered, oid, plane, band, noise, c, intrinsics, source,
-                                     back_cells)
+                                     solid_cells)
     else:
         tid = 0
     if isinstance(target, str) and target == "largest":
