@@ -141,7 +141,8 @@ def _print(src: str, r) -> None:
                 c = np.asarray(o.centroid)
                 print(f"  id {o.id}: {o.count} points, centroid [m] (camera) {np.array2string(c, precision=3)}"
                       + ("  <- target" if o.id == res.target_id else "")
-                      + (f"  background (seen points only): {o.background}" if getattr(o, "background", "") else ""))
+                      + (("  passed over (cut by the image border; an obstacle with its unseen part): " if o.cut_off
+                         else "  background (seen points only): ") + o.background if getattr(o, "background", "") else ""))
     else:
         print(f"saved ObjectCloud: {r.cloud.num_points} points, {r.cloud.num_unseen} unseen")
     G, M, K = cands.shape
