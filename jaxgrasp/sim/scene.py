@@ -350,6 +350,32 @@ def proxy_object(points, table_z: float = 0.0, mass: Optional[float] = None, fri
     return obj, T
 
 
+def _parts_xml(obj: ObjectModel, geom: str, mesh: str, attrs: str) -> tuple[list, list]:
+    """MJCF ``(mesh assets, geoms)`` of ``obj``'s parts: geoms ``{geom}{i}`` (part frames, relative
+    to their body), mesh assets ``{mesh}{i}`` for mesh parts, each geom with ``attrs``."""
+    assets, geoms = [], []
+    for i, p in enumerate(obj.parts):
+        common = f'name="{geom}{i}" pos="{_fmt(p.pos)}" quat="{_fmt(p.quat)}" {attrs}'
+        if p.kind == "mesh":
+            assets.append(
+                f'<mesh name="{mesh}{i}" vertex="{_fmt(np.asarray(p.vertices))}" '
+                f'face="{" ".join(str(int(k)) for k in np.ravel(p.faces))}"/>'
+            )
+            geoms.append(f'<geom type="mesh" mesh="{mesh}{i}" {common}/>')
+        else:
+            geoms.append(f'<geom type="{p.kind}" size="{_fmt(p.size)}" {common}/>')
+    return assets, geoms
+
+
+def _body_xml(name: str, pose: np.ndarray, geoms: list, free: bool) -> str:
+    """MJCF body ``name`` at ``pose`` ``(4, 4)`` world-from-body [m] holding ``geoms``; with
+    ``free`` a free joint of the same name, else static (welded to the world)."""
+    pos = np.asarray(pose)[:3, 3]
+    quat = _mat_to_quat(np.asarray(pose)[:3, :3])
+    joint = f'  <freejoint name="{name}"/>\n' if free else ""
+    return f'<body name="{name}" pos="{_fmt(pos)}" quat="{_fmt(quat)}">\n{joint}  ' + "\n  ".join(geoms) + "\n</body>"
+
+
 def _object_xml(obj: ObjectModel, pose: np.ndarray, config: "SimConfig" = None, *, body: str = "object",
                 geom: str = "obj", mesh: str = "obj_mesh", bits: tuple = OBJECT_BITS,
                 rgba: str = "0.85 0.45 0.2 1"):
@@ -364,33 +390,14 @@ def _object_xml(obj: ObjectModel, pose: np.ndarray, config: "SimConfig" = None, 
     mu = obj.friction if config.object_friction is None else config.object_friction
     torsion = config.object_torsion
     condim = 4 if torsion > 0 else 3
-    assets, geoms, pairs = [], [], []
     ct, ca = bits
-    for i, p in enumerate(obj.parts):
-        common = (
-            f'name="{geom}{i}" pos="{_fmt(p.pos)}" quat="{_fmt(p.quat)}" density="{density:.9g}" '
-            f'friction="{mu:.6g} {torsion:.6g} 0.0001" condim="{condim}" priority="2" solref="0.005 1" '
-            f'contype="{ct}" conaffinity="{ca}" rgba="{rgba}"'
-        )
-        pairs.append(
-            f'<pair geom1="table" geom2="{geom}{i}" condim="3" solref="0.005 1" '
-            f'friction="{config.table_friction:.6g} {config.table_friction:.6g} 0.005 0.0001 0.0001"/>'
-        )
-        if p.kind == "mesh":
-            assets.append(
-                f'<mesh name="{mesh}{i}" vertex="{_fmt(np.asarray(p.vertices))}" '
-                f'face="{" ".join(str(int(k)) for k in np.ravel(p.faces))}"/>'
-            )
-            geoms.append(f'<geom type="mesh" mesh="{mesh}{i}" {common}/>')
-        else:
-            geoms.append(f'<geom type="{p.kind}" size="{_fmt(p.size)}" {common}/>')
-    pos = np.asarray(pose)[:3, 3]
-    quat = _mat_to_quat(np.asarray(pose)[:3, :3])
-    xml = (
-        f'<body name="{body}" pos="{_fmt(pos)}" quat="{_fmt(quat)}">\n'
-        f'  <freejoint name="{body}"/>\n  ' + "\n  ".join(geoms) + "\n</body>"
-    )
-    return "\n".join(assets), xml, "\n".join(pairs)
+    assets, geoms = _parts_xml(obj, geom, mesh, (
+        f'density="{density:.9g}" friction="{mu:.6g} {torsion:.6g} 0.0001" condim="{condim}" priority="2" '
+        f'solref="0.005 1" contype="{ct}" conaffinity="{ca}" rgba="{rgba}"'))
+    pairs = [f'<pair geom1="table" geom2="{geom}{i}" condim="3" solref="0.005 1" '
+             f'friction="{config.table_friction:.6g} {config.table_friction:.6g} 0.005 0.0001 0.0001"/>'
+             for i in range(len(obj.parts))]
+    return "\n".join(assets), _body_xml(body, pose, geoms, free=True), "\n".join(pairs)
 
 
 def _fixed_xml(obj: ObjectModel, pose: np.ndarray, config: "SimConfig", k: int):
@@ -398,27 +405,11 @@ def _fixed_xml(obj: ObjectModel, pose: np.ndarray, config: "SimConfig", k: int):
     ``pose`` ``(4, 4)`` world-from-object [m], geoms ``fixed{k}_{i}`` with the table's collision
     bit, friction and priority; with ``conaffinity`` the target's and the other objects' bits, so
     they collide with it too (the hand and the arm do through their own ``conaffinity``)."""
-    ct = TABLE_BITS[0]
-    ca = OBJECT_BITS[0] | OTHER_BITS[0]
     condim = 1 if config.cone == "pyramidal" else 3
-    assets, geoms = [], []
-    for i, p in enumerate(obj.parts):
-        common = (
-            f'name="fixed{k}_{i}" pos="{_fmt(p.pos)}" quat="{_fmt(p.quat)}" contype="{ct}" conaffinity="{ca}" '
-            f'condim="{condim}" priority="1" friction="{config.table_friction:.6g} 0.005 0.0001" rgba="0.8 0.8 0.78 1"'
-        )
-        if p.kind == "mesh":
-            assets.append(
-                f'<mesh name="fixed{k}_mesh{i}" vertex="{_fmt(np.asarray(p.vertices))}" '
-                f'face="{" ".join(str(int(j)) for j in np.ravel(p.faces))}"/>'
-            )
-            geoms.append(f'<geom type="mesh" mesh="fixed{k}_mesh{i}" {common}/>')
-        else:
-            geoms.append(f'<geom type="{p.kind}" size="{_fmt(p.size)}" {common}/>')
-    pos = np.asarray(pose)[:3, 3]
-    quat = _mat_to_quat(np.asarray(pose)[:3, :3])
-    xml = f'<body name="fixed{k}" pos="{_fmt(pos)}" quat="{_fmt(quat)}">\n  ' + "\n  ".join(geoms) + "\n</body>"
-    return "\n".join(assets), xml
+    assets, geoms = _parts_xml(obj, f"fixed{k}_", f"fixed{k}_mesh", (
+        f'contype="{TABLE_BITS[0]}" conaffinity="{OBJECT_BITS[0] | OTHER_BITS[0]}" condim="{condim}" priority="1" '
+        f'friction="{config.table_friction:.6g} 0.005 0.0001" rgba="0.8 0.8 0.78 1"'))
+    return "\n".join(assets), _body_xml(f"fixed{k}", pose, geoms, free=False)
 
 
 def default_base_pose(object_pose: np.ndarray, camera_pose: Optional[np.ndarray], table_z: float,
