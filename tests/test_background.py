@@ -292,9 +292,9 @@ def test_the_wall_leaves_the_objects_outlier_statistics_alone(name, j):
     assert len(fore(walled)) == len(fore(plain))
 
 
-def _clutter_view(s: int, j: int, target="largest"):
-    """View ``j`` of table ``s`` of ``jaxgrasp bench --quality --clutter`` (the development set,
-    seed 0), perceived with ``target``."""
+def _clutter_scene(s: int, j: int):
+    """``(scene, noise, cfg)``: view ``j`` of table ``s`` of ``jaxgrasp bench --quality --clutter``
+    (the development set, seed 0)."""
     from jaxgrasp.benchmarks import clutter as C
     from jaxgrasp.benchmarks import quality as Q
     from jaxgrasp.config import load_config
@@ -304,7 +304,12 @@ def _clutter_view(s: int, j: int, target="largest"):
     names, scene_seed = C.arrangements(C.SCENES, 0, None)[s]
     view = Q.make_views(names[0], C.VIEWS, 1000 * (s + 1), cfg.camera)[j]
     intr, v, noise = Q.view_config(cfg, view)
-    scene = make_clutter_scene(names, scene_seed, view=v, intrinsics=intr)
+    return make_clutter_scene(names, scene_seed, view=v, intrinsics=intr), noise, cfg
+
+
+def _clutter_view(s: int, j: int, target="largest"):
+    """:func:`_clutter_scene` perceived with ``target``."""
+    scene, noise, cfg = _clutter_scene(s, j)
     return cloud_from_scene(scene, noise, cfg.preprocess, cfg.unseen, target=target)
 
 
@@ -323,3 +328,21 @@ def test_a_crowded_table_reaching_the_border_is_no_background(s, j):
     hidden = {i: len(h) for i, _, _, h in res.others}
     cut = [o.id for o in res.objects if o.cut_off]
     assert cut == ([] if s == 8 else [0]) and all(hidden[i] > 0 for i in cut)
+
+
+def test_plan_command_names_a_cluster_passed_over_for_the_border(tmp_path, capsys):
+    """``jaxgrasp plan depth.npy`` of clutter table 17 (its largest object, a spatula, cut by the
+    image border): the next largest is planned, and the spatula is listed as passed over for the
+    border, an obstacle with its unseen part (not as background)."""
+    from jaxgrasp.cli import main
+    from jaxgrasp.perception.io import write_depth
+
+    scene, noise, _ = _clutter_scene(17, 0)
+    image = render(scene, noise)
+    path = write_depth(tmp_path / "table.npy", image.depth, image.intrinsics, camera_pose=image.camera_pose)
+    assert main(["plan", str(path), "--set", "search.angle_step_deg=30", "--normals", "48", "--out",
+                 str(tmp_path / "plan"), "--no-png"]) in (0, 3)
+    text = capsys.readouterr().out
+    line = next(t for t in text.splitlines() if t.strip().startswith("id 0:"))
+    assert "passed over (cut by the image border; an obstacle with its unseen part): the object cluster reaches" in line
+    assert "background (seen points only)" not in text and "<- target" not in line
