@@ -39,6 +39,8 @@ import time
 
 import numpy as np
 
+from .quality import WALL_BEYOND, WALL_TOP, wall_of  # the views' walls (shared with --quality)
+
 __all__ = ["LEVELS", "ARTEFACTS", "BEFORE", "DISTANCE", "TABLE_TOL", "WALL_BEYOND", "WALL_TOP", "add_arguments", "measure",
            "pipelines", "run", "noise_at", "wall_of"]
 
@@ -70,17 +72,6 @@ def add_arguments(p) -> None:
                    help="wall: a wall behind the table in every view (seeded: WALL_BEYOND behind the object, "
                         "WALL_TOP above the table); --perception adds a third pipeline, the current one with "
                         "preprocess.background off; --quality keeps the wall, fixed, in the physics (default: none)")
-
-
-WALL_BEYOND = (0.42, 0.8)  #: [m] range of the wall's distance behind the object (the table reaches 0.4 m)
-WALL_TOP = (0.2, 0.8)  #: [m] range of its height above the table
-
-
-def wall_of(view: dict) -> tuple[float, float]:
-    """``(beyond, top)`` [m] of a view's wall (:func:`jaxgrasp.objects.scene.with_wall`), seeded
-    by its noise seed: uniform in :data:`WALL_BEYOND` and :data:`WALL_TOP`."""
-    rng = np.random.default_rng([int(view["noise_seed"]), 11])
-    return float(rng.uniform(*WALL_BEYOND)), float(rng.uniform(*WALL_TOP))
 
 
 def noise_at(level_mm: float, seed: int):

@@ -35,7 +35,7 @@ the planner cannot do even with perfect perception, against what a single noisy 
 views then give the same cloud (the object stands at yaw 0) and only seed the random picks.
 
 With ``--background wall`` every view has a wall behind the table
-(:func:`jaxgrasp.objects.scene.with_wall`, placed by :func:`jaxgrasp.benchmarks.perception.wall_of`
+(:func:`jaxgrasp.objects.scene.with_wall`, placed by :func:`wall_of`
 from the view's noise seed): rendered, so perception must tell it from the object
 (``preprocess.background``), and fixed in the physics (``TableScene.fixed``: a hand or arm that
 touches it has hit the surroundings, ``hit_table``).
@@ -80,8 +80,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["NOISE", "RANDOM", "WORST", "TOP", "QUICK_OBJECTS", "add_arguments", "make_views", "measure",
-           "proxy_outcomes", "run", "totals", "figure", "wilson", "object_names_arg"]
+__all__ = ["NOISE", "RANDOM", "WORST", "TOP", "QUICK_OBJECTS", "WALL_BEYOND", "WALL_TOP", "add_arguments", "make_views",
+           "wall_of", "measure", "proxy_outcomes", "run", "totals", "figure", "wilson", "object_names_arg"]
 
 #: The camera's sensor model in this benchmark (overrides of the ``camera.noise`` section).
 NOISE = ["camera.noise.sigma_a=0.0005", "camera.noise.sigma_b=0.0028",
@@ -155,6 +155,18 @@ def make_views(name: str, count: int, seed: int, camera) -> list[dict]:
     return out
 
 
+WALL_BEYOND = (0.42, 0.8)  #: [m] range of a view's wall's distance behind the object (the table reaches 0.4 m)
+WALL_TOP = (0.2, 0.8)  #: [m] range of its height above the table
+
+
+def wall_of(view: dict) -> tuple[float, float]:
+    """``(beyond, top)`` [m] of a view's wall (:func:`jaxgrasp.objects.scene.with_wall`;
+    ``--background wall`` of ``--quality`` and ``--perception``), seeded by its noise seed:
+    uniform in :data:`WALL_BEYOND` and :data:`WALL_TOP`."""
+    rng = np.random.default_rng([int(view["noise_seed"]), 11])
+    return float(rng.uniform(*WALL_BEYOND)), float(rng.uniform(*WALL_TOP))
+
+
 def _parse_add_view(text: str) -> tuple[str, dict]:
     from ..errors import InputError
 
@@ -189,7 +201,7 @@ def view_config(cfg, view: dict):
 def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 256), proxy_k: int = 0,
                true_surface: bool = False, background: str = "none") -> dict:
     """Render, perceive, evaluate and select on one view of ``obj`` alone on the table (with
-    ``background="wall"`` a fixed wall behind it, :func:`jaxgrasp.benchmarks.perception.wall_of`,
+    ``background="wall"`` a fixed wall behind it, :func:`wall_of`,
     in the image and in the physics); see :func:`plan_scene`."""
     from ..objects import make_scene
 
@@ -197,7 +209,6 @@ def _plan_case(obj, view: dict, cfg, normals: int, rng, timing: dict, pad=(256, 
     scene = make_scene(obj, v, intr)
     if background == "wall":
         from ..objects.scene import with_wall
-        from .perception import wall_of
 
         scene = with_wall(scene, *wall_of(view))
     return plan_scene(scene, view, noise, cfg, normals, rng, timing, pad, proxy_k=proxy_k,
@@ -866,8 +877,6 @@ def run(args) -> int:
         print(f"clouds: each object's TRUE surface (--true-surface: complete, noise-free, {TRUE_VOXEL * 1e3:g} mm voxels, "
               "the true table plane, no unseen part); the views below only seed the random picks")
     if background == "wall":
-        from .perception import WALL_BEYOND, WALL_TOP
-
         print(f"background: a fixed wall 2 m wide behind the table in every view (rendered and in the physics), "
               f"{WALL_BEYOND[0]:g}-{WALL_BEYOND[1]:g} m behind the object, {WALL_TOP[0]:g}-{WALL_TOP[1]:g} m above the "
               "table (seeded per view)")
