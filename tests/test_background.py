@@ -265,7 +265,24 @@ def test_quality_benchmark_with_a_wall(tmp_path, capsys):
     assert c["top1"] in set(OutcomeReason.names()) - {"hit_table"}
     for extra in (["--clutter"], []):
         assert main(["bench", "--background", "wall"] + extra) == 2
-        assert "--background: needs --perception, or --quality" in capsys.readouterr().err
+        assert "--background: needs --perception or --quality" in capsys.readouterr().err
+
+
+def test_clutter_benchmark_with_a_wall():
+    """``jaxgrasp bench --quality --clutter --background wall`` (its :func:`measure`, one table of
+    seed 2, one view, every grasp point): the view's wall is in the image and perceived as
+    background although the target is given by a point (its pieces marked too), and fixed in the
+    physics, where the target's top grasp is simulated among its neighbours."""
+    from jaxgrasp.benchmarks import clutter as C
+    from jaxgrasp.benchmarks import quality as Q
+    from jaxgrasp.config import load_config
+
+    cfg = load_config(overrides=Q._noise_overrides([]))
+    r = C.measure(cfg, scenes=1, views=1, normals=None, seed=2, background="wall")
+    (c,) = r["cases"]
+    assert c["status"] == "ok" and c["background_objects"] >= 1 and c["objects"] >= 3
+    first = c["episodes"][str(c["picks"]["top"][0])]
+    assert first["reason"] != "hit_table" and "disturbed" in first
 
 
 @pytest.mark.parametrize("name, j", [("spray_bottle", 1), ("mug", 2)])

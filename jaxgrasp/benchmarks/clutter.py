@@ -24,7 +24,9 @@ the grasp's doing). Reported: top-1 success in clutter, top-1 lifts regardless o
 the hand or arm touching a neighbour (``Outcome.touched_others``), neighbours disturbed among
 the lifts, and the kernel's ``hits_neighbour`` counts. ``--clutter-blind`` runs every case a
 second time with the obstacles left out of the kernel (the hand blind to the neighbours, as
-before the obstacles existed) for comparison.
+before the obstacles existed) for comparison. ``--background wall`` puts a wall behind the table
+in every view (:func:`jaxgrasp.benchmarks.quality.wall_of`), rendered and fixed in the physics,
+as ``--quality --background wall`` does.
 """
 
 from __future__ import annotations
@@ -122,12 +124,13 @@ def totals(cases: list[dict]) -> dict:
 
 
 def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: int = 0, backend=None,
-            obstacles: bool = True, pad=(256, 256), on_scene=None, pool=None) -> dict:
+            obstacles: bool = True, pad=(256, 256), on_scene=None, pool=None, background: str = "none") -> dict:
     """Run the benchmark; returns the JSON-ready result (``cases``, ``totals``, ``timings``).
     ``obstacles=False``: the kernel blind to the neighbours. ``on_scene(index, names, cases)`` is
     called after each arrangement. ``pool``: the object names the tables are drawn from (None:
-    the development set; e.g. :func:`jaxgrasp.objects.heldout.heldout_names`)."""
-    from ..objects.scene import make_clutter_scene
+    the development set; e.g. :func:`jaxgrasp.objects.heldout.heldout_names`). ``background``:
+    ``"wall"`` puts the view's wall behind the table (:func:`jaxgrasp.benchmarks.quality.wall_of`)."""
+    from ..objects.scene import make_clutter_scene, with_wall
     from ..perception.camera import render
     from ..sources import target_point
 
@@ -143,6 +146,8 @@ def measure(cfg, scenes: int = SCENES, views: int = VIEWS, normals=None, seed: i
         for j, view in enumerate(q.make_views(names[0], views, seed + 1000 * (s + 1), cfg.camera)):
             intr, v, noise = q.view_config(cfg, view)
             scene = make_clutter_scene(names, scene_seed, view=v, intrinsics=intr)
+            if background == "wall":
+                scene = with_wall(scene, *q.wall_of(view))
             t0 = time.perf_counter()
             image = render(scene, noise)  # once: the target is named in it, and perception reads it
             timing["perception_s"] += time.perf_counter() - t0  # (render + pipeline, as before)
@@ -278,6 +283,13 @@ def run(args) -> int:
     print(f"clutter benchmark: {scenes} arrangements of {COUNT[0]}-{COUNT[1]} objects x {views} views = "
           f"{scenes * views} cases; grasp points per case: {normals or 'every point'}; seed {seed}; objects from "
           + ("the development set" if pool is None else f"{len(pool)} given ({pool[0]} ... {pool[-1]})"))
+    background = getattr(args, "background", None) or "none"
+    if background not in ("none", "wall"):
+        raise InputError(f"--background: must be none or wall, got {background!r}")
+    if background == "wall":
+        print(f"background: a fixed wall 2 m wide behind the table in every view (rendered and in the physics), "
+              f"{q.WALL_BEYOND[0]:g}-{q.WALL_BEYOND[1]:g} m behind the target, {q.WALL_TOP[0]:g}-{q.WALL_TOP[1]:g} m "
+              "above the table (seeded per view)")
     print(f"device: {q._device(backend, cfg.verify.threads or None)}; physics backend {backend}; success = target "
           f"lifted and held and no other object moved > {ep.knock_distance * 100:g} cm or tilted > "
           f"{ep.knock_tilt_deg:g} deg")
@@ -287,7 +299,8 @@ def run(args) -> int:
     for title, use in modes:
         print(f"-- {title}")
         r = measure(cfg, scenes, views, normals, seed, backend, use, pad,
-                    on_scene=lambda s, names, cases: print(_row(s, names, cases), flush=True), pool=pool)
+                    on_scene=lambda s, names, cases: print(_row(s, names, cases), flush=True), pool=pool,
+                    background=background)
         _print_totals(r, f"totals ({title})")
         tm = r["timings"]
         print(f"time [s]: perception {tm['perception_s']:.1f}; kernel: {tm['kernel_compiles']} compile(s) "
@@ -304,7 +317,7 @@ def run(args) -> int:
     result["speed"] = sp
     result.update({"benchmark": "quality-clutter", "device": q._device(backend, cfg.verify.threads or None),
                    "config_sources": [str(s) for s in cfg.sources], "scenes": scenes, "views": views,
-                   "normals": normals, "seed": seed, "git_commit": q._commit(), "pool": pool,
+                   "normals": normals, "seed": seed, "git_commit": q._commit(), "pool": pool, "background": background,
                    "thresholds": {"knock_distance_m": ep.knock_distance, "knock_tilt_deg": ep.knock_tilt_deg}})
     out = getattr(args, "json", None)
     if out:

@@ -71,7 +71,7 @@ def add_arguments(p) -> None:
     p.add_argument("--background", choices=("none", "wall"), default="none",
                    help="wall: a wall behind the table in every view (seeded: WALL_BEYOND behind the object, "
                         "WALL_TOP above the table); --perception adds a third pipeline, the current one with "
-                        "preprocess.background off; --quality keeps the wall, fixed, in the physics (default: none)")
+                        "preprocess.background off; --quality (and --clutter) keeps the wall, fixed, in the physics (default: none)")
 
 
 def noise_at(level_mm: float, seed: int):

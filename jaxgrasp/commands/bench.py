@@ -72,12 +72,11 @@ def run(args) -> int:
 
         raise InputError("--true-surface: needs --quality (or --quick) on single objects; it does not combine with "
                          "--clutter")
-    if (getattr(args, "background", None) or "none") != "none" and (getattr(args, "clutter", False) or not (
-            getattr(args, "perception", False) or getattr(args, "quality", False) or getattr(args, "quick", False))):
+    if (getattr(args, "background", None) or "none") != "none" and not (
+            getattr(args, "perception", False) or getattr(args, "quality", False) or getattr(args, "quick", False)):
         from ..errors import InputError
 
-        raise InputError("--background: needs --perception, or --quality (or --quick) on single objects; it does not "
-                         "combine with --clutter")
+        raise InputError("--background: needs --perception or --quality (or --quick, with or without --clutter)")
     for flag, mode in _MODES.items():
         if getattr(args, flag, None):
             return importlib.import_module(f"jaxgrasp.benchmarks.{mode}").run(args)

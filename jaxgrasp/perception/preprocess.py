@@ -749,14 +749,7 @@ def _first_object(objects: tuple, target: str, pts: np.ndarray, oid: np.ndarray,
     if not objects:
         return objects, 0
     order = sorted(objects, key=lambda o: (o.id,) if target == "largest" else (o.distance, o.id))
-    refused: dict = {}
-    if back_cells is not None and len(back_cells) and plane is not None:
-        for o in objects:  # every piece of the background, also those after the target
-            if np.mean(_in_cells(pts[oid == o.id], plane, back_cells)) > 0.5:
-                refused[o.id] = PerceptionError(
-                    f"{source}: the cluster stands in the footprint of the background (a surface larger than "
-                    f"preprocess.max_object_size={config.max_object_size:g} m or crossing the table plane: a wall "
-                    "behind the table), a piece of it; it is not an object on the table")
+    refused = _background_pieces(objects, pts, oid, plane, back_cells, config, source)
     for o in order:
         if o.id in refused:
             continue
@@ -766,10 +759,32 @@ def _first_object(objects: tuple, target: str, pts: np.ndarray, oid: np.ndarray,
         except PerceptionError as exc:
             refused[o.id] = exc
             continue
-        marked = tuple(dataclasses.replace(b, background=str(refused[b.id]).split(": ", 1)[-1]) if b.id in refused
-                       else b for b in objects)
-        return marked, o.id
+        return _marked(objects, refused), o.id
     raise refused[order[0].id]
+
+
+def _background_pieces(objects: tuple, pts: np.ndarray, oid: np.ndarray, plane, back_cells, config: "PreprocessConfig",
+                       source: str) -> dict:
+    """``{id: PerceptionError}``: the objects that stand with more than half of their points
+    (``pts[oid == id]``) in ``back_cells`` ``(k, 2)`` (see :func:`_first_object`): the background
+    itself, or a piece of it; why, as the error."""
+    refused: dict = {}
+    if back_cells is None or not len(back_cells) or plane is None:
+        return refused
+    for o in objects:
+        if np.mean(_in_cells(pts[oid == o.id], plane, back_cells)) > 0.5:
+            refused[o.id] = PerceptionError(
+                f"{source}: the cluster stands in the footprint of the background (a surface larger than "
+                f"preprocess.max_object_size={config.max_object_size:g} m or crossing the table plane: a wall "
+                "behind the table), a piece of it; it is not an object on the table")
+    return refused
+
+
+def _marked(objects: tuple, refused: dict) -> tuple:
+    """``objects`` with those in ``refused`` (``{id: error}``) marked :attr:`SceneObject.background`
+    (the error's reason)."""
+    return tuple(dataclasses.replace(b, background=str(refused[b.id]).split(": ", 1)[-1]) if b.id in refused
+                 else b for b in objects)
 
 
 def _select_target(target, objects: tuple, pts: np.ndarray, oid: np.ndarray):
@@ -1116,6 +1131,9 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
                 "(parameter min_object_points)")
     else:
         tid = _select_target(target, objects, clustered, oid)
+        if c.background:  # a target given by id or point: the background's pieces are marked all the same
+            pieces = _background_pieces(objects, clustered, oid, plane, solid_cells, c, source)
+            objects = _marked(objects, {i: e for i, e in pieces.items() if i != tid})
         pts = clustered[oid == tid] if tid is not None else clustered[:0]
         how = "nearest the camera" if isinstance(target, str) else f"id {target}" if isinstance(target, int) else \
             "at (" + ", ".join(f"{x:.3f}" for x in target) + ") m"
