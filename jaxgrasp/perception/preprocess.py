@@ -1131,7 +1131,8 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
                 "(parameter min_object_points)")
     else:
         tid = _select_target(target, objects, clustered, oid)
-        if c.background:  # a target given by id or point: the background's pieces are marked all the same
+        if c.background and not isinstance(target, str):  # given by id or point: mark the pieces all the same
+            # ("nearest" had them marked by _first_object)
             pieces = _background_pieces(objects, clustered, oid, plane, solid_cells, c, source)
             objects = _marked(objects, {i: e for i, e in pieces.items() if i != tid})
         pts = clustered[oid == tid] if tid is not None else clustered[:0]
