@@ -1,6 +1,6 @@
 """jaxgrasp: batched cylinder-searching grasp planning on single partial point clouds (JAX)."""
 
-from .errors import ConfigError, InputError, JaxgraspError, PerceptionError, SimulationError
+from .errors import ConfigError, InputError, JaxgraspError, OutOfViewError, PerceptionError, SimulationError
 from .kernel import evaluate
 from .neighbours import Obstacles
 from .planner import Planner, PlanResult
@@ -22,5 +22,5 @@ def enable_cache(path=None):
 __all__ = [
     "evaluate", "Planner", "PlanResult", "enable_cache", "best", "top_k", "best_per_gripper",
     "Candidates", "Grasp", "Gripper", "ObjectCloud", "Obstacles", "Reason", "Search", "bucket_size",
-    "ConfigError", "InputError", "JaxgraspError", "PerceptionError", "SimulationError",
+    "ConfigError", "InputError", "JaxgraspError", "OutOfViewError", "PerceptionError", "SimulationError",
 ]

@@ -19,5 +19,10 @@ class PerceptionError(JaxgraspError, ValueError):
     """A perception step (reading, filtering, clustering, ...) cannot produce a usable cloud."""
 
 
+class OutOfViewError(PerceptionError):
+    """An object cluster reaches the image border: it continues out of view (an object cut off
+    by the image, or the table or a background surface)."""
+
+
 class SimulationError(JaxgraspError, RuntimeError):
     """The physics verification could not be set up or run."""

@@ -133,6 +133,16 @@ def test_crossing_columns_and_background_footprints():
     border[n:n + 100] = True  # 2.8 % of the piece at the image border
     flags = background_footprints(piece, plane, 0.6, border=border, max_border_fraction=0.01)
     assert flags[n:].all() and not flags[:n].any()
+    # split: the same flags, and "solid" only where the span or a crossing column decides
+    flags2, solid = background_footprints(piece, plane, 0.6, border=border, max_border_fraction=0.01, split=True)
+    assert np.array_equal(flags2, flags) and not solid.any()
+    both, solid = background_footprints(piece, plane, 0.6, border=border, max_border_fraction=0.01,
+                                        crossing=crossing, split=True)
+    assert both[n:].all() and np.array_equal(solid, both)
+    b, s = background_footprints(above, plane, 0.6, split=True)
+    assert np.array_equal(b, back) and np.array_equal(s, back)
+    b, s = background_footprints(np.zeros((0, 3)), plane, 0.6, split=True)
+    assert b.size == 0 and s.size == 0
 
 
 def test_perception_benchmark_with_a_wall(tmp_path, capsys):
@@ -363,3 +373,38 @@ def test_plan_command_names_a_cluster_passed_over_for_the_border(tmp_path, capsy
     line = next(t for t in text.splitlines() if t.strip().startswith("id 0:"))
     assert "passed over (cut by the image border; an obstacle with its unseen part): the object cluster reaches" in line
     assert "background (seen points only)" not in text and "<- target" not in line
+
+
+def test_a_cluster_refused_for_the_border_is_marked_cut_off():
+    """``check_cluster`` refuses a cluster at the image border with an ``OutOfViewError`` (a
+    ``PerceptionError``); an object passed over for it is ``cut_off``, one passed over for its
+    size is not (the flag comes from the refusal's type, not from its words)."""
+    from jaxgrasp.errors import OutOfViewError
+    from jaxgrasp.objects.base import Intrinsics
+    from jaxgrasp.perception.preprocess import PreprocessConfig, SceneObject, _marked, check_cluster
+
+    K = Intrinsics()
+    rng = np.random.default_rng(0)
+    z = 0.6
+    u = rng.uniform(0, 40, 400)  # the left 40 px of the image: 25 % of the points within 2 px
+    u[:100] = rng.uniform(0, 1, 100)
+    v = rng.uniform(200, 280, 400)
+    pts = np.c_[(u - K.cx) * z / K.fx, (v - K.cy) * z / K.fy, np.full(400, z)]
+    cfg = PreprocessConfig()
+    with pytest.raises(OutOfViewError, match="left edge"):
+        check_cluster(pts, None, None, None, cfg, K)
+    check_cluster(pts + [0.3, 0, 0], None, None, None, cfg, K)  # moved into view: accepted
+    big = np.r_[pts, pts + [0.0, 0.0, 1.0]]
+    with pytest.raises(PerceptionError, match="max_object_size") as exc:
+        check_cluster(big, None, None, None, cfg, None)
+    assert not isinstance(exc.value, OutOfViewError)
+    objs = tuple(SceneObject(i, 100, [0, 0, z], [0, 0, z], [0, 0, z]) for i in range(3))
+    try:
+        check_cluster(pts, None, None, None, cfg, K)
+    except OutOfViewError as e:
+        border = e
+    marked = _marked(objs, {0: border, 1: exc.value})
+    assert [o.cut_off for o in marked] == [True, False, False]
+    assert [bool(o.background) for o in marked] == [True, True, False]
+    assert marked[0].to_dict()["cut_off"] is True and "cut_off" not in marked[1].to_dict()
+    assert marked[0] != dataclasses.replace(marked[0], cut_off=False)

@@ -67,7 +67,7 @@ from typing import Optional
 import numpy as np
 
 from ..cloudcheck import check_metres, check_not_degenerate
-from ..errors import InputError, PerceptionError
+from ..errors import InputError, OutOfViewError, PerceptionError
 from ..settings import check, fail, qualified, setting
 
 __all__ = ["PreprocessConfig", "Step", "SceneObject", "Preprocessed", "preprocess", "ransac_plane", "voxel_down_sample",
@@ -215,6 +215,8 @@ class SceneObject:
         next cluster: a wall behind the table, a cabinet. It stays an obstacle: with its seen
         points only, unless it was passed over only for being cut by the image border
         (:attr:`cut_off`: an object partly out of view may hide solid behind it).
+      cut_off: whether it was passed over for being cut by the image border (its refusal was an
+        :class:`~jaxgrasp.errors.OutOfViewError`): an object partly out of view, or a surface.
 
     The arrays are read-only; two objects are equal when all fields are.
     """
@@ -225,6 +227,7 @@ class SceneObject:
     bbox_min: np.ndarray
     bbox_max: np.ndarray
     background: str = ""
+    cut_off: bool = False
 
     def __post_init__(self):
         for name in ("centroid", "bbox_min", "bbox_max"):
@@ -233,20 +236,16 @@ class SceneObject:
             object.__setattr__(self, name, a)
         object.__setattr__(self, "id", int(self.id))
         object.__setattr__(self, "count", int(self.count))
+        object.__setattr__(self, "cut_off", bool(self.cut_off))
 
     def __eq__(self, other):
         if not isinstance(other, SceneObject):
             return NotImplemented
-        return (self.id, self.count, self.background) == (other.id, other.count, other.background) and all(
+        key = lambda o: (o.id, o.count, o.background, o.cut_off)  # noqa: E731
+        return key(self) == key(other) and all(
             np.array_equal(getattr(self, k), getattr(other, k)) for k in ("centroid", "bbox_min", "bbox_max"))
 
     __hash__ = None
-
-    @property
-    def cut_off(self) -> bool:
-        """Whether it was passed over for being cut by the image border (:attr:`background` is
-        :func:`check_cluster`'s refusal for it): an object partly out of view, or a surface."""
-        return CUT_OFF in self.background
 
     @property
     def distance(self) -> float:
@@ -255,11 +254,13 @@ class SceneObject:
 
     def to_dict(self) -> dict:
         """JSON-ready: id, count, centroid, bbox_min, bbox_max (camera frame, metres), and
-        ``background`` when set."""
+        ``background`` and ``cut_off`` when set."""
         out = {"id": self.id, "count": self.count, "centroid": self.centroid.tolist(),
                "bbox_min": self.bbox_min.tolist(), "bbox_max": self.bbox_max.tolist()}
         if self.background:
             out["background"] = self.background
+        if self.cut_off:
+            out["cut_off"] = True
         return out
 
 
@@ -509,7 +510,8 @@ def crossing_columns(points: np.ndarray, plane: np.ndarray, depth: float, cell: 
 
 
 def background_footprints(points: np.ndarray, plane: np.ndarray, size: float, border=None,
-                          max_border_fraction: float = 1.0, crossing=None, cell: float = CROSSING_CELL) -> np.ndarray:
+                          max_border_fraction: float = 1.0, crossing=None, cell: float = CROSSING_CELL,
+                          split: bool = False):
     """``(n,)`` bool: the points of ``(n, 3)`` [m] (those above the table) that belong to the
     background: the ``cell``-sized squares along ``plane`` occupied by the points (each point's
     foot), joined when they touch (8-connected), make footprints; a footprint is background when
@@ -519,22 +521,26 @@ def background_footprints(points: np.ndarray, plane: np.ndarray, size: float, bo
     that crosses the plane (``crossing`` ``(n,)`` bool, :func:`crossing_columns`; None: no such
     test). A wall behind the table (also where the table hides its foot: it continues to where
     it crosses the plane), a cabinet, the back of a chair: not what stands on the table; its
-    points near the plane are not table noise either."""
+    points near the plane are not table noise either. ``split``: return ``(background, solid)``,
+    ``solid`` the points of the footprints that are background by their span or a crossing
+    column alone (not only for the border), from the same footprints."""
     from scipy import ndimage
 
     P = np.asarray(points, np.float64).reshape(-1, 3)
+    none = np.zeros(len(P), bool)
     if len(P) == 0:
-        return np.zeros(0, bool)
+        return (none, none.copy()) if split else none
     key = _cells(P, plane, cell)
     k = key - key.min(0)
     shape = tuple(int(v) + 1 for v in k.max(0))
     if shape[0] * shape[1] > 4_000_000:  # a cloud kilometres wide: no footprint test
-        return np.zeros(len(P), bool)
+        return (none, none.copy()) if split else none
     grid = np.zeros(shape, bool)
     grid[k[:, 0], k[:, 1]] = True
     labels, count = ndimage.label(grid, structure=np.ones((3, 3), bool))
     lab = labels[k[:, 0], k[:, 1]]
     big = np.zeros(count + 1, bool)
+    solid = np.zeros(count + 1, bool)
     order = np.argsort(lab, kind="stable")
     starts = np.searchsorted(lab[order], np.arange(1, count + 2))
     for i in range(1, count + 1):
@@ -542,8 +548,9 @@ def background_footprints(points: np.ndarray, plane: np.ndarray, size: float, bo
         lo, hi = np.percentile(P[member], [1.0, 99.0], axis=0)
         wide = float(np.linalg.norm(hi - lo)) > size
         cut = border is not None and float(np.mean(np.asarray(border)[member])) > max_border_fraction
-        big[i] = wide or cut or (crossing is not None and bool(np.asarray(crossing)[member].any()))
-    return big[lab]
+        solid[i] = wide or (crossing is not None and bool(np.asarray(crossing)[member].any()))
+        big[i] = solid[i] or cut
+    return (big[lab], solid[lab]) if split else big[lab]
 
 
 def table_noise(points: np.ndarray, plane: np.ndarray, window: float,
@@ -783,7 +790,8 @@ def _background_pieces(objects: tuple, pts: np.ndarray, oid: np.ndarray, plane, 
 def _marked(objects: tuple, refused: dict) -> tuple:
     """``objects`` with those in ``refused`` (``{id: error}``) marked :attr:`SceneObject.background`
     (the error's reason)."""
-    return tuple(dataclasses.replace(b, background=str(refused[b.id]).split(": ", 1)[-1]) if b.id in refused
+    return tuple(dataclasses.replace(b, background=str(refused[b.id]).split(": ", 1)[-1],
+                                     cut_off=isinstance(refused[b.id], OutOfViewError)) if b.id in refused
                  else b for b in objects)
 
 
@@ -853,11 +861,6 @@ def _at_border(pts: np.ndarray, intrinsics, border_px: int) -> Optional[np.ndarr
     return e["left"] | e["right"] | e["top"] | e["bottom"]
 
 
-#: the words of :func:`check_cluster`'s refusal of a cluster cut by the image border
-#: (:attr:`SceneObject.cut_off`)
-CUT_OFF = "it continues out of view"
-
-
 def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[float], noise: Optional[float],
                   config: "PreprocessConfig", intrinsics=None, source: str = "cloud") -> None:
     """Refuse an object cluster ``(n, 3)`` [m] (camera frame) that is not an object on the table,
@@ -909,10 +912,10 @@ def check_cluster(pts: np.ndarray, plane: Optional[np.ndarray], band: Optional[f
         b = c.border_px
         worst = max(frac, key=frac.get)
         if frac[worst] > c.max_border_fraction:
-            raise PerceptionError(
+            raise OutOfViewError(
                 f"{source}: the object cluster reaches the image's {worst} edge ({frac[worst]:.1%} of its {len(pts)} "
                 f"points within {b} px of it, more than preprocess.max_border_fraction={c.max_border_fraction:g}): "
-                f"{CUT_OFF} (the table or a background surface, or an object cut off by the image); "
+                "it continues out of view (the table or a background surface, or an object cut off by the image); "
                 "frame the object fully in view"
             )
 
@@ -1044,13 +1047,12 @@ def preprocess(points, config: PreprocessConfig = PreprocessConfig(), camera_pos
         if c.background and high.any():
             cross = crossing_columns(pts, plane, window)
             above &= ~cross
-            back = background_footprints(pts[high], plane, c.max_object_size,
-                                         _at_border(pts[high], intrinsics, c.border_px), c.max_border_fraction,
-                                         cross[high])
+            back, solid = background_footprints(pts[high], plane, c.max_object_size,
+                                                _at_border(pts[high], intrinsics, c.border_px), c.max_border_fraction,
+                                                cross[high], split=True)
             if back.any():
                 back_cells = np.unique(_cells(pts[high][back], plane), axis=0)
                 off = _in_cells(raw, plane, back_cells)
-                solid = background_footprints(pts[high], plane, c.max_object_size, crossing=cross[high])
                 solid_cells = np.unique(_cells(pts[high][solid], plane), axis=0)
                 # (nothing but the background higher than the band's widest: no foot, the whole
                 # table's noise, as without the background)
