@@ -435,6 +435,23 @@ def test_verify_benchmark_cpu_smoke():
     r = measure(backend="cpu", episodes=4, repeats=1)
     assert r["simulated_episodes"] == 4 and r["env_steps_per_s"] > 0
     assert sum(r["reasons"].values()) == 4
+    assert len(r["outcomes"]) == 4 and r["wall_m"] is None
+
+
+@pytest.mark.slow
+def test_verify_benchmark_with_a_wall_behind_the_object():
+    """``--wall``: the same grasps of the same scene with a wall 5 cm behind the soda can: the
+    fingertips that reach past the can meet the wall (``hit_table``, the wall a fixed body in
+    the table's role), without the wall none does; a bad distance names the option."""
+    from jaxgrasp.benchmarks.verify import main, measure
+
+    bare = measure(backend="cpu", episodes=16, repeats=1, object_name="soda_can")
+    walled = measure(backend="cpu", episodes=16, repeats=1, object_name="soda_can", wall=0.05)
+    assert walled["wall_m"] == 0.05 and walled["model"]["ngeom"] == bare["model"]["ngeom"] + 1
+    assert "hit_table" not in bare["outcomes"]
+    hit = [i for i, o in enumerate(walled["outcomes"]) if o == "hit_table"]
+    assert 0 < len(hit) < 16
+    assert main(["--wall", "0", "--episodes", "1"]) == 2
 
 
 # ---------------------------------------------------------------------------------------------

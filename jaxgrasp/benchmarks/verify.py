@@ -7,7 +7,11 @@ the mjx backend) only: no perception stack.
 Workload: one scene (a standing object, default a 16.6 cm capsule "bottle" of radius 3.3 cm, or any library object
 with ``--object``) and ``episodes`` side grasps around it from the robot's side (azimuth within
 +-40 deg, height and centre jittered: a realistic mix of successes and failures). The full
-default episode (:class:`jaxgrasp.sim.EpisodeConfig`) runs for every grasp.
+default episode (:class:`jaxgrasp.sim.EpisodeConfig`) runs for every grasp. ``--wall BEYOND``
+puts a wall behind the object (:func:`jaxgrasp.objects.scene.with_wall`, 30 cm tall, its front
+face ``BEYOND`` minus 1 cm behind the object's origin, seen from the scene's camera, the robot's
+side): a fixed body the fingertips and the arm may meet (``hit_table``), so that the backends'
+verdicts can be compared on a scene with the background.
 
 Reported: device, sizes (episodes, steps per episode, nq/nv/ngeom, contacts), plan time (IK),
 compile time (MJX: first call), steady-state simulation time (median of ``repeats`` calls), and
@@ -47,23 +51,35 @@ def add_arguments(p, prefix: str = "verify-") -> None:
 
     p.add_argument(f"--{prefix}cone", dest="verify_cone", default=CONES[0], choices=CONES,
                    help=f"friction cone (sim.cone; default {CONES[0]})")
+    p.add_argument(f"--{prefix}wall", dest="verify_wall", type=float, default=None, metavar="BEYOND",
+                   help="a wall behind the object, BEYOND [m] in (0, 5] from its origin to the wall's middle "
+                        "(seen from the camera; default none)")
+    p.set_defaults(verify_wall_flag=f"--{prefix}wall")
     p.add_argument(f"--{prefix}json", dest="verify_json", metavar="PATH", help="also write the results as JSON")
 
 
-def _scene(name: str, gripper, pads: int, cone: str | None = None):
+WALL_TOP = 0.3  #: [m] height of ``--wall`` above the table
+
+
+def _scene(name: str, gripper, pads: int, cone: str | None = None, wall: float | None = None):
     from ..objects.base import ObjectModel, Primitive
+    from ..objects.scene import make_scene, object_bounds, with_wall
     from ..sim import SimConfig, build_scene
 
     cfg = SimConfig(pads=pads) if cone is None else SimConfig(pads=pads, cone=cone)
     if name == "capsule":
         obj = ObjectModel("capsule", (Primitive("capsule", (0.033, 0.05), pos=(0, 0, 0.083)),), mass=0.3)
-        return build_scene(obj=obj, object_pose=np.eye(4), gripper=gripper, config=cfg), obj.name, (0.0, 0.166)
-    from ..objects.library import get_object
-    from ..objects.scene import make_scene, object_bounds
+        if wall is None:
+            return build_scene(obj=obj, object_pose=np.eye(4), gripper=gripper, config=cfg), obj.name, (0.0, 0.166)
+    else:
+        from ..objects.library import get_object
 
-    obj = get_object(name)
+        obj = get_object(name)
     lo, hi = object_bounds(obj)
-    return build_scene(make_scene(obj), gripper, cfg), obj.name, (float(lo[2]), float(hi[2]))
+    table = make_scene(obj)
+    if wall is not None:
+        table = with_wall(table, wall, WALL_TOP)
+    return build_scene(table, gripper, cfg), obj.name, (float(lo[2]), float(hi[2]))
 
 
 def make_grasps(scene, z_range, n: int, seed: int = 0) -> np.ndarray:
@@ -89,14 +105,15 @@ def make_grasps(scene, z_range, n: int, seed: int = 0) -> np.ndarray:
 
 def measure(backend: str = "mjx", episodes: int = 1024, batch: int | None = None, repeats: int = 2,
             object_name: str = "capsule", threads: int = 0, pads: int = 3,
-            gripper=(0.04, 0.05, 0.04), cone: str | None = None) -> dict:
-    """Run the benchmark and return the results as a dict (see the module docstring)."""
+            gripper=(0.04, 0.05, 0.04), cone: str | None = None, wall: float | None = None) -> dict:
+    """Run the benchmark and return the results as a dict (see the module docstring); ``wall``
+    [m]: ``--wall`` (None: no wall). ``outcomes``: every episode's reason, in grasp order."""
     import jax
 
     from ..sim import EpisodeConfig, Verifier
     from ..sim.episode import plan_episodes
 
-    scene, name, zr = _scene(object_name, gripper, pads, cone)
+    scene, name, zr = _scene(object_name, gripper, pads, cone, wall)
     cone = scene.config.cone
     ep = EpisodeConfig()
     T = make_grasps(scene, zr, episodes)
@@ -129,6 +146,7 @@ def measure(backend: str = "mjx", episodes: int = 1024, batch: int | None = None
         "backend": backend,
         "device": f"{dev.platform}:{getattr(dev, 'device_kind', '')}" if backend == "mjx" else f"cpu ({v.nthread} threads, C MuJoCo)",
         "object": name,
+        "wall_m": wall,
         "cone": cone,
         "episodes": episodes,
         "simulated_episodes": n_sim,
@@ -148,6 +166,7 @@ def measure(backend: str = "mjx", episodes: int = 1024, batch: int | None = None
         "episodes_per_s_end_to_end": n_sim / (total + plan_s) if total > 0 else float("nan"),
         "success_rate": sum(o.success for o in out) / max(1, len(out)),
         "reasons": reasons,
+        "outcomes": [o.reason_name for o in out],
         "agree_first_vs_steady": sum(a.success == b.success for a, b in zip(first, out)) / max(1, len(out)),
     }
 
@@ -155,7 +174,8 @@ def measure(backend: str = "mjx", episodes: int = 1024, batch: int | None = None
 def _print(r: dict) -> None:
     print(f"verify benchmark: backend {r['backend']} on {r['device']}")
     print(f"  scene: {r['object']} + UR5 + hand (nq {r['model']['nq']}, nv {r['model']['nv']}, "
-          f"ngeom {r['model']['ngeom']}), dt {r['timestep_s'] * 1e3:.1f} ms, {r['cone']} friction cone")
+          f"ngeom {r['model']['ngeom']}), dt {r['timestep_s'] * 1e3:.1f} ms, {r['cone']} friction cone"
+          + ("" if r.get("wall_m") is None else f", a wall {r['wall_m']:g} m behind it"))
     print(f"  sizes: {r['episodes']} episodes ({r['simulated_episodes']} reachable), batch {r['batch']}, "
           f"{r['steps_per_episode']} steps = {r['simulated_seconds_per_episode']:.2f} s simulated each")
     print(f"  plan (IK, jax): first {r['plan_first_s']:.2f} s, then {r['plan_s']:.3f} s")
@@ -170,12 +190,17 @@ def _print(r: dict) -> None:
 def run(args) -> int:
     """``jaxgrasp bench --verify`` entry point."""
     backend = getattr(args, "verify_backend", "cpu")
+    wall = getattr(args, "verify_wall", None)
+    if wall is not None and not (math.isfinite(wall) and 0.0 < wall <= 5.0):
+        from ..errors import InputError
+
+        raise InputError(f"{getattr(args, 'verify_wall_flag', '--verify-wall')}: the wall's distance behind the object must be in (0, 5] m, got {wall!r}")
     episodes = getattr(args, "verify_episodes", None) or (1024 if backend == "mjx" else 64)
     r = measure(
         backend=backend, episodes=episodes, batch=getattr(args, "verify_batch", None),
         repeats=getattr(args, "verify_repeats", 2), object_name=getattr(args, "verify_object", "capsule"),
         threads=getattr(args, "verify_threads", 0), pads=getattr(args, "verify_pads", 3),
-        cone=getattr(args, "verify_cone", None),
+        cone=getattr(args, "verify_cone", None), wall=getattr(args, "verify_wall", None),
     )
     _print(r)
     path = getattr(args, "verify_json", None)
@@ -189,7 +214,13 @@ def run(args) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m jaxgrasp.benchmarks.verify", description=__doc__.split("\n")[0])
     add_arguments(p, prefix="")
-    return run(p.parse_args(argv))
+    from ..errors import JaxgraspError
+
+    try:
+        return run(p.parse_args(argv))
+    except JaxgraspError as exc:  # a clear message, no traceback (as the jaxgrasp command)
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover
