@@ -17,6 +17,7 @@ bucket; with :func:`jaxgrasp.programs.enable` the compiled programs also outlive
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from typing import Any, Optional
 
@@ -25,7 +26,7 @@ import numpy as np
 from .errors import InputError
 from .types import COARSE_MINIMUM, coarse_padding  # re-exported: the planner pads clouds this way
 
-__all__ = ["Planner", "PlanResult", "coarse_padding", "warm_cloud", "COARSE_MINIMUM", "WARM_POINTS",
+__all__ = ["Planner", "PlanResult", "coarse_padding", "warm_cloud", "warm_shapes", "COARSE_MINIMUM", "WARM_POINTS",
            "WARM_UNSEEN_RATIOS"]
 
 @dataclasses.dataclass(frozen=True)
@@ -104,14 +105,32 @@ class PlanResult:
         return out
 
 
-WARM_POINTS = (1024, 2048, 4096, 8192, 16384, 32768)
-"""Padded object-point counts :meth:`Planner.warm_up` compiles by default (clouds of 513 to
-32768 points, which covers the 1 k to 20 k points of a tabletop object at the default voxel)."""
+WARM_POINTS = (256, 512, 1024, 2048, 4096, 8192, 16384, 32768)
+"""Padded object-point counts :meth:`Planner.warm_up` compiles by default (clouds of up to 32768
+points, which covers the small objects' few hundred to the 1 k to 20 k points of a tabletop
+object at the default voxel)."""
 
-WARM_UNSEEN_RATIOS = (0.5, 1, 2, 4)
-"""Padded unseen counts per padded point count that :meth:`Planner.warm_up` compiles: on the 126
-views of the development set the unseen part holds 0.2-5.4 times the object points (median 1.3,
-10th-90th percentile 0.6-2.8)."""
+WARM_UNSEEN_RATIOS = (1 / 32, 1 / 16, 1 / 8, 1 / 4, 1 / 2, 1, 2)
+"""Padded unseen counts per padded point count that :meth:`Planner.warm_up` compiles (each
+padded count at least :data:`COARSE_MINIMUM`): on the 126 views of the development set
+(``jaxgrasp bench --quality``, 2026-12-24) the unseen part holds 0.03-2.0 times the object points
+(median 0.43, 10th-90th percentile 0.14-0.84: the depth cap and the mirrored profile keep it to
+about the seen width), and their padded shapes have ratios from 1/32 to 2. (Until 2026-12-25 the
+ratios were 0.5-4, from the unseen part before those caps: a soda can of 1458 points and 448
+unseen, padded 2048 + 512, compiled in a fresh process after ``jaxgrasp cache --warm``.)"""
+
+
+def warm_shapes(points=WARM_POINTS, ratios=WARM_UNSEEN_RATIOS) -> list[tuple[int, int]]:
+    """The padded shapes ``(N, u)`` :meth:`Planner.warm_up` compiles, in order: for each ``N``
+    in ``points``, ``u = max(COARSE_MINIMUM, N r)`` rounded up to a power of two for each ``r``
+    in ``ratios``, without repeats."""
+    shapes = []
+    for n in points:
+        for r in ratios:
+            u = max(COARSE_MINIMUM, 1 << max(0, (int(math.ceil(n * r)) - 1).bit_length()))
+            if (int(n), u) not in shapes:
+                shapes.append((int(n), u))
+    return shapes
 
 
 def warm_cloud(points: int, unseen: int):
@@ -187,12 +206,7 @@ class Planner:
         compiling; with :func:`jaxgrasp.programs.enable` the programs outlive the process
         (``jaxgrasp cache --warm``). Returns the shapes compiled. ``progress(done, total,
         message)`` is called after each."""
-        shapes = []
-        for n in points:
-            for r in ratios:
-                u = max(COARSE_MINIMUM, 1 << max(0, (int(n * r) - 1).bit_length()))
-                if (int(n), u) not in shapes:
-                    shapes.append((int(n), u))
+        shapes = warm_shapes(points, ratios)
         if progress is not None:
             progress(0, len(shapes), "the arm's IK")
         self._warm_reach()

@@ -211,9 +211,21 @@ def test_bench_latency_end_to_end(tmp_path, capsys, monkeypatch):
     from jaxgrasp.benchmarks import latency
 
     monkeypatch.setattr(latency, "WARM_REPEATS", 1)
+    monkeypatch.delenv(latency.PREALLOCATE, raising=False)
+    envs = []
+    spawn = latency.subprocess.run
+
+    def spy(cmd, **kw):
+        envs.append(kw.get("env"))
+        return spawn(cmd, **kw)
+
+    monkeypatch.setattr(latency.subprocess, "run", spy)
     out = tmp_path / "lat.json"
     rc = main(["bench", "--latency", "--normals", "64", "--repeats", "2", "--warm-points", "0", "--set", FAST[0],
                "--json", str(out)])
+    # this process grows its GPU memory as it needs it; the fresh ones start as a user's would
+    assert os.environ[latency.PREALLOCATE] == "false"
+    assert len(envs) == 4 and all(e is not None and latency.PREALLOCATE not in e for e in envs)
     text = capsys.readouterr().out
     rec = json.loads(out.read_text())
     assert rc in (0, 1)
@@ -295,3 +307,27 @@ def test_long_calls_run_in_chunks_with_progress_and_the_same_candidates(monkeypa
     seen.clear()
     planner.plan(cloud)
     assert not seen
+
+
+def test_the_default_warm_up_covers_the_shapes_of_perceived_views():
+    """``jaxgrasp cache --warm``'s default shapes (``warm_shapes()``) hold the padded shape of
+    clouds perceived from the default camera: the latency benchmark's two scans (the soda can's
+    448 unseen points on 1458 object points, padded 2048 + 512, fell outside the earlier ratios
+    0.5-4 and compiled after the warm-up) and a small and a flat object."""
+    from jaxgrasp.objects import get_object, make_scene
+    from jaxgrasp.perception import cloud_from_scene
+    from jaxgrasp.planner import WARM_POINTS, warm_shapes
+
+    cfg = load_config()
+    intr, view, noise = cfg.camera.native()
+    shapes = set(warm_shapes())
+    assert len(shapes) == len(warm_shapes()) and {n for n, _ in shapes} == set(WARM_POINTS)
+
+    def pad(n):
+        return max(256, 1 << max(0, (n - 1).bit_length()))
+
+    for name in ("mug", "soda_can", "golf_ball", "hammer"):
+        res = cloud_from_scene(make_scene(get_object(name), view, intr), noise, cfg.preprocess, cfg.unseen)
+        shape = (pad(len(res.points)), pad(len(res.unseen)))
+        assert shape in shapes, (name, len(res.points), len(res.unseen), shape)
+    assert (2048, 512) in shapes and (2048, 512) not in set(warm_shapes(ratios=(0.5, 1, 2, 4)))

@@ -83,6 +83,7 @@ def _fresh(source: Path, cache: Path, out: Path, normals: int, argv: list[str], 
            "--normals", str(normals), "--out", str(out), *argv, *([] if png else ["--no-png"])]
     env = dict(os.environ)
     env.pop("JAXGRASP_CACHE", None)
+    env.pop(PREALLOCATE, None)  # a fresh process as a user starts it
     env[SPAWN_ENV] = repr(time.time())
     t0 = time.perf_counter()
     res = subprocess.run(cmd, capture_output=True, text=True, env=env)
@@ -115,7 +116,8 @@ def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None =
             warm_points: int = 4096) -> dict:
     """Run the measurements of the module docstring; returns a JSON-ready dict. ``scans``: two
     source paths to use instead of the rendered scans; ``warm_points``: the warm-up's largest
-    padded point count (0: no warm-up run)."""
+    padded point count (0: no warm-up run). On a GPU the calling process must not hold the card's
+    memory (:data:`PREALLOCATE`, which :func:`run` sets)."""
     import jax
 
     from ..planner import Planner
@@ -139,7 +141,9 @@ def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None =
             cmd = [sys.executable, "-m", "jaxgrasp.cli", "--cache-dir", str(warmed), "cache", "--warm", "--quiet",
                    "--max-points", str(warm_points), "--normals", str(normals), *argv]
             t0 = time.perf_counter()
-            res = subprocess.run(cmd, capture_output=True, text=True)
+            env = dict(os.environ)
+            env.pop(PREALLOCATE, None)
+            res = subprocess.run(cmd, capture_output=True, text=True, env=env)
             if res.returncode != 0:
                 raise RuntimeError(f"jaxgrasp cache --warm exited with {res.returncode}: {res.stderr[-2000:]}")
             warm_s = time.perf_counter() - t0
@@ -174,8 +178,17 @@ def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None =
     }
 
 
+PREALLOCATE = "XLA_PYTHON_CLIENT_PREALLOCATE"
+"""On a GPU, JAX takes 75 % of the card's memory when a process first uses it (the
+configuration's gripper arrays do): the benchmark's own process must not, or the fresh
+processes it starts run out of memory (seen on one H100). :func:`run` sets this variable to
+``false`` before its first JAX call, unless it is set; the fresh processes keep the default."""
+
+
 def run(args) -> int:
-    """Print the latency table (and write ``--json``); returns 0, or 1 when a target is missed."""
+    """Print the latency table (and write ``--json``); returns 0, or 1 when a target is missed.
+    This process allocates GPU memory as it needs it (:data:`PREALLOCATE`)."""
+    os.environ.setdefault(PREALLOCATE, "false")
     from ..commands import check_normals
     from ..config import load_config
     from ..files import save_json_atomic
