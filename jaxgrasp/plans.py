@@ -83,8 +83,8 @@ tile of the whole capacity (17 ms against 21 ms)."""
 
 GPU_SCORE_BATCH = 2048
 """GPU scoring: candidates per static batch, at most; the survivor capacity is a multiple of
-the batch. Not measured against other sizes in isolation (the GPU figures of the README's
-Benchmarks section ran with it): with the fused kernels (the GPU default) the slice pass is one
+the batch. Not measured against other sizes in isolation (the GPU figures of jaxgrasp/BENCHMARKS.md
+ran with it): with the fused kernels (the GPU default) the slice pass is one
 call over the whole survivor capacity, and the batch only rounds that capacity up (at most
 2047 padding candidates, programs that read no point); with XLA passes each static batch is one
 ``lax.map`` step. Results do not depend on it."""

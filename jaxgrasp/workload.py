@@ -25,7 +25,7 @@ __all__ = [
 #: width, sigma, 4 bytes each (float32 / int32)
 BYTES_PER_CANDIDATE = 56
 
-#: [candidates/s] the kernel's steady-state rate on a 2-core CPU (README, ``bench --devices
+#: [candidates/s] the kernel's steady-state rate on a 2-core CPU (jaxgrasp/BENCHMARKS.md, ``bench --devices
 #: all``: 117 k), for the time estimate of the messages
 CPU_CANDIDATES_PER_S = 100_000
 

@@ -408,3 +408,23 @@ def test_a_cluster_refused_for_the_border_is_marked_cut_off():
     assert [bool(o.background) for o in marked] == [True, True, False]
     assert marked[0].to_dict()["cut_off"] is True and "cut_off" not in marked[1].to_dict()
     assert marked[0] != dataclasses.replace(marked[0], cut_off=False)
+
+
+def test_cell_tests_dense_grid_and_sorting_agree(monkeypatch):
+    """``_in_cells`` looks the squares up in a dense grid when the footprint is small enough, and
+    sorts otherwise: both give the same points, and ``crossing_columns`` the same columns."""
+    import importlib
+
+    pre = importlib.import_module("jaxgrasp.perception.preprocess")  # the module (the package exports the function)
+    rng = np.random.default_rng(5)
+    plane = np.array([0.0, 0.0, 1.0, 0.0])
+    pts = np.c_[rng.uniform(-1, 1, (6000, 2)), rng.normal(0, 0.02, 6000)]
+    pts[:500, :2] = [0.3, 0.4] + rng.uniform(-0.02, 0.02, (500, 2))  # a column through the plane
+    pts[:500, 2] = rng.uniform(-0.05, 0.1, 500)
+    cells = pre._cells(pts[::11], plane)
+    dense = pre._in_cells(pts, plane, cells)
+    cross = pre.crossing_columns(pts, plane, 0.04)
+    assert cross[:500].all() and 0 < dense.sum() < len(pts)
+    monkeypatch.setattr(pre, "_DENSE_CELLS", 0)
+    assert np.array_equal(pre._in_cells(pts, plane, cells), dense)
+    assert np.array_equal(pre.crossing_columns(pts, plane, 0.04), cross)

@@ -471,12 +471,26 @@ def _in_cells(points, plane, cells: np.ndarray, cell: float = CROSSING_CELL) -> 
     key = _cells(points, plane, cell)
     if len(cells) == 0 or len(key) == 0:
         return np.zeros(len(key), bool)
-    near = np.unique((np.asarray(cells, np.int64)[:, None, :]
-                      + np.array([[i, j] for i in (-1, 0, 1) for j in (-1, 0, 1)])[None]).reshape(-1, 2), axis=0)
-    lo = np.minimum(key.min(0), near.min(0))
-    span = np.maximum(key.max(0), near.max(0)) - lo + 1
+    cells = np.asarray(cells, np.int64).reshape(-1, 2)
+    lo = np.minimum(key.min(0), cells.min(0) - 1)
+    span = np.maximum(key.max(0), cells.max(0) + 1) - lo + 1
+    if int(span[0]) * int(span[1]) <= _DENSE_CELLS:  # a grid of the squares: linear time
+        grid = np.zeros((int(span[0]) + 2, int(span[1]) + 2), bool)
+        c = cells - lo + 1
+        for i in (-1, 0, 1):
+            for j in (-1, 0, 1):
+                grid[c[:, 0] + i, c[:, 1] + j] = True
+        k = key - lo + 1
+        return grid[k[:, 0], k[:, 1]]
+    near = np.unique((cells[:, None, :] + np.array([[i, j] for i in (-1, 0, 1) for j in (-1, 0, 1)])[None])
+                     .reshape(-1, 2), axis=0)
     code = lambda k: (k[:, 0] - lo[0]) * span[1] + (k[:, 1] - lo[1])  # noqa: E731
     return np.isin(code(key), code(near))
+
+
+_DENSE_CELLS = 1 << 24
+"""Most squares a cloud's footprint may span for the cell tests to use a dense grid (16 M
+booleans, 16 MiB: a footprint 20 m across at 5 mm); larger ones sort."""
 
 
 #: slices of the depth below the table plane that :func:`crossing_columns` asks a surface to fill
@@ -503,10 +517,13 @@ def crossing_columns(points: np.ndarray, plane: np.ndarray, depth: float, cell: 
         return np.zeros(len(P), bool)
     key = _cells(P[run], plane, cell)
     level = np.minimum((-h[run] / (depth / slices)).astype(np.int64), slices - 1)
-    cols, inv = np.unique(key, axis=0, return_inverse=True)
-    filled = np.zeros((len(cols), slices), bool)
-    filled[inv.reshape(-1), level] = True
-    return _in_cells(P, plane, cols[filled.all(axis=1)], cell)
+    lo = key.min(0)
+    width = int(key[:, 1].max() - lo[1]) + 1
+    code = (key[:, 0] - lo[0]) * width + (key[:, 1] - lo[1])  # one int64 per square
+    occupied = np.unique(code * slices + level)  # (square, slice) pairs that hold a point
+    cols, count = np.unique(occupied // slices, return_counts=True)
+    full = cols[count == slices]
+    return _in_cells(P, plane, np.stack([full // width + lo[0], full % width + lo[1]], axis=1), cell)
 
 
 def background_footprints(points: np.ndarray, plane: np.ndarray, size: float, border=None,

@@ -14,7 +14,7 @@ Geometry (ALGORITHM.md sections 0, 5 and 6b: the two-layer cylinder is the *open
   the object touches it (the centre row at ``z = r1``), inside the annulus the kernel keeps free
   of object and unseen points, and it is a pocket that centres a round object the fingers press
   into it. With ``palm: flat`` every row's inner face is the plane ``z = r1``. (Measured in the
-  quality benchmark, README: with the flat palm and equal pulleys a 4.3 cm ball pinched below
+  quality benchmark, jaxgrasp/BENCHMARKS.md: with the flat palm and equal pulleys a 4.3 cm ball pinched below
   its equator popped up into the palm, rolled 12 mm aside and lost one finger; the pocket
   centres it.);
 * two fingers (L on +y, R on -y), each a proximal and a distal phalanx of ``pads`` capsules
