@@ -246,24 +246,27 @@ def to_grasp(c: Candidates, flat_index: int) -> Grasp:
     if not 0 <= int(flat_index) < G * M * K:
         raise InputError(f"flat_index: must lie in [0, {G * M * K}), got {flat_index}")
     g, m, k = (int(v) for v in np.unravel_index(int(flat_index), (G, M, K)))
-    axis = np.asarray(c.axis[g, m, k], np.float64)
-    z = np.asarray(c.normal[m], np.float64)
+    # read on the host: indexing a jax array runs (and, in a fresh process, compiles) an XLA
+    # gather per field; np.asarray keeps one host copy per array (jax caches it)
+    at = lambda a, *i: np.asarray(a)[i]  # noqa: E731
+    axis = np.asarray(at(c.axis, g, m, k), np.float64)
+    z = np.asarray(at(c.normal, m), np.float64)
     y = np.cross(z, axis)
     pose = np.eye(4)
     pose[:3, 0], pose[:3, 1], pose[:3, 2] = axis, y, z
-    pose[:3, 3] = np.asarray(c.centre[g, m, k], np.float64)
+    pose[:3, 3] = np.asarray(at(c.centre, g, m, k), np.float64)
     gr = c.gripper
     return Grasp(
         pose=pose,
-        sigma=float(c.sigma[g, m, k]),
-        z_c=float(c.z_c[g, m, k]),
-        width=float(c.width[g, m, k]),
-        n_grasped=int(c.n_grasped[g, m, k]),
-        gripper=(float(gr.r1[g]), float(gr.r2[g]), float(gr.w[g])),
+        sigma=float(at(c.sigma, g, m, k)),
+        z_c=float(at(c.z_c, g, m, k)),
+        width=float(at(c.width, g, m, k)),
+        n_grasped=int(at(c.n_grasped, g, m, k)),
+        gripper=(float(at(gr.r1, g)), float(at(gr.r2, g)), float(at(gr.w, g))),
         index=(g, m, k),
-        point_index=int(c.point_index[m]),
-        angle=float(c.angles[k]),
-        lift=float(c.lift[g, m, k]),
+        point_index=int(at(c.point_index, m)),
+        angle=float(at(c.angles, k)),
+        lift=float(at(c.lift, g, m, k)),
     )
 
 
