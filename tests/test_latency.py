@@ -226,9 +226,12 @@ def test_bench_latency_end_to_end(tmp_path, capsys, monkeypatch):
     # this process grows its GPU memory as it needs it; the fresh ones start as a user's would
     assert os.environ[latency.PREALLOCATE] == "false"
     assert len(envs) == 4 and all(e is not None and latency.PREALLOCATE not in e for e in envs)
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
     rec = json.loads(out.read_text())
     assert rc in (0, 1)
+    for name in ("cold", "warm_same", "warm_unseen", "warm_png"):  # each run reported as it ended
+        assert f"({name}: " in captured.err
     assert "fresh process, empty cache" in text and "Planner.plan steady" in text and "targets:" in text
     cold, warm = rec["fresh"]["cold"], rec["fresh"]["warm_same"]
     assert cold["programs"].get("exported", 0) >= 1 and warm["programs"].get("loaded", 0) >= 1
@@ -331,3 +334,13 @@ def test_the_default_warm_up_covers_the_shapes_of_perceived_views():
         shape = (pad(len(res.points)), pad(len(res.unseen)))
         assert shape in shapes, (name, len(res.points), len(res.unseen), shape)
     assert (2048, 512) in shapes and (2048, 512) not in set(warm_shapes(ratios=(0.5, 1, 2, 4)))
+
+
+def test_a_stalled_fresh_process_ends_the_benchmark_with_a_message(monkeypatch):
+    """A process the latency benchmark starts that runs past ``FRESH_TIMEOUT_S`` is stopped and
+    named (seen on a GPU machine: a plan that printed nothing for minutes)."""
+    from jaxgrasp.benchmarks import latency
+
+    monkeypatch.setattr(latency, "FRESH_TIMEOUT_S", 0.5)
+    with pytest.raises(RuntimeError, match="jaxgrasp plan x.ply ran longer than 0.5 s"):
+        latency._spawn([sys.executable, "-c", "import time; time.sleep(10)"], dict(os.environ), "jaxgrasp plan x.ply")

@@ -86,7 +86,7 @@ def _fresh(source: Path, cache: Path, out: Path, normals: int, argv: list[str], 
     env.pop(PREALLOCATE, None)  # a fresh process as a user starts it
     env[SPAWN_ENV] = repr(time.time())
     t0 = time.perf_counter()
-    res = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    res = _spawn(cmd, env, f"jaxgrasp plan {source}")
     wall = time.perf_counter() - t0
     if res.returncode not in (0, 3):
         raise RuntimeError(f"jaxgrasp plan {source} exited with {res.returncode}: {res.stderr[-2000:]}")
@@ -97,6 +97,19 @@ def _fresh(source: Path, cache: Path, out: Path, normals: int, argv: list[str], 
            "programs": rec.get("programs", {})}
     row["write_s"] = wall - row["startup_s"] - sec["total"]
     return row
+
+
+FRESH_TIMEOUT_S = 900.0
+"""[s] Longest a process the benchmark starts may run: one that takes longer (a machine that
+stalls) ends the benchmark with a message instead of waiting for ever."""
+
+
+def _spawn(cmd: list[str], env: dict, what: str):
+    """``subprocess.run(cmd)`` with output captured, at most :data:`FRESH_TIMEOUT_S`."""
+    try:
+        return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=FRESH_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        raise RuntimeError(f"{what} ran longer than {FRESH_TIMEOUT_S:g} s; stopped") from None
 
 
 WARM_REPEATS = 3
@@ -113,11 +126,13 @@ def _median_run(rows: list[dict]) -> dict:
 
 
 def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None = None, scans=None,
-            warm_points: int = 4096) -> dict:
+            warm_points: int = 4096, progress=None) -> dict:
     """Run the measurements of the module docstring; returns a JSON-ready dict. ``scans``: two
     source paths to use instead of the rendered scans; ``warm_points``: the warm-up's largest
-    padded point count (0: no warm-up run). On a GPU the calling process must not hold the card's
-    memory (:data:`PREALLOCATE`, which :func:`run` sets)."""
+    padded point count (0: no warm-up run); ``progress(name, row)``: called as each run ends
+    (the rows of the result's ``fresh``, and ``"warm_up"`` with ``{"wall_s": ...}``). On a GPU
+    the calling process must not hold the card's memory (:data:`PREALLOCATE`, which :func:`run`
+    sets)."""
     import jax
 
     from ..planner import Planner
@@ -127,13 +142,18 @@ def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None =
         tmp = Path(tmp)
         a, b = _scans(tmp, cfg) if scans is None else (Path(scans[0]), Path(scans[1]))
         cache = tmp / "cache"
-        runs = {
-            "cold": _fresh(a, cache, tmp / "cold", normals, argv),
-            "warm_same": _median_run([_fresh(a, cache, tmp / "warm", normals, argv) for _ in range(WARM_REPEATS)]),
-            "warm_unseen": _fresh(b, cache, tmp / "unseen", normals, argv),
-        }
+        runs: dict = {}
+
+        def done(name, row):
+            runs[name] = row
+            if progress is not None:
+                progress(name, row)
+
+        done("cold", _fresh(a, cache, tmp / "cold", normals, argv))
+        done("warm_same", _median_run([_fresh(a, cache, tmp / "warm", normals, argv) for _ in range(WARM_REPEATS)]))
+        done("warm_unseen", _fresh(b, cache, tmp / "unseen", normals, argv))
         try:  # matplotlib may be missing (a bare GPU machine): then the row is left out
-            runs["warm_png"] = _fresh(a, cache, tmp / "png", normals, argv, png=True)
+            done("warm_png", _fresh(a, cache, tmp / "png", normals, argv, png=True))
         except RuntimeError as exc:
             print(f"(no run with the PNG: {str(exc).splitlines()[-1] if str(exc) else exc})")
         if warm_points:
@@ -143,12 +163,15 @@ def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None =
             t0 = time.perf_counter()
             env = dict(os.environ)
             env.pop(PREALLOCATE, None)
-            res = subprocess.run(cmd, capture_output=True, text=True, env=env)
+            res = _spawn(cmd, env, "jaxgrasp cache --warm")
             if res.returncode != 0:
                 raise RuntimeError(f"jaxgrasp cache --warm exited with {res.returncode}: {res.stderr[-2000:]}")
             warm_s = time.perf_counter() - t0
-            runs["warmed_unseen"] = _fresh(b, warmed, tmp / "warmed_b", normals, argv)
-            runs["warmed_unseen"]["warm_up_s"] = warm_s
+            if progress is not None:
+                progress("warm_up", {"wall_s": warm_s})
+            row = _fresh(b, warmed, tmp / "warmed_b", normals, argv)
+            row["warm_up_s"] = warm_s
+            done("warmed_unseen", row)
         planner = Planner(cfg, num_normals=normals)
         t0 = time.perf_counter()
         first = planner.plan(a)
@@ -215,7 +238,10 @@ def run(args) -> int:
         from ..errors import InputError
 
         raise InputError(f"--warm-points: must be >= 0, got {args.warm_points}")
-    r = measure(cfg, normals, repeats, argv, scans, args.warm_points)
+    def progress(name, row):  # each run as it ends, so that a stopped benchmark still shows some
+        print(f"  ({name}: {row['wall_s']:.2f} s)", file=sys.stderr, flush=True)
+
+    r = measure(cfg, normals, repeats, argv, scans, args.warm_points, progress=progress)
     s = r["sizes"]
     print(f"jaxgrasp bench --latency on {r['device']}")
     print(f"scan A {r['scans'][0]} ({s['points']} object points, padded {s['padded'][0]} + {s['padded'][1]} unseen), "

@@ -16,7 +16,7 @@ def register(subparsers) -> None:
         description="Show the folder of the compiled-program cache (jaxgrasp --cache-dir, "
                     "$JAXGRASP_CACHE_DIR, else $XDG_CACHE_HOME/jaxgrasp, else ~/.cache/jaxgrasp), its "
                     "programs and size. --warm compiles the kernel of the configuration for the "
-                    "padded cloud shapes of 1 k to 32 k object points (once per install: minutes on a "
+                    "padded cloud shapes of 256 to 32 k object points (once per install: minutes on a "
                     "CPU), so that a never-seen cloud plans without compiling. Units of --set: lengths in "
                     "metres [m], angles in degrees [deg].",
         epilog="Examples: jaxgrasp cache; jaxgrasp cache --warm --normals 1000; jaxgrasp cache --clear",

@@ -490,7 +490,8 @@ def _in_cells(points, plane, cells: np.ndarray, cell: float = CROSSING_CELL) -> 
 
 _DENSE_CELLS = 1 << 24
 """Most squares a cloud's footprint may span for the cell tests to use a dense grid (16 M
-booleans, 16 MiB: a footprint 20 m across at 5 mm); larger ones sort."""
+booleans, 16 MiB: a footprint 80 m across in the 2 cm squares of :data:`CROSSING_CELL`); larger
+ones sort."""
 
 
 #: slices of the depth below the table plane that :func:`crossing_columns` asks a surface to fill
