@@ -83,7 +83,6 @@ def _fresh(source: Path, cache: Path, out: Path, normals: int, argv: list[str], 
            "--normals", str(normals), "--out", str(out), *argv, *([] if png else ["--no-png"])]
     env = dict(os.environ)
     env.pop("JAXGRASP_CACHE", None)
-    env.pop(PREALLOCATE, None)  # a fresh process as a user starts it
     env[SPAWN_ENV] = repr(time.time())
     t0 = time.perf_counter()
     res = _spawn(cmd, env, f"jaxgrasp plan {source}")
@@ -105,7 +104,9 @@ stalls) ends the benchmark with a message instead of waiting for ever."""
 
 
 def _spawn(cmd: list[str], env: dict, what: str):
-    """``subprocess.run(cmd)`` with output captured, at most :data:`FRESH_TIMEOUT_S`."""
+    """``subprocess.run(cmd)`` with output captured, at most :data:`FRESH_TIMEOUT_S`, in ``env``
+    less :data:`PREALLOCATE` (a fresh process as a user starts it)."""
+    env = {k: v for k, v in env.items() if k != PREALLOCATE}
     try:
         return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=FRESH_TIMEOUT_S)
     except subprocess.TimeoutExpired:
@@ -161,9 +162,7 @@ def measure(cfg, normals: int = 1000, repeats: int = 5, argv: list[str] | None =
             cmd = [sys.executable, "-m", "jaxgrasp.cli", "--cache-dir", str(warmed), "cache", "--warm", "--quiet",
                    "--max-points", str(warm_points), "--normals", str(normals), *argv]
             t0 = time.perf_counter()
-            env = dict(os.environ)
-            env.pop(PREALLOCATE, None)
-            res = _spawn(cmd, env, "jaxgrasp cache --warm")
+            res = _spawn(cmd, dict(os.environ), "jaxgrasp cache --warm")
             if res.returncode != 0:
                 raise RuntimeError(f"jaxgrasp cache --warm exited with {res.returncode}: {res.stderr[-2000:]}")
             warm_s = time.perf_counter() - t0
