@@ -117,7 +117,9 @@ sim:                            # physics and the generated hand (jaxgrasp.sim.S
   finger_thickness: 0.5         # finger thickness as a fraction of r2 - r1
   proximal_share: 0.55          # proximal phalanx length / finger length
   tip_gap: 0.002                # [m] gap between the fingertips closed on nothing
-  grip_force: 20.0              # [N] normal force of one finger pressing with a phalanx middle (Robotiq 2F-85: 20-235 N)
+  grip_force: 20.0              # [N] normal force of one finger pressing with a phalanx middle, the least commanded (Robotiq 2F-85: 20-235 N)
+  max_grip_force: 70.0          # [N] the most commanded (Franka Hand: 70 N continuous), in (0, 500] (below grip_force: grip_force)
+  grip_per_litre: 50.0          # [N/L] commanded force = grip_force + this x the object's estimated volume, up to max_grip_force (0: fixed)
   stiffness: 10.0               # [N m/rad] tendon servo gain, as proximal joint stiffness
   squeeze: 0.3                  # command above the closed length when grasping
   distal_ratio: 1.0             # distal/proximal tendon moment arm (1: equal pulleys, both phalanges rated at grip_force)

@@ -77,7 +77,10 @@ class PlanResult:
         grasp (camera frame, and ``pose_world`` where the camera pose is known) it carries
         ``object_centre``: the estimate of the object's centre of mass the centred ranking
         measured the grasps against (``camera_m`` and, where known, ``world_m`` ``(3,)`` [m];
-        ``estimate``: ``Search.rank_centre``)."""
+        ``estimate``: ``Search.rank_centre``), and ``grip``: the object's estimated volume
+        (``object_volume_m3``, :func:`jaxgrasp.select.object_volume`) and the grip force the hand
+        is commanded for it (``force_n``, :meth:`jaxgrasp.sim.HandConfig.grip_command` of the
+        ``sim`` section)."""
         res, cands, grasp = self.perception, self.candidates, self.grasp
         g, s = cfg.gripper, cfg.search_value()
         out = {
@@ -102,6 +105,8 @@ class PlanResult:
             if pose is not None:
                 T = np.asarray(pose, np.float64)
                 out["object_centre"]["world_m"] = (T[:3, :3] @ c + T[:3, 3]).tolist()
+            vol = float(self.centre.volume)
+            out["grip"] = {"object_volume_m3": vol, "force_n": float(cfg.sim.grip_command(vol))}
         return out
 
 

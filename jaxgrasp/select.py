@@ -30,7 +30,7 @@ from .rules import Reason
 from .types import Candidates, Grasp, Search
 
 __all__ = ["best", "top_k", "choose", "best_per_gripper", "to_grasp", "ranking", "reachable_ranking", "object_centre",
-           "reference", "Reference", "NEAR_UNSEEN", "COLUMN_CELL", "CARVE_MARGIN"]
+           "reference", "Reference", "object_volume", "NEAR_UNSEEN", "COLUMN_CELL", "CARVE_MARGIN"]
 
 NEAR_UNSEEN = 0.05
 """[m] unseen points within this distance of a seen point count towards :func:`object_centre`
@@ -62,16 +62,10 @@ def object_centre(cloud, method: str = "columns") -> np.ndarray:
     points, moved along the plane's normal to half the highest seen point's height above it.
     Without a plane (or with every point on it) both are the points' mean.
     ``cloud``: an :class:`jaxgrasp.ObjectCloud`."""
-    from scipy.spatial import cKDTree
-
     if method not in ("columns", "mean"):
         raise InputError(f"method: must be 'columns' or 'mean', got {method!r}")
     P = np.asarray(cloud.valid_points(), np.float64)
-    U = np.asarray(cloud.valid_unseen(), np.float64)
-    if len(U):
-        d, _ = cKDTree(P).query(U, distance_upper_bound=NEAR_UNSEEN)
-        U = U[np.isfinite(d)]
-    X = np.concatenate([P, U])
+    X = _solid_points(cloud)
     mean = X.mean(0)
     plane = np.asarray(cloud.plane, np.float64)
     if not np.any(plane != 0):
@@ -85,9 +79,45 @@ def object_centre(cloud, method: str = "columns") -> np.ndarray:
     return mean + (0.5 * top - (mean @ m + d0)) * m
 
 
+def _solid_points(cloud) -> np.ndarray:
+    """``(n, 3)`` the seen points and the unseen points within :data:`NEAR_UNSEEN` of a seen one
+    [m], camera frame (the points :func:`object_centre` and :func:`object_volume` use)."""
+    from scipy.spatial import cKDTree
+
+    P = np.asarray(cloud.valid_points(), np.float64)
+    U = np.asarray(cloud.valid_unseen(), np.float64)
+    if len(U):
+        d, _ = cKDTree(P).query(U, distance_upper_bound=NEAR_UNSEEN)
+        U = U[np.isfinite(d)]
+    return np.concatenate([P, U])
+
+
+def object_volume(cloud) -> float:
+    """An estimate of the object's volume [m^3]: the volume of the carved column solid whose
+    centroid is :func:`object_centre`'s ``"columns"`` estimate (its voxels, each
+    :data:`COLUMN_CELL` cubed). The solid is the object's envelope as seen from above, filled
+    down to the table: a hollow object (a mug, a bowl) counts as full. 0.0 without a support
+    plane (or with every point on it): there is no table to fill down to.
+    ``cloud``: an :class:`jaxgrasp.ObjectCloud`."""
+    plane = np.asarray(cloud.plane, np.float64)
+    if not np.any(plane != 0):
+        return 0.0
+    P = np.asarray(cloud.valid_points(), np.float64)
+    voxels = _column_solid(_solid_points(cloud), plane[:3], plane[3], P, np.asarray(cloud.camera, np.float64))
+    return 0.0 if voxels is None else float(len(voxels) * COLUMN_CELL ** 3)
+
+
 def _column_centroid(X: np.ndarray, m: np.ndarray, d0: float, seen: np.ndarray | None = None,
                      camera: np.ndarray | None = None) -> np.ndarray | None:
-    """The centroid ``(3,)`` of the column solid of ``(n, 3)`` points over the plane
+    """The centroid ``(3,)`` [m] of :func:`_column_solid`'s voxels (same arguments); None when
+    every height is 0."""
+    voxels = _column_solid(X, m, d0, seen, camera)
+    return None if voxels is None else voxels.mean(0)
+
+
+def _column_solid(X: np.ndarray, m: np.ndarray, d0: float, seen: np.ndarray | None = None,
+                  camera: np.ndarray | None = None) -> np.ndarray | None:
+    """The voxel centres ``(v, 3)`` [m] of the column solid of ``(n, 3)`` points over the plane
     ``m . p + d0 = 0`` (unit ``m`` towards the points), carved by the rays of the ``(k, 3)``
     ``seen`` points from ``camera`` ``(3,)`` (both or neither; ALGORITHM.md 6c): on a grid of
     :data:`COLUMN_CELL` squares of the plane, each cell's column reaches from the plane to the
@@ -95,8 +125,8 @@ def _column_centroid(X: np.ndarray, m: np.ndarray, d0: float, seen: np.ndarray |
     ``max(1, round(h / s))`` voxels of height ``s = COLUMN_CELL`` (centres at ``(k + 1/2) s``, at
     most ``h``); a voxel nearer the camera than the nearest seen point in its direction (an
     angular bin of ``s`` at the seen points' mean distance) by more than :data:`CARVE_MARGIN`
-    lies where the camera saw through, and is removed. The mean of the voxels left; None when
-    every height is 0."""
+    lies where the camera saw through, and is removed (all of them kept if that would remove
+    every one). None when every height is 0."""
     s = COLUMN_CELL
     a = np.cross(m, (1.0, 0.0, 0.0) if abs(m[0]) < 0.9 else (0.0, 1.0, 0.0))
     a /= np.linalg.norm(a)
@@ -115,7 +145,7 @@ def _column_centroid(X: np.ndarray, m: np.ndarray, d0: float, seen: np.ndarray |
     up = np.minimum((level + 0.5) * s, height[column])
     voxels = uv[:, :1] * a + uv[:, 1:] * b + (up - d0)[:, None] * m
     if seen is None or not len(seen):
-        return voxels.mean(0)
+        return voxels
     o = np.asarray(camera, np.float64)
     view = (seen - o).mean(0)
     view /= np.linalg.norm(view)
@@ -140,7 +170,7 @@ def _column_centroid(X: np.ndarray, m: np.ndarray, d0: float, seen: np.ndarray |
     np.minimum.at(nearest, idx[:int(okp.sum())], dp[okp])
     through = okv & (dv < nearest[idx[int(okp.sum()):]] - CARVE_MARGIN)
     kept = voxels[~through]
-    return (kept if len(kept) else voxels).mean(0)
+    return kept if len(kept) else voxels
 
 
 def _rule(search) -> tuple[str, float]:
@@ -152,19 +182,28 @@ def _rule(search) -> tuple[str, float]:
 
 class Reference(NamedTuple):
     """What the centred ranking measures a candidate against (camera frame): the object's
-    centre ``(3,)`` [m] and the table's up direction ``(3,)`` (unit; None without a plane)."""
+    centre ``(3,)`` [m] and the table's up direction ``(3,)`` (unit; None without a plane); and
+    the object's estimated volume [m^3] (:func:`object_volume`; 0.0: not estimated), which the
+    chosen grasps carry (:attr:`jaxgrasp.Grasp.volume`) for the grip force."""
 
     centre: np.ndarray
     up: np.ndarray | None = None
+    volume: float = 0.0
 
 
 def reference(cloud, search: Search | None = None) -> Reference:
     """The :class:`Reference` of an :class:`jaxgrasp.ObjectCloud`: :func:`object_centre` (by
-    ``search.rank_centre``, default ``Search()``'s) and the support plane's normal (None when
-    the cloud has none)."""
+    ``search.rank_centre``, default ``Search()``'s), the support plane's normal (None when
+    the cloud has none) and :func:`object_volume`."""
     search = Search.or_default(search)
     plane = np.asarray(cloud.plane, np.float64)
-    return Reference(object_centre(cloud, search.rank_centre), plane[:3].copy() if np.any(plane != 0) else None)
+    if np.any(plane != 0) and search.rank_centre == "columns":  # centre and volume of one solid
+        P = np.asarray(cloud.valid_points(), np.float64)
+        voxels = _column_solid(_solid_points(cloud), plane[:3], plane[3], P, np.asarray(cloud.camera, np.float64))
+        if voxels is not None:
+            return Reference(voxels.mean(0), plane[:3].copy(), float(len(voxels) * COLUMN_CELL ** 3))
+    return Reference(object_centre(cloud, search.rank_centre), plane[:3].copy() if np.any(plane != 0) else None,
+                     object_volume(cloud))
 
 
 def ranking(c: Candidates, search: Search | None = None, centre=None) -> np.ndarray:
@@ -240,8 +279,9 @@ def reachable_ranking(c: Candidates, arm, k: int | None = None, chunk: int = 64,
     return (out if k is None else out[:k]), c
 
 
-def to_grasp(c: Candidates, flat_index: int) -> Grasp:
-    """The :class:`Grasp` of candidate ``flat_index`` (into the flattened ``(G, M, K)`` axes)."""
+def to_grasp(c: Candidates, flat_index: int, volume: float = 0.0) -> Grasp:
+    """The :class:`Grasp` of candidate ``flat_index`` (into the flattened ``(G, M, K)`` axes);
+    ``volume``: the object's estimated volume it carries [m^3] (:attr:`Grasp.volume`)."""
     G, M, K = c.shape
     if not 0 <= int(flat_index) < G * M * K:
         raise InputError(f"flat_index: must lie in [0, {G * M * K}), got {flat_index}")
@@ -267,6 +307,7 @@ def to_grasp(c: Candidates, flat_index: int) -> Grasp:
         point_index=int(at(c.point_index, m)),
         angle=float(at(c.angles, k)),
         lift=float(at(c.lift, g, m, k)),
+        volume=float(volume),
     )
 
 
@@ -287,13 +328,20 @@ def top_k(c: Candidates, k: int, arm=None, search: Search | None = None, centre=
 def choose(c: Candidates, k: int = 1, arm=None, search: Search | None = None, centre=None):
     """``(grasps, candidates)``: the :func:`top_k` grasps and ``c`` with the reason
     ``unreachable`` on the candidates found unreachable on the way (``c`` itself without an
-    arm), so that ``counts()`` reports them."""
+    arm), so that ``counts()`` reports them. The grasps carry the object volume of ``centre``
+    where it is a :class:`Reference` (:attr:`jaxgrasp.Grasp.volume`)."""
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
         raise InputError(f"k: must be an integer >= 1, got {k!r}")
+    vol = _volume(centre)
     if arm is None:
-        return [to_grasp(c, int(i)) for i in ranking(c, search, centre)[:k]], c
+        return [to_grasp(c, int(i), vol) for i in ranking(c, search, centre)[:k]], c
     order, marked = reachable_ranking(c, arm, k, search=search, centre=centre)
-    return [to_grasp(marked, int(i)) for i in order], marked
+    return [to_grasp(marked, int(i), vol) for i in order], marked
+
+
+def _volume(centre) -> float:
+    """The object volume [m^3] a :class:`Reference` carries (0.0 for a bare centre or None)."""
+    return float(centre.volume) if isinstance(centre, Reference) else 0.0
 
 
 def best_per_gripper(c: Candidates, search: Search | None = None, centre=None) -> list[Grasp | None]:
@@ -305,5 +353,5 @@ def best_per_gripper(c: Candidates, search: Search | None = None, centre=None) -
     for g in range(G):  # each gripper ranked on its own (the tiers are relative to its candidates)
         order = ranking(c[g], search, centre)
         if order.size:
-            out[g] = to_grasp(c, g * per + int(order[0]))
+            out[g] = to_grasp(c, g * per + int(order[0]), _volume(centre))
     return out

@@ -758,6 +758,9 @@ class Grasp:
         hand clears the support plane [m] (:attr:`Candidates.lift`; 0 where it was not): the
         physics episode sinks the hand back by up to this much while the fingertips close
         (``verify.sink``, ALGORITHM.md 6b).
+      volume: the estimated volume of the object it holds [m^3] (:func:`jaxgrasp.select.object_volume`,
+        carried from the planner's :class:`jaxgrasp.select.Reference`; 0.0: not estimated). The
+        physics commands the hand's grip force from it (:meth:`jaxgrasp.sim.HandConfig.grip_command`).
     """
 
     pose: np.ndarray
@@ -770,6 +773,7 @@ class Grasp:
     point_index: int
     angle: float
     lift: float = 0.0
+    volume: float = 0.0
 
     @property
     def centre(self) -> np.ndarray:
@@ -795,6 +799,7 @@ class Grasp:
             "point_index": int(self.point_index),
             "angle_rad": float(self.angle),
             "lift_m": float(self.lift),
+            "object_volume_m3": float(self.volume),
         }
 
 

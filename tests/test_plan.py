@@ -57,6 +57,11 @@ def test_plan_depth_png_writes_json_and_png(planned, capsys):
     world_from_camera = pose_w @ np.linalg.inv(np.asarray(g["pose"]))
     np.testing.assert_allclose(world_from_camera[:3, :3] @ cc + world_from_camera[:3, 3], cw, atol=1e-6)
     assert np.hypot(cw[0], cw[1]) < 0.015 and 0.06 < cw[2] < 0.14, cw
+    # the grip force commanded from the bottle's estimated volume (sim.grip_command), carried by
+    # the grasp too
+    grip = rec["grip"]
+    assert grip["object_volume_m3"] == g["object_volume_m3"] > 1e-4, grip
+    assert grip["force_n"] == 20.0 + 5.0 * int(min(50.0 * 1e3 * grip["object_volume_m3"], 50.0) / 5.0 + 1e-9)
 
 
 def test_plan_reports_a_raised_hand(tmp_path, capsys):
@@ -70,6 +75,8 @@ def test_plan_reports_a_raised_hand(tmp_path, capsys):
     assert g["lift_m"] > 0.005, g["lift_m"]
     assert f"raised {g['lift_m'] * 1e3:.1f} mm above first contact" in text
     assert "mm from the object's estimated centre of mass" in text
+    grip = json.loads(out.with_name("gun.json").read_text())["grip"]
+    assert f"grip {grip['force_n']:g} N for the object's estimated volume of" in text
 
 
 def test_plan_saved_object_cloud_and_point_file(depth_file, tmp_path, capsys):

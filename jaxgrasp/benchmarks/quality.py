@@ -14,7 +14,9 @@ seeded camera views of it, the whole path a user runs:
 3. **kernel** on ``--normals`` grasp points (evenly strided) x every axis angle, the
    configuration's gripper and search, then **selection** (feasible candidates ranked by sigma_s);
 4. **physics on the true object**: the library :class:`~jaxgrasp.objects.base.ObjectModel` in its
-   true pose (not the cloud's proxy), the configuration's ``verify`` episode and ``sim`` hand, for
+   true pose (not the cloud's proxy), the configuration's ``verify`` episode and ``sim`` hand
+   (pressing with the force commanded from the perceived cloud's volume, ``sim.grip_command``:
+   the same for every candidate of a case, recorded as ``volume_m3`` and ``grip_force_n``), for
    the top-1, the top-5, ``RANDOM`` random feasible candidates (seeded, drawn without
    replacement from the feasible ones in index order: the same draw whatever the ranking rule)
    and the ``WORST`` feasible ones of largest sigma_s.
@@ -291,6 +293,8 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
         arm = arm.with_obstacles(np.asarray(obs.valid_points()), cfg.search.neighbour_clearance)
     ref = reference(cloud, search)
     centre = ref.centre
+    case["volume_m3"] = float(ref.volume)  # the grip force every episode of the case is commanded from
+    case["grip_force_n"] = float(cfg.sim.grip_command(ref.volume))
     feasible = ranking(cands, search, ref)
     # The arm's reachability (ALGORITHM.md 6b): each selection walks its own order (ranking,
     # random permutation, reversed ranking) through the IK until it has its reachable picks, so
@@ -351,7 +355,7 @@ def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
     the true object is used but the camera pose and the table height."""
     from ..errors import SimulationError
     from ..objects.base import TableScene
-    from ..select import to_grasp
+    from ..select import object_volume, to_grasp
     from ..sim import cloud_proxy, verify_many
 
     pose = np.asarray(scene.camera_pose, float)
@@ -370,7 +374,8 @@ def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
     grasps = [to_grasp(cands, int(i)) for i in idx]
     poses = np.stack([scene.camera_to_world(gr.pose) for gr in grasps])
     outs = verify_many(poses, ps, gripper, config=_sim_config(cfg, scene), frame="world",
-                       lift=[gr.lift for gr in grasps], width=[gr.width for gr in grasps], **cfg.verify.options())
+                       lift=[gr.lift for gr in grasps], width=[gr.width for gr in grasps],
+                       volume=object_volume(res.cloud), **cfg.verify.options())
     return [{"success": bool(o.success), "reason": o.reason_name, "lift_m": float(o.lift),
              "final_lift_m": float(o.final_lift), "shift_in_hand_m": float(o.shift),
              "rotation_in_hand_deg": float(o.rotation_deg)} for o in outs]
@@ -401,12 +406,13 @@ def _simulate_object(cases: list[dict], cfg, backend: str, timing: dict) -> None
     todo = [c for c in cases if "_poses" in c]
     if not todo:
         return
-    keys, poses, lifts = [], [], []
+    keys, poses, lifts, vols = [], [], [], []
     for ci, c in enumerate(todo):
         for i, T in c["_poses"].items():
             keys.append((ci, i))
             poses.append(T)
             lifts.append(c.get("_lifts", {}).get(i, (0.0, 0.0)))
+            vols.append(c.get("volume_m3", 0.0))
     g = cfg.gripper_value()
     gripper = (float(np.asarray(g.r1).reshape(-1)[0]), float(np.asarray(g.r2).reshape(-1)[0]),
                float(np.asarray(g.w).reshape(-1)[0]))
@@ -419,7 +425,7 @@ def _simulate_object(cases: list[dict], cfg, backend: str, timing: dict) -> None
     try:
         lift, width = np.asarray(lifts, float).reshape(-1, 2).T
         outs = verify_many(np.stack(poses), scene, gripper, config=sim_cfg, frame="world", timings=stats,
-                           lift=lift, width=width, **opts)
+                           lift=lift, width=width, volume=np.asarray(vols, float), **opts)
     except (JaxgraspError, ValueError, RuntimeError) as exc:
         for c in todo:
             c.update(status=PHYSICS_FAILED, stage="physics", error=f"{type(exc).__name__}: {exc}")

@@ -129,7 +129,9 @@ def run(args: argparse.Namespace) -> int:
             t4 = time.perf_counter()
             outcomes = verify(grasps, scene, config=cfg.sim, **dict(vc.options(), backend=backend))
             t5 = time.perf_counter()
-            print(f"verify: {len(grasps)} grasps on the {backend.upper()} backend in {t5 - t4:.2f} s")
+            grip = float(cfg.sim.grip_command(grasps[0].volume))
+            print(f"verify: {len(grasps)} grasps on the {backend.upper()} backend in {t5 - t4:.2f} s (grip {grip:g} N "
+                  f"for an object of {grasps[0].volume * 1e6:.0f} cm^3, sim.grip_command)")
             clutter = bool(getattr(scene, "others", ()))
             print(f"  {'rank':>4} {'sigma_deg':>9} {'success':>8}  reason" + ("  (neighbours)" if clutter else ""))
             for i, (g_, o) in enumerate(zip(grasps, outcomes)):

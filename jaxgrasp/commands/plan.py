@@ -126,7 +126,7 @@ def _prefixes(args) -> list[Path]:
     return [folder / name for name in labels]
 
 
-def _print(src: str, r) -> None:
+def _print(src: str, r, cfg) -> None:
     import numpy as np
 
     res, cands, grasp = r.perception, r.candidates, r.grasp
@@ -160,6 +160,8 @@ def _print(src: str, r) -> None:
         if r.centre is not None:
             print(f"  {np.linalg.norm(c - np.asarray(r.centre.centre)) * 1e3:.1f} mm from the object's estimated centre "
                   f"of mass {np.array2string(np.asarray(r.centre.centre), precision=4)} (camera; search.rank_centre)")
+            print(f"  grip {float(cfg.sim.grip_command(grasp.volume)):g} N for the object's estimated volume of "
+                  f"{grasp.volume * 1e6:.0f} cm^3 (sim.grip_command)")
         if grasp.lift > 0:
             print(f"  raised {grasp.lift * 1e3:.1f} mm above first contact to clear the table: sink back with the "
                   f"fingertips while closing (ALGORITHM.md 6b)")
@@ -227,7 +229,7 @@ def run(args: argparse.Namespace) -> int:
             failed += 1
             print(f"jaxgrasp plan {src}: error: {exc}", file=sys.stderr)
             continue
-        _print(src, r)
+        _print(src, r, cfg)
         _write(r, prefix, args, cfg)
         found += r.grasp is not None
     if several:

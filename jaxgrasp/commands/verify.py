@@ -31,6 +31,7 @@ the final poses). The episode, backend, top-k and threads come from the configur
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 from ..config import override_help
@@ -307,6 +308,9 @@ def run(args: argparse.Namespace) -> int:
         print("no feasible grasp to verify")
         return 1
     gripper = tuple(grasps[0].gripper)
+    # the hand presses as the planner commands for this object (sim.grip_command of its volume)
+    grip = float(cfg.sim.grip_command(grasps[0].volume))
+    cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, grip_force=grip))
     scene, cam, obj_report = _sim_scene(rec, cfg, gripper, mesh)
     opts = vc.options()
     episode = opts["episode"]
@@ -317,7 +321,8 @@ def run(args: argparse.Namespace) -> int:
     tm = v.timings
     approx = (" (object: convex proxy of the cloud, approximate)" if scene.approximate
               else f" (object: {obj_report['kind']}, exact)")
-    print(f"gripper r1 {gripper[0] * 1e3:.1f} mm, r2 {gripper[1] * 1e3:.1f} mm, w {gripper[2] * 1e3:.1f} mm{approx}")
+    print(f"gripper r1 {gripper[0] * 1e3:.1f} mm, r2 {gripper[1] * 1e3:.1f} mm, w {gripper[2] * 1e3:.1f} mm, grip "
+          f"{grip:g} N (object volume {grasps[0].volume * 1e6:.0f} cm^3){approx}")
     print(f"{'rank':>4} {'sigma_deg':>9} {'success':>7} {'reason':<13} {'lift_mm':>7} {'flipped':>7}")
     for i, (g, o) in enumerate(zip(grasps, outcomes)):
         lift = "-" if not np.isfinite(o.lift) else f"{o.lift * 1e3:.1f}"
@@ -331,6 +336,7 @@ def run(args: argparse.Namespace) -> int:
         "source": rec["label"],
         "backend": backend,
         "gripper_m": {"r1": gripper[0], "r2": gripper[1], "w": gripper[2]},
+        "grip_force_n": grip,
         "approximate_object": scene.approximate,
         "object": obj_report,
         "grasps": [dict(g.to_dict(), pose_world=Ti.tolist(), outcome=o.to_dict())

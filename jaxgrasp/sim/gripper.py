@@ -65,6 +65,16 @@ re-checked here. No published grip force of the Lacquey Fetch was found, so none
 is a moderate, not a generous force: a heavy or slippery object does slip (before this limit the
 servo pressed 102 N on a 1.4 N bottle).
 
+Commanded grip force (:meth:`HandConfig.grip_command`): like a force-controlled gripper set per
+grasp, the hand is built for each grasp with the force the planner commands from the object's
+estimated volume (:func:`jaxgrasp.select.object_volume`, carried by :attr:`jaxgrasp.Grasp.volume`):
+``grip_force`` (20 N) for a small object, rising by ``grip_per_litre`` (50 N per litre) to at
+most ``max_grip_force`` (70 N, the Franka Hand's continuous force above) for a large one, in
+steps of :data:`GRIP_STEP`. The planner knows no object's mass or friction; the volume stands for
+its weight. Fixed at 20 N the development set's large objects slip and the small ones hold;
+fixed at 70 N the small light ones (a candle, a spatula, a tape roll) squirt out of the fingers
+(jaxgrasp/BENCHMARKS.md). ``grip_per_litre`` 0 keeps ``grip_force`` for every grasp.
+
 Pad friction 0.6: rubber-like pads on plastic, glass or cardboard are about 0.5-1.0; the lower
 middle is taken so as not to be generous. With the scene's geom priorities
 (:mod:`jaxgrasp.sim.scene`) the object's friction governs every hand-object contact, so this value
@@ -83,7 +93,7 @@ from ..errors import InputError
 from ..settings import check, setting
 from ..types import Gripper
 
-__all__ = ["HandConfig", "HandGeometry", "HandShape", "gripper_mjcf", "inner_radius", "PULLEY"]
+__all__ = ["HandConfig", "HandGeometry", "HandShape", "gripper_mjcf", "inner_radius", "PULLEY", "GRIP_STEP"]
 
 #: proximal tendon moment arm (pulley radius) [m].
 PULLEY = 0.01
@@ -112,7 +122,8 @@ class HandConfig:
       proximal_share: proximal phalanx length / finger length, in [0.3, 0.7].
       tip_gap: gap between the fingertips closed on nothing [m], in [0, 0.02].
       grip_force: normal force of one finger pressing with the middle of a phalanx [N], in (0, 500] (module
-        docstring: default and source).
+        docstring: default and source); the least force the planner commands (:meth:`grip_command`),
+        and the hand's force wherever no object volume is known.
       stiffness: tendon servo gain, as the stiffness it gives a proximal joint [N m/rad], > 0.
       squeeze: command above the closed-on-nothing length when grasping, in [0, 0.5].
       distal_ratio: distal/proximal tendon moment arm, > 0 (module docstring: default 1, equal
@@ -120,6 +131,11 @@ class HandConfig:
       palm: ``"arc"`` (default) or ``"flat"``: where the palm's inner pads lie (module docstring).
       friction: pad friction coefficient, > 0 (the scene's geom priorities decide whether the
         pad's or the object's friction applies: see :mod:`jaxgrasp.sim.scene`).
+      max_grip_force: the most grip force the planner commands [N], in (0, 500] (default 70 N:
+        the Franka Hand's continuous force; :meth:`grip_command`; below ``grip_force``: every
+        grasp gets ``grip_force``).
+      grip_per_litre: how the commanded grip force rises with the object's estimated volume
+        [N per litre], in [0, 1000] (0: always ``grip_force``; :meth:`grip_command`).
     """
 
     mount_length: float = setting(0.04, "m", 0.0, 0.5, help="flange-to-palm adapter length")
@@ -129,7 +145,8 @@ class HandConfig:
     proximal_share: float = setting(0.55, "", 0.3, 0.7, help="proximal phalanx length / finger length")
     tip_gap: float = setting(0.002, "m", 0.0, 0.02, help="gap between the fingertips closed on nothing")
     grip_force: float = setting(20.0, "N", 0.0, 500.0, lo_open=True,
-                                help="normal force of one finger pressing with a phalanx middle (Robotiq 2F-85: 20-235 N)")
+                                help="normal force of one finger pressing with a phalanx middle, the least commanded "
+                                     "(Robotiq 2F-85: 20-235 N)")
     stiffness: float = setting(10.0, "N m/rad", 0.0, None, lo_open=True,
                                help="tendon servo gain, as proximal joint stiffness")
     squeeze: float = setting(0.3, "", 0.0, 0.5, help="command above the closed length when grasping")
@@ -138,9 +155,34 @@ class HandConfig:
     palm: str = setting("arc", kind=str, choices=("arc", "flat"),
                         help="palm pads on the kernel's inner arc rho = r1 (arc) or in the plane z = r1 (flat)")
     friction: float = setting(0.6, "", 0.0, None, lo_open=True, help="pad friction coefficient")
+    max_grip_force: float = setting(70.0, "N", 0.0, 500.0, lo_open=True,
+                                    help="most grip force the planner commands (the Franka Hand's continuous 70 N)")
+    grip_per_litre: float = setting(50.0, "N/L", 0.0, 1000.0,
+                                    help="commanded grip force's rise with the object's estimated volume (0: grip_force always)")
 
     def __post_init__(self):
         check(self)
+
+    def grip_command(self, volume) -> np.ndarray:
+        """The grip force [N] commanded for an object of estimated volume ``volume`` [m^3]
+        (scalar or array; :func:`jaxgrasp.select.object_volume`, 0 where unknown):
+        ``clip(grip_force + grip_per_litre * 1000 volume, grip_force, max_grip_force)``, rounded
+        down to :data:`GRIP_STEP` (at least ``grip_force``; a ``grip_force`` at or above
+        ``max_grip_force`` is every grasp's force). A small light object gets the gentle
+        least force (pressed harder it squirts out of the fingers), a big one more, as a
+        force-controlled gripper is set per grasp; the hand is then built with that
+        ``grip_force`` (module docstring: the tendon limit follows it). Measured on the
+        development set: jaxgrasp/BENCHMARKS.md."""
+        v = np.maximum(np.nan_to_num(np.asarray(volume, np.float64), nan=0.0), 0.0)
+        top = max(self.grip_force, self.max_grip_force)
+        f = np.clip(self.grip_force + self.grip_per_litre * 1e3 * v, self.grip_force, top)
+        stepped = np.floor(f / GRIP_STEP + 1e-9) * GRIP_STEP
+        return np.maximum(stepped, self.grip_force)
+
+
+#: [N] the commanded grip forces are multiples of this (:meth:`HandConfig.grip_command`): each
+#: distinct force is its own compiled scene in a physics batch.
+GRIP_STEP = 5.0
 
 
 @dataclasses.dataclass(frozen=True)

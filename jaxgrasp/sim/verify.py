@@ -115,6 +115,20 @@ def _lifts(grasps, lift, width, B: int):
     return tuple(out)
 
 
+def _volumes(grasps, volume, B: int) -> np.ndarray:
+    """``(B,)`` the objects' estimated volumes [m^3] the grip force is commanded from: as given
+    (a scalar or one per grasp), else each :class:`jaxgrasp.Grasp`'s ``volume`` (0 for bare
+    poses: the hand's least force, ``grip_force``)."""
+    if volume is None:
+        volume = [float(getattr(g, "volume", 0.0)) for g in grasps] if B and hasattr(grasps[0], "pose") else 0.0
+    v = np.asarray(volume, float)
+    if v.ndim > 1 or (v.ndim == 1 and v.shape[0] != B):
+        raise InputError(f"volume: expected a scalar or one value per grasp ({B}), got shape {v.shape}")
+    if not np.all(np.isfinite(v)) or np.any(v < 0):
+        raise InputError(f"volume: must be finite and >= 0 [m^3], got {v}")
+    return np.broadcast_to(v, (B,))
+
+
 def _sink(hand, episode, lifts, idx=None):
     """The planned sinks of the episodes ``idx`` (:func:`jaxgrasp.sim.episode.planned_sink`)."""
     if lifts is None:
@@ -369,7 +383,7 @@ class Verifier:
 
 def verify(grasps, scene, gripper=None, *, backend: str = "cpu", episode: EpisodeConfig = EpisodeConfig(),
            config: SimConfig = SimConfig(), frame: str = "camera", batch: int = 64,
-           nthread: Optional[int] = None, lift=None, width=None) -> list[Outcome]:
+           nthread: Optional[int] = None, lift=None, width=None, volume=None) -> list[Outcome]:
     """Simulate each grasp on the UR5 and return one :class:`Outcome` per grasp.
 
     Args:
@@ -387,10 +401,22 @@ def verify(grasps, scene, gripper=None, *, backend: str = "cpu", episode: Episod
         ``episode.sink == "follow"`` the hand sinks back by up to ``lift`` while its fingertips
         close (:func:`jaxgrasp.sim.episode.planned_sink`). Default each Grasp's own (none for
         bare poses: the hand stays at the pose).
+      volume: ``(B,)`` (or a scalar) [m^3]: the estimated volume of the object each grasp holds,
+        from which the hand's grip force is commanded (:meth:`SimConfig.grip_command`); default
+        each Grasp's ``volume`` (0 for bare poses: ``config.grip_force``). Grasps commanded
+        different forces are simulated by :func:`verify_many` (one hand per force). Ignored with
+        a compiled :class:`SimScene`, whose hand is built.
     """
     if frame not in ("camera", "world"):
         raise InputError(f"frame: must be 'camera' or 'world', got {frame!r}")
     T = _grasp_poses(grasps)
+    vols = _volumes(grasps, volume, T.shape[0])
+    if not isinstance(scene, SimScene) and T.shape[0]:
+        forces = np.unique(config.grip_command(vols))
+        if forces.size > 1:
+            return verify_many(grasps, scene, gripper, backend=backend, episode=episode, config=config, frame=frame,
+                               nthread=nthread, lift=lift, width=width, volume=vols)
+        config = dataclasses.replace(config, grip_force=float(forces[0]))
     lifts = _lifts(grasps, lift, width, T.shape[0]) or (None, None)
     if isinstance(scene, SimScene):
         sim = scene
@@ -538,10 +564,11 @@ def _mjx_many(verifiers: Sequence[Verifier], gid: np.ndarray, qpos0: np.ndarray,
 
 def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: EpisodeConfig = EpisodeConfig(),
                 config: SimConfig = SimConfig(), frame: str = "camera", nthread: Optional[int] = None,
-                timings: Optional[dict] = None, lift=None, width=None) -> list[Outcome]:
+                timings: Optional[dict] = None, lift=None, width=None, volume=None) -> list[Outcome]:
     """Simulate grasps of possibly different grippers in ONE parallel physics batch.
 
-    One :class:`SimScene` is built per distinct gripper (the hand's topology is fixed by
+    One :class:`SimScene` is built per distinct gripper and commanded grip force (the hand's
+    topology is fixed by
     ``config.pads``: only sizes and positions depend on (r1, r2, w), so every model has the same
     sizes); each grasp's episode is planned on its own gripper's scene, all reachable episodes
     are simulated together, and each is judged with its own scene.
@@ -561,9 +588,10 @@ def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: 
         scene, so a :class:`SimScene` is not accepted).
       grippers: one gripper per grasp (:class:`jaxgrasp.Gripper` or ``(r1, r2, w)`` [m]), or a
         single gripper for all; default: each Grasp's ``.gripper``.
-      backend, episode, config, frame, nthread, lift, width: as :func:`verify`.
+      backend, episode, config, frame, nthread, lift, width, volume: as :func:`verify`.
       timings: optional dict, filled with ``plan_s``, ``compile_s``, ``sim_s``, ``episodes``,
-        ``steps``, ``grippers``, ``physics_calls``.
+        ``steps``, ``grippers``, ``grip_forces`` (the distinct commanded forces [N]),
+        ``physics_calls``.
 
     Returns one :class:`Outcome` per grasp, in input order (``Outcome.index`` = its position).
     """
@@ -588,18 +616,22 @@ def verify_many(grasps, scene, grippers=None, *, backend: str = "cpu", episode: 
         if len(grippers) != B:
             raise InputError(f"grippers: expected one per grasp ({B}), got {len(grippers)}")
         keys = [_gripper_key(g) for g in grippers]
+    forces = config.grip_command(_volumes(grasps, volume, B))
+    keys = [(k, float(f)) for k, f in zip(keys, forces)]
     if frame == "camera" and B:
         T = scene.camera_to_world(T)
     stats = timings if timings is not None else {}
     stats.clear()
     stats.update({"plan_s": 0.0, "compile_s": 0.0, "sim_s": 0.0, "episodes": 0, "steps": 0, "physics_calls": 0})
     uniq = list(dict.fromkeys(keys))
-    stats["grippers"] = len(uniq)
+    stats["grippers"] = len(dict.fromkeys(k for k, _ in uniq))
+    stats["grip_forces"] = sorted({f for _, f in uniq})
     if not B:
         return []
     t0 = time.perf_counter()
     nthread = int(nthread or os.cpu_count() or 1)
-    verifiers = [Verifier(build_scene(scene, k, config), episode, backend, nthread=nthread) for k in uniq]
+    verifiers = [Verifier(build_scene(scene, k, dataclasses.replace(config, grip_force=f)), episode, backend,
+                          nthread=nthread) for k, f in uniq]
     if len(verifiers) > 1:
         _check_same_topology([v.scene for v in verifiers])
     gkey = {k: i for i, k in enumerate(uniq)}
