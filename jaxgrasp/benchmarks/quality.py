@@ -321,7 +321,7 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
         ptop, cands = reachable_ranking(cands, arm, int(proxy_k), order=feasible)
         picks["proxy_ranked"] = [int(i) for i in ptop]
         t4 = time.perf_counter()
-        po = proxy_outcomes(res, scene, cfg, cands, ptop)
+        po = proxy_outcomes(res, scene, cfg, cands, ptop, ref.volume)
         timing["proxy_s"] = timing.get("proxy_s", 0.0) + time.perf_counter() - t4
         case["proxy_outcomes"] = po
         held = [i for i, o in zip(picks["proxy_ranked"], po) if o["success"]]
@@ -345,17 +345,19 @@ def plan_scene(scene, view: dict, noise, cfg, normals: int, rng, timing: dict, p
 # ----------------------------------------------------------------------------------- physics
 
 
-def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
+def proxy_outcomes(res, scene, cfg, cands, idx, volume: float = 0.0) -> list[dict]:
     """Outcomes (``{"success", "reason", "lift_m", "final_lift_m", "shift_in_hand_m",
     "rotation_in_hand_deg"}`` of :class:`jaxgrasp.sim.Outcome`, one per index of ``idx`` into the flattened
     candidates ``cands``) of the episodes on a PROXY of the perceived scene: the target's seen and
     unseen points (``res``, a :class:`jaxgrasp.perception.PerceptionResult`) as one convex body
     (:func:`jaxgrasp.sim.cloud_proxy`: shaped by ``sim.proxy_shape``, ``sim.object_density``,
-    ``sim.object_friction``), each other object's likewise, the arm where the benchmark's physics puts it. Nothing of
-    the true object is used but the camera pose and the table height."""
+    ``sim.object_friction``), each other object's likewise, the arm where the benchmark's physics puts it, the hand
+    pressing with the force commanded for the target's estimated ``volume`` [m^3] (the case's
+    :attr:`jaxgrasp.select.Reference.volume`). Nothing of the true object is used but the camera pose and the table
+    height."""
     from ..errors import SimulationError
     from ..objects.base import TableScene
-    from ..select import object_volume, to_grasp
+    from ..select import to_grasp
     from ..sim import cloud_proxy, verify_many
 
     pose = np.asarray(scene.camera_pose, float)
@@ -375,7 +377,7 @@ def proxy_outcomes(res, scene, cfg, cands, idx) -> list[dict]:
     poses = np.stack([scene.camera_to_world(gr.pose) for gr in grasps])
     outs = verify_many(poses, ps, gripper, config=_sim_config(cfg, scene), frame="world",
                        lift=[gr.lift for gr in grasps], width=[gr.width for gr in grasps],
-                       volume=object_volume(res.cloud), **cfg.verify.options())
+                       volume=volume, **cfg.verify.options())
     return [{"success": bool(o.success), "reason": o.reason_name, "lift_m": float(o.lift),
              "final_lift_m": float(o.final_lift), "shift_in_hand_m": float(o.shift),
              "rotation_in_hand_deg": float(o.rotation_deg)} for o in outs]
