@@ -99,12 +99,19 @@ def object_volume(cloud) -> float:
     down to the table: a hollow object (a mug, a bowl) counts as full. 0.0 without a support
     plane (or with every point on it): there is no table to fill down to.
     ``cloud``: an :class:`jaxgrasp.ObjectCloud`."""
+    voxels = _carved_solid(cloud)
+    return 0.0 if voxels is None else float(len(voxels) * COLUMN_CELL ** 3)
+
+
+def _carved_solid(cloud) -> np.ndarray | None:
+    """The voxel centres ``(v, 3)`` [m] of a cloud's carved column solid (:func:`_column_solid`
+    of :func:`_solid_points` over its support plane, carved by its seen points' rays); None
+    without a plane or when every height is 0."""
     plane = np.asarray(cloud.plane, np.float64)
     if not np.any(plane != 0):
-        return 0.0
+        return None
     P = np.asarray(cloud.valid_points(), np.float64)
-    voxels = _column_solid(_solid_points(cloud), plane[:3], plane[3], P, np.asarray(cloud.camera, np.float64))
-    return 0.0 if voxels is None else float(len(voxels) * COLUMN_CELL ** 3)
+    return _column_solid(_solid_points(cloud), plane[:3], plane[3], P, np.asarray(cloud.camera, np.float64))
 
 
 def _column_centroid(X: np.ndarray, m: np.ndarray, d0: float, seen: np.ndarray | None = None,
@@ -197,9 +204,8 @@ def reference(cloud, search: Search | None = None) -> Reference:
     the cloud has none) and :func:`object_volume`."""
     search = Search.or_default(search)
     plane = np.asarray(cloud.plane, np.float64)
-    if np.any(plane != 0) and search.rank_centre == "columns":  # centre and volume of one solid
-        P = np.asarray(cloud.valid_points(), np.float64)
-        voxels = _column_solid(_solid_points(cloud), plane[:3], plane[3], P, np.asarray(cloud.camera, np.float64))
+    if search.rank_centre == "columns":  # centre and volume of one solid
+        voxels = _carved_solid(cloud)
         if voxels is not None:
             return Reference(voxels.mean(0), plane[:3].copy(), float(len(voxels) * COLUMN_CELL ** 3))
     return Reference(object_centre(cloud, search.rank_centre), plane[:3].copy() if np.any(plane != 0) else None,
