@@ -129,6 +129,7 @@ sim:                            # physics and the generated hand (jaxgrasp.sim.S
   iterations: 8                 # constraint-solver iterations (Newton)
   ls_iterations: 8              # line-search iterations
   cone: elliptic                # friction cone: elliptic (Coulomb: mu N in every tangent direction) | pyramidal (mu N / sqrt 2 between its edges)
+  impratio: 10.0                # friction-to-normal impedance (MuJoCo <option impratio>): no creep below the friction limit; the limit unchanged
   base_distance: 0.45           # [m] object to the UR5 base, horizontally
   base_xy: null                 # [m] explicit (x, y) of the base (null: from base_distance)
   table_friction: 0.4           # object-table sliding friction (robot-table too; frictionless with cone: pyramidal)

@@ -4,8 +4,9 @@ every tangent direction.
 MuJoCo's pyramidal cone (four edges ``n +- mu t1``, ``n +- mu t2``) is a square inscribed in
 Coulomb's circle: along a tangent basis vector it allows ``mu N``, between two of them only
 ``mu N / sqrt(2)`` (29 % less), so with it a grasp slipped under loads that the stated friction
-holds. The elliptic cone is the circle itself (``sim.cone``, default ``elliptic``). Measured on
-the compiled scene (C MuJoCo): a block on the table pushed horizontally at its centre of mass.
+holds. The elliptic cone is the circle itself (``sim.cone``, default ``elliptic``). Below the
+limit a contact must hold, not creep (``sim.impratio``). Measured on the compiled scene (C
+MuJoCo): a block on the table pushed horizontally at its centre of mass.
 """
 
 from __future__ import annotations
@@ -70,6 +71,30 @@ def test_the_pyramidal_cone_slides_below_the_limit_between_its_edges():
     cfg = SimConfig(cone="pyramidal")
     assert slide(cfg, 0.65, 0.0) < 1e-3
     assert slide(cfg, 0.8, 45.0) > 0.03
+
+
+@pytest.mark.slow
+def test_impratio_stops_the_creep_below_the_limit_and_keeps_the_limit():
+    """MuJoCo's soft friction lets a contact loaded below its limit creep (a regulariser, not
+    Coulomb's law): at MuJoCo's default ``impratio`` 1 the cube pushed at 0.9 of the limit creeps
+    0.30 mm in 1 s, at the default 10 0.03 mm (measured). Above the limit both slide alike
+    (1.03 of it: 61.7 and 61.6 mm in 1 s): the judge is not made more lenient, only exact."""
+    exact, soft = SimConfig(), SimConfig(impratio=1.0)
+    assert exact.impratio == 10.0
+    creep_exact, creep_soft = slide(exact, 0.9, 0.0, 1.0), slide(soft, 0.9, 0.0, 1.0)
+    assert creep_exact < 1e-4 < 2e-4 < creep_soft
+    over_exact, over_soft = slide(exact, 1.03, 0.0, 1.0), slide(soft, 1.03, 0.0, 1.0)
+    assert over_exact > 0.03 and over_soft > 0.03
+    assert abs(over_exact - over_soft) < 0.02 * over_soft
+
+
+def test_impratio_reaches_the_model_and_is_validated():
+    scene = build_scene(TableScene(obj=ObjectModel("b", (Primitive("box", (HALF, HALF, HALF), pos=(0, 0, HALF)),), MASS, 0.5),
+                                   object_pose=np.eye(4), camera_pose=None), FETCH, SimConfig(impratio=25.0))
+    assert scene.model.opt.impratio == pytest.approx(25.0)
+    for bad in (0.5, 0.0, 101.0):
+        with pytest.raises(InputError, match="impratio"):
+            SimConfig(impratio=bad)
 
 
 def test_cone_is_validated():

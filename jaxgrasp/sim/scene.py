@@ -30,6 +30,8 @@ Contact parameters:
   between its contacts only through it; MJX supports condim 4 with both cones);
 * friction cone: elliptic (``SimConfig.cone``): Coulomb's law, the same limit in every tangent
   direction (the pyramidal cone allows 29 % less between its edges; tests/test_friction.py);
+* friction impedance: ``impratio`` 10 (``SimConfig.impratio``): below the friction limit a contact
+  holds instead of creeping as MuJoCo's soft constraints let it at 1; the limit is unchanged;
 * object-table: explicit ``<pair>`` per object part, condim 3, ``table_friction`` (a plastic or
   cardboard object on a wooden or laminate table: about 0.4);
 * robot-table: ``table_friction`` (condim 3; MJX has no frictionless contacts with the elliptic
@@ -86,6 +88,14 @@ class SimConfig(HandConfig):
         tangent basis vectors, ``mu N / sqrt(2)`` between them; the models before 2026-12-17 used
         it, so a grasp slipped under loads the stated friction holds). ``tests/test_friction.py``
         measures both against the Coulomb limit.
+      impratio: MuJoCo's ratio of frictional to normal constraint impedance (``<option
+        impratio>``; elliptic cone), in [1, 100]. Default 10. MuJoCo's soft contacts let a
+        contact loaded *below* its friction limit creep; the creep is a regulariser, not part of
+        Coulomb's law. At MuJoCo's own default of 1, a 0.17 kg racket pinched by the fingertips
+        slid 26 mm down the pads in 1.5 s of hold and tugs, and a block pushed at half its limit
+        crept 0.13 mm/s. At 10 the racket slid 3 mm and the block 0.01 mm/s. The limit itself does
+        not move: pushed at 1.03 and 1.1 of it, the block slides 61.6 and 192 mm in 1 s at both
+        settings. ``tests/test_friction.py`` measures this. MJX honours the setting with both cones.
       base_distance: horizontal distance from the object to the UR5 base [m], in [0.2, 0.8].
       base_xy: explicit ``(x, y)`` world position of the base [m] (overrides ``base_distance``),
         or None.
@@ -113,6 +123,8 @@ class SimConfig(HandConfig):
     ls_iterations: int = setting(8, lo=1, kind=int, help="line-search iterations")
     cone: str = setting(CONES[0], choices=CONES, kind=str,
                         help="friction cone: elliptic (Coulomb's) or pyramidal (up to 29 % below it)")
+    impratio: float = setting(10.0, "", 1.0, 100.0,
+                              help="MuJoCo's frictional-to-normal impedance ratio: above 1, no creep below the friction limit")
     base_distance: float = setting(0.45, "m", 0.2, 0.8, help="horizontal distance from the object to the UR5 base")
     base_xy: Optional[tuple] = setting(None, "m", -10.0, 10.0, kind=list, item=float, length=2, nullable=True,
                                        help="explicit (x, y) world position of the base (null: from base_distance)")
@@ -490,7 +502,7 @@ def build_scene(scene: TableScene | None = None, gripper=None, config: SimConfig
     xml = f"""<mujoco model="jaxgrasp_verify">
 <compiler angle="radian" autolimits="true"/>
 <option timestep="{config.timestep}" integrator="implicitfast" iterations="{config.iterations}"
-        ls_iterations="{config.ls_iterations}" cone="{config.cone}" solver="Newton"/>
+        ls_iterations="{config.ls_iterations}" cone="{config.cone}" impratio="{config.impratio:.9g}" solver="Newton"/>
 <visual><global offwidth="640" offheight="480"/></visual>
 <asset>
 <texture name="grid" type="2d" builtin="checker" rgb1="0.75 0.72 0.68" rgb2="0.68 0.65 0.6" width="256" height="256"/>
