@@ -16,7 +16,7 @@ import mujoco  # a hard dependency: a missing install fails, it does not skip
 from jaxgrasp.errors import InputError
 from jaxgrasp.objects.base import ObjectModel, Primitive, TableScene
 from jaxgrasp.sim import EpisodeConfig, HandGeometry, build_scene, plan_episodes, verify
-from jaxgrasp.sim.episode import FINGER_LAG, SINK_KNOTS, close_sink, planned_sink
+from jaxgrasp.sim.episode import FINGER_LAG, SINK_KNOTS, TIP_DROP_SHARE, close_sink, planned_sink
 from jaxgrasp.sim.kinematics import fk
 from jaxgrasp.sim.ur5 import HOME
 
@@ -98,23 +98,32 @@ def test_sink_is_capped_by_lift_and_contact():
     h = HandGeometry.from_gripper(FETCH)
     lift = np.array([0.0, 0.005, 0.03, 0.03])
     width = np.array([0.01, 0.01, 0.01, 0.07])
-    past = EpisodeConfig().sink_past_contact
-    assert past == 0.005  # the default: the planner's table clearance (search.support_clearance)
+    past, drop = EpisodeConfig().sink_past_contact, EpisodeConfig().tip_drop
+    assert past == 0.005  # the planner's table clearance (search.support_clearance)
+    assert drop == 0.003  # 2 mm less: the tips just above the perceived plane
     s = planned_sink(h, EpisodeConfig(), lift, width)
-    np.testing.assert_allclose(s, [0.0, 0.005, float(h.contact_rise(0.005)) + past,
-                                   float(h.contact_rise(0.035)) + past])
-    assert s[2] > 0.015 and s[3] < 0.007
-    s0 = planned_sink(h, EpisodeConfig(sink_past_contact=0.0), lift, width)
+    np.testing.assert_allclose(s, [0.0, 0.005, min(0.03, float(h.contact_rise(0.005)) + past + drop),
+                                   float(h.contact_rise(0.035)) + past + drop])
+    assert s[2] > 0.02 and s[3] < 0.012
+    s0 = planned_sink(h, EpisodeConfig(sink_past_contact=0.0, tip_drop=0.0), lift, width)
     np.testing.assert_allclose(s0, [0.0, 0.005, float(h.contact_rise(0.005)), float(h.contact_rise(0.035))])
     np.testing.assert_array_equal(planned_sink(h, EpisodeConfig(sink="stay"), lift, width), 0.0)
     k = close_sink(h, EpisodeConfig(), 0.002, s)
     assert k.shape == (4, SINK_KNOTS)
     assert np.all(np.diff(k, axis=1) >= 0) and np.allclose(k[:, -1], s) and np.all(k <= s[:, None] + 1e-15)
+    # the drop: at the first knot (1/6 of the close, inside TIP_DROP_SHARE) the tips are lowered by
+    # tip_drop * (1/6) / TIP_DROP_SHARE more than they rose; from the second knot on by all of it
+    k0 = close_sink(h, EpisodeConfig(tip_drop=0.0), 0.002, np.full(4, 0.5))
+    k5 = close_sink(h, EpisodeConfig(), 0.002, np.full(4, 0.5))
+    np.testing.assert_allclose(k5[:, 0] - k0[:, 0], drop * (1 / SINK_KNOTS) / TIP_DROP_SHARE)
+    np.testing.assert_allclose(k5[:, 2:] - k0[:, 2:], drop)
     with pytest.raises(InputError, match="sink"):
         EpisodeConfig(sink="down")
     for bad in (-0.001, 0.06, float("nan")):
         with pytest.raises(InputError, match="sink_past_contact"):
             EpisodeConfig(sink_past_contact=bad)
+        with pytest.raises(InputError, match="tip_drop"):
+            EpisodeConfig(tip_drop=bad)
 
 
 def test_sink_moves_the_hand_along_its_approach():
@@ -154,50 +163,66 @@ def test_sink_moves_the_hand_along_its_approach():
 
 @pytest.mark.slow
 def test_a_raised_hand_closing_over_low_boxes_lifts_them_only_when_it_sinks():
-    """Boxes 2 cm tall and 1.6, 2.0 and 2.4 cm wide lying on the table, grasped from above where
-    the kernel puts the hand (raised until the open tips clear the table by 3 mm): sinking with
-    the tips (``sink: follow``, the default) the hand closes them along the table onto the
-    boxes' sides and lifts all three, stopping where the tips reach the sides
-    (``sink_past_contact`` 0) or going the default 5 mm further; closing where it stands the tips
-    swing up and catch the boxes above their middle, and fewer are held (measured with the
-    default hand: 2 of 3, the 1.6 cm box slips; with the hand before the equal pulleys and the
-    arc palm 1 of 3, the others turned 24-38 deg out of the hand). With Coulomb's friction cone
-    the result depends on the shape: of four boxes 1.6 cm tall (1.2-2.4 cm wide) the sink lifted
-    one, closing in place none (measured with the earlier hand)."""
-    stay, follow = [], []
+    """Boxes 1.2 cm tall and 1.6, 2.0 and 2.4 cm wide lying on the table, grasped from above where
+    the kernel puts the hand (raised until the open tips clear the table by 5 mm, the planner's
+    clearance). Measured with the default hand and the exact friction:
+
+    * closing where it stands (``sink: stay``), the tips swing up over the boxes: none is held;
+    * sinking with the tips at their open height (``tip_drop`` 0), the 2.0 and 2.4 cm boxes are
+      lifted, and the 1.6 cm one slips out of tips that meet it 5 mm up its 12 mm side;
+    * lowering the tips towards the table plane first (the default ``tip_drop``, 3 mm: 2 mm
+      above it), all three are lifted (and at 5 mm).
+
+    Boxes 1.6 cm tall: stay none, either sink all three. At 2 cm, stay lifts the two wider ones.
+    A marker (1.8 cm, 12-sided) centred the same way is lifted at ``tip_drop`` 0 and slips at
+    3 and 5 mm: the drop is a trade, chosen on the quality benchmark (BENCHMARKS.md).
+    (With the creeping friction of ``impratio`` 1, stay held 2 of the 2 cm boxes and the sink
+    all three.)"""
+    out = {"stay": [], "open height": [], "default": []}
+    episodes = {"stay": EpisodeConfig(sink="stay"), "open height": EpisodeConfig(tip_drop=0.0),
+                "default": EpisodeConfig()}
     for half_y in (0.008, 0.010, 0.012):
-        ts = TableScene(obj=lying_box(half_y, 0.020), object_pose=np.eye(4), camera_pose=None)
+        ts = TableScene(obj=lying_box(half_y, 0.012), object_pose=np.eye(4), camera_pose=None)
         hand = build_scene(ts, FETCH).hand
-        T, lift = top_down(0.020, hand)
+        T, lift = top_down(0.012, hand, gap=0.005)
         assert lift > 0.03
-        (off,) = verify(T[None], ts, FETCH, episode=EpisodeConfig(sink="stay"), frame="world", lift=lift,
-                        width=2 * half_y)
-        stay.append(off)
-        for ep in (EpisodeConfig(sink_past_contact=0.0), EpisodeConfig()):
-            (on,) = verify(T[None], ts, FETCH, episode=ep, frame="world", lift=lift, width=2 * half_y)
-            follow.append(on)
-    assert all(o.success for o in follow), [(o.reason_name, round(o.lift, 3)) for o in follow]
-    assert sum(o.success for o in stay) <= 2, [o.reason_name for o in stay]
+        for name, ep in episodes.items():
+            (o,) = verify(T[None], ts, FETCH, episode=ep, frame="world", lift=lift, width=2 * half_y)
+            out[name].append(o.success)
+    assert out["default"] == [True, True, True], out
+    assert sum(out["open height"]) < 3 and out["open height"][1:] == [True, True], out
+    assert not any(out["stay"]), out
 
 
 @pytest.mark.slow
 def test_flat_plates_are_lifted_only_when_the_sink_goes_past_the_contact():
     """Plates 6 and 6.5 cm wide, 8 and 10 mm tall, grasped from above as the kernel raises the
-    hand (its open tips 5 mm over the table, the planner's default clearance): following the tips
-    only until they reach the plate's sides (``sink_past_contact`` 0), the tips go on curling and
-    ride up over the thin edges, and no plate is held (measured: 2 missed, 2 slipped); following
-    them 5 mm further (the default) they slide down the edges to the table and lift at least
-    three (measured with the default hand: 3, the 6 cm x 8 mm plate slips; with the hand before
-    the equal pulleys and the arc palm all four; a 12 mm plate was lifted either way, a 5 cm one
-    neither)."""
-    past, at = [], []
+    hand (its open tips 5 mm over the table, the planner's default clearance). Measured with the
+    default hand and the exact friction:
+
+    * tips kept at their open height and followed only until they reach the plate's sides
+      (``tip_drop`` 0, ``sink_past_contact`` 0): they go on curling and ride up over the thin
+      edges, and no plate is held (2 missed, 1 slipped, 1 dropped);
+    * followed 5 mm further (``sink_past_contact``, the default): they slide down the edges to
+      the table and lift three (the 6 cm x 8 mm plate is dropped in the tugs);
+    * lowered towards the table plane first (``tip_drop``, 3 mm, the default) and followed 5 mm
+      further (the default): all four; without the 5 mm further, three (the 6 cm x 8 mm plate
+      slips).
+
+    (With the hand before the equal pulleys and the arc palm, the 5 mm further lifted all four.
+    A 12 mm plate was lifted either way, a 5 cm one neither.)"""
+    runs = {"at": EpisodeConfig(sink_past_contact=0.0, tip_drop=0.0), "past": EpisodeConfig(tip_drop=0.0),
+            "dropped": EpisodeConfig(sink_past_contact=0.0), "default": EpisodeConfig()}
+    out = {k: [] for k in runs}
     for half_y in (0.030, 0.0325):
         for height in (0.008, 0.010):
             ts = TableScene(obj=lying_box(half_y, height), object_pose=np.eye(4), camera_pose=None)
             hand = build_scene(ts, FETCH).hand
             T, lift = top_down(height, hand, gap=0.005)
-            for cfg, out in ((EpisodeConfig(), past), (EpisodeConfig(sink_past_contact=0.0), at)):
+            for name, cfg in runs.items():
                 (o,) = verify(T[None], ts, FETCH, episode=cfg, frame="world", lift=lift, width=2 * half_y)
-                out.append(o)
-    assert sum(o.success for o in past) >= 3, [o.reason_name for o in past]
-    assert not any(o.success for o in at), [o.reason_name for o in at]
+                out[name].append(o.reason_name)
+    assert "ok" not in out["at"], out
+    assert out["past"].count("ok") >= 3, out
+    assert out["dropped"].count("ok") >= 3, out
+    assert out["default"] == ["ok"] * 4, out

@@ -30,3 +30,4 @@ verify:
   contact_window: 0.06    # [s] a finger touches at a moment if it touched within this window
   sink: follow            # follow | stay: a hand raised to clear the table sinks back with its fingertips while closing
   sink_past_contact: 0.005 # [m] with follow: how much further the hand follows its tips once they reach the grasped width, in [0, 0.05] (at most search.support_clearance)
+  tip_drop: 0.003         # [m] with follow: how far below their open height a raised hand lowers its tips early in the close, in [0, 0.05] (2 mm less than search.support_clearance: just above the perceived plane)

@@ -131,6 +131,16 @@ class EpisodeConfig:
         riding up over it. Keep it at most the table clearance the planner leaves
         (``search.support_clearance``; both default to 5 mm): tips the part blocks are then
         driven at most down to the table plane, not into it.
+      tip_drop: with ``sink: follow``, how far below their open height [m] a raised hand lowers
+        its fingertips over the first :data:`TIP_DROP_SHARE` of the close, in [0, 0.05]
+        (:func:`close_sink`; the total sink still at most the plan's lift). The planner raises
+        the hand until its lowest point clears the table plane by ``search.support_clearance``
+        (5 mm), so the default, 3 mm, closes the tips 2 mm above the perceived plane (a margin
+        for its error), sweeping just over the table as an under-actuated hand picks a small part
+        off a surface, instead of 5 mm above it, where they caught a thin part above its middle
+        and it squirted out (ALGORITHM.md 6b). At 5 mm (the whole clearance) the tips pressed
+        the table where the perceived plane lay above it (a racket: up to 120 N), for the same
+        success.
     """
 
     settle: float = setting(0.08, "s", 0.0, 60.0, help="arm at the pre-grasp, hand open")
@@ -165,6 +175,8 @@ class EpisodeConfig:
                         help="a hand raised to clear the table sinks back with its fingertips while closing (follow) or closes where it stands (stay)")
     sink_past_contact: float = setting(0.005, "m", 0.0, 0.05,
                                        help="with sink: follow, how much further the hand follows its tips once they reach the grasped width")
+    tip_drop: float = setting(0.003, "m", 0.0, 0.05,
+                              help="with sink: follow, how far below their open height a raised hand lowers its fingertips early in the close")
 
     def __post_init__(self):
         check(self)
@@ -347,6 +359,9 @@ def _solve_padded(T: np.ndarray, ref: np.ndarray):
 
 #: knots of the hand's sink during the close (:func:`close_sink`).
 SINK_KNOTS = 6
+#: share of the close over which a raised hand lowers its tips by ``EpisodeConfig.tip_drop``
+#: (:func:`close_sink`): they reach the plane before they reach a part's sides.
+TIP_DROP_SHARE = 0.3
 #: the fingers' lag behind the grip command [s]: the simulated fingertips follow
 #: :meth:`HandGeometry.tip_rise` of the command this much earlier within 2 mm (1.4 mm
 #: measured for the default hand; ``tests/test_sink.py``).
@@ -356,31 +371,34 @@ FINGER_LAG = 0.02
 def close_sink(hand, cfg: EpisodeConfig, dt: float, sink) -> np.ndarray:
     """``(B, SINK_KNOTS)`` the hand's offset along its approach [m] at evenly spaced knots of
     the close phase, for planned sinks ``sink`` ``(B,)`` [m]: the hand follows its fingertips'
-    rise (:meth:`HandGeometry.tip_rise` of the grip command :data:`FINGER_LAG` earlier), so that
-    the tips keep their height while they close, until it has sunk by ``sink``. A pinch of a low
+    rise (:meth:`HandGeometry.tip_rise` of the grip command :data:`FINGER_LAG` earlier) and
+    lowers them by ``cfg.tip_drop`` over the first :data:`TIP_DROP_SHARE` of the close, so that
+    the tips close just above the table plane, until it has sunk by ``sink``. A pinch of a low
     object (ALGORITHM.md 6b): the tips close along the table instead of swinging up over the
     object. ``sink`` 0: the hand stays at the grasp pose."""
     sink = np.asarray(sink, float).reshape(-1)
     ph = cfg.phases(dt)
     tau = (np.arange(1, SINK_KNOTS + 1) / SINK_KNOTS) * ph.close * dt  # knot times after the close starts
-    u = hand.close_command * np.clip((tau - FINGER_LAG) / (ph.close * dt), 0.0, 1.0)
-    return np.minimum(sink[:, None], np.asarray(hand.tip_rise(u))[None, :])
+    frac = np.clip((tau - FINGER_LAG) / (ph.close * dt), 0.0, 1.0)
+    drop = cfg.tip_drop * np.clip((tau / (ph.close * dt)) / TIP_DROP_SHARE, 0.0, 1.0)
+    return np.minimum(sink[:, None], np.asarray(hand.tip_rise(hand.close_command * frac))[None, :] + drop[None, :])
 
 
 def planned_sink(hand, cfg: EpisodeConfig, lift, width) -> np.ndarray:
     """``(B,)`` how far the hand sinks along its approach while it closes [m]
     (ALGORITHM.md 6b): with ``cfg.sink == "follow"``,
-    ``min(lift, contact_rise(width / 2) + cfg.sink_past_contact)``
+    ``min(lift, contact_rise(width / 2) + cfg.sink_past_contact + cfg.tip_drop)``
     (:meth:`HandGeometry.contact_rise`): a hand that the plan raised by ``lift`` above its first
-    contact so that its open fingertips clear the table sinks back while they close, keeping
-    them at their open height until they reach the sides of the grasped part (``width`` [m]
-    across) and ``sink_past_contact`` beyond (the tips keep curling down a low part's side),
-    and never below the first contact (the palm stays off the object). ``"stay"``: 0."""
+    contact so that its open fingertips clear the table sinks back while they close, lowering
+    them by ``tip_drop`` towards the table plane and keeping them there until they reach the sides
+    of the grasped part (``width`` [m] across) and ``sink_past_contact`` beyond (the tips keep
+    curling down a low part's side), and never below the first contact (the palm stays off the
+    object). ``"stay"``: 0."""
     lift = np.asarray(lift, float).reshape(-1)
     if cfg.sink == "stay":
         return np.zeros_like(lift)
     width = np.broadcast_to(np.asarray(width, float), lift.shape)
-    return np.minimum(lift, np.asarray(hand.contact_rise(width / 2.0)) + cfg.sink_past_contact)
+    return np.minimum(lift, np.asarray(hand.contact_rise(width / 2.0)) + cfg.sink_past_contact + cfg.tip_drop)
 
 
 def plan_episodes(T_world, scene, cfg: EpisodeConfig, home: Optional[np.ndarray] = None,
