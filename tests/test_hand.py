@@ -414,37 +414,46 @@ def test_equal_pulleys_pinch_a_box_narrower_than_the_palm_harder(half):
 @pytest.mark.slow
 def test_the_arc_palm_keeps_a_small_ball_pressed_into_it():
     """Balls 3.8-4.7 cm across lying on the table, grasped from above as the kernel raises the
-    hand (its open tips 5 mm over the table), centred and 3 mm off: the tips pinch each ball
-    below its equator and squeeze it up into the palm. Measured with the exact friction
-    (``sim.impratio`` 10):
+    hand (its open tips 5 mm over the table), centred and 3 mm off. Measured with the exact
+    friction (``sim.impratio`` 10).
+
+    With the tips closing at their open height (``verify.tip_drop`` 0), they pinch each ball
+    below its equator and squeeze it up into the palm:
 
     * the 4.1-4.7 cm balls are held on both palms (12 of 12);
-    * the 3.8 cm ball rolls up past one fingertip into the palm on both.
-      The arc palm (default), a pocket on the kernel's inner arc, keeps it against the other
-      finger to the end, both offsets (judged ``slipped``: one finger, 2.5-2.7 cm in the hand).
-      The flat palm lets the 3 mm offset one roll out (2 cm above the table at the end).
+    * the 3.8 cm ball rolls up past one fingertip into the palm on both. The arc palm (default),
+      a pocket on the kernel's inner arc, keeps it against the other finger to the end, at both
+      offsets (judged ``slipped``: one finger, 2.5-2.7 cm in the hand). The flat palm lets the
+      3 mm offset one roll out (2 cm above the table at the end).
+
+    With the default tip drop (3 mm), the tips pinch the balls lower and none reaches the palm:
+    both palms hold 7 of 8 (the 3.8 cm ball 3 mm off is judged ``slipped``, still in the hand).
 
     (With MuJoCo's creeping friction, ``impratio`` 1, the balls slid along the pads instead of
     rolling: the arc palm held all eight, the flat one dropped two 4.1 cm balls.)"""
     from test_sink import top_down
 
-    out = {"arc": [], "flat": []}
-    final = {"arc": [], "flat": []}
-    for r in (0.019, 0.0205, 0.022, 0.0235):
-        ts = TableScene(obj=ObjectModel("ball", (Primitive("sphere", (r,), pos=(0, 0, r)),), mass=0.05),
-                        object_pose=np.eye(4), camera_pose=None)
-        for palm in out:
-            cfg = SimConfig(palm=palm)
-            T, lift = top_down(2 * r, build_scene(ts, FETCH, cfg).hand, gap=0.005)
-            for dy in (0.0, 0.003):
-                Ty = T.copy()
-                Ty[1, 3] += dy
-                (o,) = verify(Ty[None], ts, FETCH, episode=EpisodeConfig(), config=cfg, frame="world", lift=lift,
-                              width=2 * r)
-                out[palm].append(o.reason_name)
-                final[palm].append(o.final_lift)
-    for palm in out:
-        assert all(x == "ok" for x in out[palm][2:]), out  # the 4.1-4.7 cm balls
     need = EpisodeConfig().success_fraction * EpisodeConfig().lift_height
-    assert min(final["arc"]) > need, final  # the arc palm keeps even the 3.8 cm ball in the hand
-    assert min(final["flat"][:2]) < need, final  # the flat one loses it
+    for episode in (EpisodeConfig(tip_drop=0.0), EpisodeConfig()):
+        out = {"arc": [], "flat": []}
+        final = {"arc": [], "flat": []}
+        for r in (0.019, 0.0205, 0.022, 0.0235):
+            ts = TableScene(obj=ObjectModel("ball", (Primitive("sphere", (r,), pos=(0, 0, r)),), mass=0.05),
+                            object_pose=np.eye(4), camera_pose=None)
+            for palm in out:
+                cfg = SimConfig(palm=palm)
+                T, lift = top_down(2 * r, build_scene(ts, FETCH, cfg).hand, gap=0.005)
+                for dy in (0.0, 0.003):
+                    Ty = T.copy()
+                    Ty[1, 3] += dy
+                    (o,) = verify(Ty[None], ts, FETCH, episode=episode, config=cfg, frame="world", lift=lift,
+                                  width=2 * r)
+                    out[palm].append(o.reason_name)
+                    final[palm].append(o.final_lift)
+        if episode.tip_drop == 0.0:
+            for palm in out:
+                assert all(x == "ok" for x in out[palm][2:]), out  # the 4.1-4.7 cm balls
+            assert min(final["arc"]) > need, final  # the arc palm keeps even the 3.8 cm ball in the hand
+            assert min(final["flat"][:2]) < need, final  # the flat one loses it
+        else:
+            assert out["arc"].count("ok") >= 7 and min(final["arc"]) > need, (out, final)

@@ -130,7 +130,11 @@ class EpisodeConfig:
         in [0, 0.05]: the tips go on curling and sliding down a low part's side instead of
         riding up over it. Keep it at most the table clearance the planner leaves
         (``search.support_clearance``; both default to 5 mm): tips the part blocks are then
-        driven at most down to the table plane, not into it.
+        driven at most down to the table plane, not into it; with ``tip_drop`` the bound is
+        ``sink_past_contact + tip_drop - support_clearance`` below the plane (3 mm at the defaults).
+        Traced: of the raised top-1 episodes of 12 low objects x 3 views in ``jaxgrasp bench
+        --quality``, none touched the table while closing (the part stops the tips' sides, not
+        their undersides).
       tip_drop: with ``sink: follow``, how far below their open height [m] a raised hand lowers
         its fingertips over the first :data:`TIP_DROP_SHARE` of the close, in [0, 0.05]
         (:func:`close_sink`; the total sink still at most the plan's lift). The planner raises
